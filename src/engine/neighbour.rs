@@ -1,0 +1,321 @@
+//! Neighbour search: a cell grid feeding a Verlet list with a skin, and the pair records that carry
+//! history across rebuilds.
+//!
+//! Invariants:
+//! - `pairs` is sorted by `(i, j)` with `i < j`, and holds every pair whose centre distance was below
+//!   `R_i + R_j + range + skin` at the last build. Until some particle has moved more than `skin/2` since
+//!   then, every pair within `R_i + R_j + range` is in the list; [`NeighbourList::needs_rebuild`] says when.
+//! - A rebuild keeps each surviving pair's [`PairHistory`] by a sorted merge of old and new lists, so
+//!   tangential springs (and, later, liquid bridges) survive rebuilds.
+//! - The per-particle incidence lists (CSR) list pair indices in increasing order, which fixes the order in
+//!   which each particle sums its pair forces: the same bits for any thread count.
+//!
+//! The grid: cubic cells of side `2 R_max + range + skin`, so that interacting particles sit in the same or
+//! adjacent cells. Cells are keyed by their integer coordinates packed into a `u64` and the particles sorted
+//! by key, so memory grows with the number of particles, not with the volume they span (a particle that
+//! flies far away costs nothing).
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+/// What a pair remembers from step to step (survives neighbour-list rebuilds).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairHistory {
+    /// Accumulated tangential displacement of the contact [m]; zero while the pair is not in contact.
+    pub tangential_displacement_m: Vector3<f64>,
+}
+
+/// One listed pair `(i, j)`, `i < j`: its history and the forces of the last step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Pair {
+    /// Lower particle index.
+    pub i: u32,
+    /// Higher particle index.
+    pub j: u32,
+    /// History carried across steps and rebuilds.
+    pub history: PairHistory,
+    /// Force on particle i [N] (particle j gets the opposite).
+    pub force_on_i_n: Vector3<f64>,
+    /// Torque on particle i [N m].
+    pub torque_on_i_n_m: Vector3<f64>,
+    /// Torque on particle j [N m].
+    pub torque_on_j_n_m: Vector3<f64>,
+    /// Normal contact force [N] (positive: repulsive), 0 out of contact.
+    pub normal_force_n: f64,
+    /// True when the two particles overlapped in the last step.
+    pub in_contact: bool,
+}
+
+impl Pair {
+    fn new(i: u32, j: u32) -> Self {
+        Pair {
+            i,
+            j,
+            ..Default::default()
+        }
+    }
+}
+
+/// Bits per axis in a packed cell key.
+const AXIS_BITS: u32 = 21;
+const AXIS_MAX: i64 = (1 << AXIS_BITS) - 1;
+
+/// Verlet list with skin over a cell grid.
+#[derive(Clone, Debug)]
+pub struct NeighbourList {
+    /// Listed pairs, sorted by `(i, j)`.
+    pub pairs: Vec<Pair>,
+    /// CSR offsets into `incident`, one more than particles.
+    incident_offsets: Vec<u32>,
+    /// `pair_index << 1 | side` (side 0: the particle is `i`; 1: it is `j`).
+    incident: Vec<u32>,
+    /// Positions at the last build.
+    reference_pos_m: Vec<Vector3<f64>>,
+    /// Skin [m].
+    pub skin_m: f64,
+    /// Interaction range beyond contact [m] (0 for dry contacts).
+    pub range_m: f64,
+    /// Builds so far (the first counts).
+    pub builds: u64,
+}
+
+impl NeighbourList {
+    /// An empty list; call [`NeighbourList::rebuild`] before use.
+    pub fn new(skin_m: f64, range_m: f64) -> Self {
+        Self {
+            pairs: Vec::new(),
+            incident_offsets: Vec::new(),
+            incident: Vec::new(),
+            reference_pos_m: Vec::new(),
+            skin_m,
+            range_m,
+            builds: 0,
+        }
+    }
+
+    /// True when some particle has moved more than half the skin since the last build.
+    pub fn needs_rebuild(&self, pos_m: &[Vector3<f64>]) -> bool {
+        if self.reference_pos_m.len() != pos_m.len() {
+            return true;
+        }
+        let half_skin_sq = 0.25 * self.skin_m * self.skin_m;
+        pos_m
+            .par_iter()
+            .zip(self.reference_pos_m.par_iter())
+            .with_min_len(1024)
+            .any(|(p, r)| (p - r).norm_squared() > half_skin_sq)
+    }
+
+    /// The pairs that particle `k` belongs to, as `(pair index, k is the pair's j)`, in increasing pair
+    /// index.
+    #[inline]
+    pub fn incident(&self, k: usize) -> impl Iterator<Item = (usize, bool)> + '_ {
+        let lo = self.incident_offsets[k] as usize;
+        let hi = self.incident_offsets[k + 1] as usize;
+        self.incident[lo..hi]
+            .iter()
+            .map(|&e| ((e >> 1) as usize, e & 1 == 1))
+    }
+
+    /// Rebuilds the list for positions `pos_m` and radii `radius_m`, keeping the history of pairs that
+    /// stay listed.
+    pub fn rebuild(&mut self, pos_m: &[Vector3<f64>], radius_m: &[f64]) {
+        let n = pos_m.len();
+        assert!(
+            n < (1 << 31),
+            "more than 2^31 particles do not fit the pair encoding"
+        );
+        let r_max = radius_m.iter().copied().fold(0.0, f64::max);
+        let extra = self.range_m + self.skin_m;
+        let cell = (2.0 * r_max + extra).max(f64::MIN_POSITIVE);
+        let inv_cell = 1.0 / cell;
+
+        let mut lo = Vector3::repeat(f64::INFINITY);
+        for p in pos_m {
+            lo = lo.inf(p);
+        }
+        let coord = |p: &Vector3<f64>| -> [i64; 3] {
+            let c = (p - lo) * inv_cell;
+            [0, 1, 2].map(|a| (c[a].floor() as i64).clamp(0, AXIS_MAX))
+        };
+        let pack = |c: [i64; 3]| -> u64 {
+            ((c[0] as u64) << (2 * AXIS_BITS)) | ((c[1] as u64) << AXIS_BITS) | (c[2] as u64)
+        };
+
+        let coords: Vec<[i64; 3]> = pos_m.par_iter().map(coord).collect();
+        let mut sorted: Vec<(u64, u32)> = coords
+            .par_iter()
+            .enumerate()
+            .map(|(k, c)| (pack(*c), k as u32))
+            .collect();
+        sorted.par_sort_unstable();
+        let keys: Vec<u64> = sorted.iter().map(|e| e.0).collect();
+
+        let new_neighbours: Vec<Vec<u32>> = (0..n)
+            .into_par_iter()
+            .with_min_len(64)
+            .map(|i| {
+                let ci = coords[i];
+                let mut out = Vec::new();
+                for dx in -1..=1 {
+                    for dy in -1..=1 {
+                        for dz in -1..=1 {
+                            let c = [ci[0] + dx, ci[1] + dy, ci[2] + dz];
+                            if c.iter().any(|&v| !(0..=AXIS_MAX).contains(&v)) {
+                                continue;
+                            }
+                            let key = pack(c);
+                            let start = keys.partition_point(|&k| k < key);
+                            let end = start + keys[start..].partition_point(|&k| k == key);
+                            for &(_, j) in &sorted[start..end] {
+                                let j = j as usize;
+                                if j <= i {
+                                    continue;
+                                }
+                                let cut = radius_m[i] + radius_m[j] + extra;
+                                if (pos_m[i] - pos_m[j]).norm_squared() < cut * cut {
+                                    out.push(j as u32);
+                                }
+                            }
+                        }
+                    }
+                }
+                out.sort_unstable();
+                out
+            })
+            .collect();
+
+        // Sorted merge: new pairs in (i, j) order, history taken from the old list where it matches.
+        let total: usize = new_neighbours.iter().map(Vec::len).sum();
+        let mut pairs = Vec::with_capacity(total);
+        let mut old = self.pairs.iter().peekable();
+        for (i, js) in new_neighbours.iter().enumerate() {
+            for &j in js {
+                let key = (i as u32, j);
+                while old.peek().is_some_and(|p| (p.i, p.j) < key) {
+                    old.next();
+                }
+                let mut pair = Pair::new(key.0, key.1);
+                if let Some(p) = old.peek()
+                    && (p.i, p.j) == key
+                {
+                    pair.history = p.history;
+                }
+                pairs.push(pair);
+            }
+        }
+        self.pairs = pairs;
+
+        // Incidence lists (CSR), each in increasing pair index.
+        let mut counts = vec![0u32; n + 1];
+        for p in &self.pairs {
+            counts[p.i as usize + 1] += 1;
+            counts[p.j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            counts[k + 1] += counts[k];
+        }
+        let mut fill = counts.clone();
+        let mut incident = vec![0u32; 2 * self.pairs.len()];
+        for (idx, p) in self.pairs.iter().enumerate() {
+            let e = (idx as u32) << 1;
+            incident[fill[p.i as usize] as usize] = e;
+            fill[p.i as usize] += 1;
+            incident[fill[p.j as usize] as usize] = e | 1;
+            fill[p.j as usize] += 1;
+        }
+        self.incident_offsets = counts;
+        self.incident = incident;
+        self.reference_pos_m = pos_m.to_vec();
+        self.builds += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Brute force: all pairs within the cut-off.
+    fn brute(pos: &[Vector3<f64>], r: &[f64], extra: f64) -> Vec<(u32, u32)> {
+        let mut out = Vec::new();
+        for i in 0..pos.len() {
+            for j in i + 1..pos.len() {
+                let cut = r[i] + r[j] + extra;
+                if (pos[i] - pos[j]).norm_squared() < cut * cut {
+                    out.push((i as u32, j as u32));
+                }
+            }
+        }
+        out
+    }
+
+    fn lcg(state: &mut u64) -> f64 {
+        *state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*state >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    #[test]
+    fn finds_exactly_the_pairs_within_the_cutoff() {
+        let mut s = 7;
+        let pos: Vec<_> = (0..500)
+            .map(|_| Vector3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 0.01)
+            .collect();
+        let r: Vec<_> = (0..500).map(|_| 3e-4 + 3e-4 * lcg(&mut s)).collect();
+        let mut list = NeighbourList::new(1e-4, 5e-5);
+        list.rebuild(&pos, &r);
+        let got: Vec<_> = list.pairs.iter().map(|p| (p.i, p.j)).collect();
+        assert_eq!(got, brute(&pos, &r, 1.5e-4));
+        assert!(!got.is_empty());
+    }
+
+    #[test]
+    fn a_far_away_particle_does_not_break_the_grid() {
+        let pos = vec![
+            Vector3::zeros(),
+            Vector3::new(1e-3, 0.0, 0.0),
+            Vector3::new(1e6, -1e6, 3e5),
+        ];
+        let r = vec![6e-4; 3];
+        let mut list = NeighbourList::new(6e-5, 0.0);
+        list.rebuild(&pos, &r);
+        let got: Vec<_> = list.pairs.iter().map(|p| (p.i, p.j)).collect();
+        assert_eq!(got, vec![(0, 1)]);
+    }
+
+    #[test]
+    fn history_survives_a_rebuild_and_incidence_is_ordered() {
+        let pos = vec![
+            Vector3::zeros(),
+            Vector3::new(1e-3, 0.0, 0.0),
+            Vector3::new(2e-3, 0.0, 0.0),
+        ];
+        let r = vec![6e-4; 3];
+        let mut list = NeighbourList::new(6e-5, 0.0);
+        list.rebuild(&pos, &r);
+        assert_eq!(list.pairs.len(), 2);
+        list.pairs[1].history.tangential_displacement_m = Vector3::new(1.0, 2.0, 3.0);
+        list.rebuild(&pos, &r);
+        assert_eq!(
+            list.pairs[1].history.tangential_displacement_m,
+            Vector3::new(1.0, 2.0, 3.0)
+        );
+        assert_eq!(list.pairs[0].history, PairHistory::default());
+        let inc: Vec<_> = list.incident(1).collect();
+        assert_eq!(inc, vec![(0, true), (1, false)]);
+        assert_eq!(list.builds, 2);
+    }
+
+    #[test]
+    fn rebuild_is_needed_after_half_a_skin() {
+        let mut pos = vec![Vector3::zeros(), Vector3::new(1e-3, 0.0, 0.0)];
+        let r = vec![6e-4; 2];
+        let mut list = NeighbourList::new(1e-4, 0.0);
+        list.rebuild(&pos, &r);
+        pos[0].x = 0.49e-4;
+        assert!(!list.needs_rebuild(&pos));
+        pos[0].x = 0.51e-4;
+        assert!(list.needs_rebuild(&pos));
+    }
+}

@@ -1,0 +1,16 @@
+//! # agglo
+//!
+//! A discrete-element (DEM) engine and reproducible pipeline for the impact strength of wet (viscohesive)
+//! granular agglomerates, after T.-T. Vo, Phys. Rev. E 103, 042902 (2021).
+//!
+//! - [`physics`]: contact laws, one small struct per law, no I/O.
+//! - [`engine`]: particle columns, neighbour list, planes, the deterministic parallel time step; no I/O.
+//! - [`validate`]: verification cases against closed-form answers (`agglo validate`); pure functions.
+//! - [`io`]: reading and writing files (the agglomerate CSV).
+//!
+//! See `ARCHITECTURE.md` for how the pieces fit.
+
+pub mod engine;
+pub mod io;
+pub mod physics;
+pub mod validate;

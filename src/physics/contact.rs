@@ -1,0 +1,61 @@
+//! The dry contact law: normal spring–dashpot plus tangential spring with Coulomb cap, the same for
+//! sphere–sphere and sphere–plane contacts (PHYSICS.md: "The rigid plane: same normal, tangential and
+//! friction laws").
+
+use nalgebra::Vector3;
+
+use super::kinematics::PairKinematics;
+use super::normal_linear_dashpot::LinearSpringDashpot;
+use super::tangential_spring_coulomb::TangentialSpringCoulomb;
+
+/// The force a contact puts on body i (body j gets the opposite force).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ContactForce {
+    /// Normal contact force [N] along the normal (positive: repulsive); 0 out of contact.
+    pub normal_n: f64,
+    /// Tangential force on i [N], in the tangent plane.
+    pub tangential_n: Vector3<f64>,
+}
+
+impl ContactForce {
+    /// Total force on body i [N].
+    #[inline]
+    pub fn total_on_i(&self, normal: &Vector3<f64>) -> Vector3<f64> {
+        normal * self.normal_n + self.tangential_n
+    }
+}
+
+/// Normal + tangential sub-laws of a dry contact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DryContact {
+    /// Normal law.
+    pub normal: LinearSpringDashpot,
+    /// Tangential law.
+    pub tangential: TangentialSpringCoulomb,
+}
+
+impl DryContact {
+    /// Evaluates the contact for kinematics `kin`, updating the tangential history in place. Out of
+    /// contact (`gap ≥ 0`) the force is zero and the history is reset (the contact has opened).
+    #[inline]
+    pub fn evaluate(&self, kin: &PairKinematics, history: &mut Vector3<f64>) -> ContactForce {
+        if kin.gap_m >= 0.0 {
+            *history = Vector3::zeros();
+            return ContactForce::default();
+        }
+        let normal_n = self.normal.force_n(kin);
+        let tangential_n = self.tangential.force_n(kin, history, normal_n);
+        ContactForce {
+            normal_n,
+            tangential_n,
+        }
+    }
+
+    /// Elastic energy stored in the contact [J] (normal and tangential springs).
+    pub fn elastic_energy_j(&self, kin: &PairKinematics, history: &Vector3<f64>) -> f64 {
+        if kin.gap_m >= 0.0 {
+            return 0.0;
+        }
+        self.normal.elastic_energy_j(kin) + self.tangential.elastic_energy_j(history)
+    }
+}

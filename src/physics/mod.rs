@@ -1,0 +1,30 @@
+//! Contact laws: the physics of one pair, with no knowledge of the engine, of I/O or of threads.
+//!
+//! A contact law is composed, not multiplied (CONVENTIONS.md 3): the per-pair kinematics record
+//! ([`kinematics::PairKinematics`]) is computed once per pair per step and handed to each sub-law,
+//! each a small struct in a file of its own whose doc gives the formula, its parameters with units and
+//! its source:
+//!
+//! - [`normal_linear_dashpot::LinearSpringDashpot`]: the normal contact force,
+//! - [`tangential_spring_coulomb::TangentialSpringCoulomb`]: tangential spring with history, Coulomb cap,
+//! - [`contact::DryContact`]: the composition used for sphere–sphere and sphere–plane contacts.
+//!
+//! Users give physical parameters ([`params::ContactParams`]); [`params::ContactParams::validate`] checks
+//! them once and builds the laws, so nothing is re-derived per pair per step. The time-step limit of the
+//! integration scheme for a linear contact is in [`stability`].
+//!
+//! To add a law (for example the liquid bridge of the next issue): one file with one struct, a field in
+//! the composed law, and a field in the parameter struct.
+
+pub mod contact;
+pub mod kinematics;
+pub mod normal_linear_dashpot;
+pub mod params;
+pub mod stability;
+pub mod tangential_spring_coulomb;
+
+pub use contact::{ContactForce, DryContact};
+pub use kinematics::{BodyMotion, PairKinematics};
+pub use normal_linear_dashpot::LinearSpringDashpot;
+pub use params::{ContactParams, ParamError};
+pub use tangential_spring_coulomb::TangentialSpringCoulomb;

@@ -1,0 +1,64 @@
+//! Scene builders shared by the verification cases and the tests: pure functions from parameters to
+//! particles and planes.
+
+use nalgebra::Vector3;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::engine::{ParticleSpec, Plane};
+
+/// The paper's smallest diameter [m].
+pub const D_MIN_M: f64 = 600e-6;
+
+/// Mass [kg] of a sphere of diameter `d_m` at the paper's density 2600 kg/m³.
+pub fn sphere_mass_kg(d_m: f64) -> f64 {
+    2600.0 * std::f64::consts::PI / 6.0 * d_m * d_m * d_m
+}
+
+/// A cubic lattice of `n_side³` spheres with diameters uniform in `d_range_m`, `spacing_m` apart (no
+/// overlap at first when the spacing is at least the largest diameter), with random velocities of up to
+/// `speed_m_s` per component, above a floor at `z = 0`. Seeded: the same seed gives the same scene.
+pub fn colliding_lattice(
+    n_side: usize,
+    d_range_m: (f64, f64),
+    spacing_m: f64,
+    speed_m_s: f64,
+    seed: u64,
+) -> (Vec<ParticleSpec>, Vec<Plane>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut specs = Vec::with_capacity(n_side.pow(3));
+    for ix in 0..n_side {
+        for iy in 0..n_side {
+            for iz in 0..n_side {
+                let d = rng.random_range(d_range_m.0..d_range_m.1);
+                let pos = Vector3::new(ix as f64, iy as f64, iz as f64 + 0.5) * spacing_m;
+                let vel = Vector3::new(
+                    rng.random_range(-speed_m_s..speed_m_s),
+                    rng.random_range(-speed_m_s..speed_m_s),
+                    rng.random_range(-speed_m_s..speed_m_s),
+                );
+                specs.push(ParticleSpec::at_rest(pos, d).with_velocity(vel));
+            }
+        }
+    }
+    (specs, vec![Plane::floor(0.0)])
+}
+
+/// The dense colliding packing of the determinism checks: 1000 spheres of 1.0–1.2 mm on a 1.22 mm lattice
+/// with velocities up to 3 m/s per component, above a floor, so that most spheres collide within a few
+/// thousand steps.
+pub fn dense_colliding_packing(seed: u64) -> (Vec<ParticleSpec>, Vec<Plane>) {
+    colliding_lattice(10, (1.0e-3, 1.2e-3), 1.22e-3, 3.0, seed)
+}
+
+/// The six walls of the box `[0, side]³`, facing in.
+pub fn box_walls(side_m: f64) -> Vec<Plane> {
+    let mut walls = Vec::new();
+    for axis in 0..3 {
+        let mut n = Vector3::zeros();
+        n[axis] = 1.0;
+        walls.push(Plane::new(Vector3::zeros(), n));
+        walls.push(Plane::new(n * side_m, -n));
+    }
+    walls
+}
