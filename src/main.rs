@@ -109,7 +109,13 @@ fn validate(json: bool, only: &[String], list: bool) -> anyhow::Result<ExitCode>
     let mut results: Vec<CaseResult> = Vec::new();
     for (k, case) in selected.iter().enumerate() {
         if !json {
-            eprintln!("[{}/{}] {}: {}", k + 1, selected.len(), case.name, case.summary);
+            eprintln!(
+                "[{}/{}] {}: {}",
+                k + 1,
+                selected.len(),
+                case.name,
+                case.summary
+            );
         }
         let start = std::time::Instant::now();
         let rs = (case.run)();
@@ -142,8 +148,12 @@ fn validate(json: bool, only: &[String], list: bool) -> anyhow::Result<ExitCode>
 fn print_table(results: &[CaseResult]) {
     for r in results {
         let tol = match r.tolerance_kind {
-            Tolerance::Relative => format!("dev {:.2e} rel, tol {:.0e}", r.deviation(), r.tolerance),
-            Tolerance::Absolute => format!("dev {:.2e} abs, tol {:.0e}", r.deviation(), r.tolerance),
+            Tolerance::Relative => {
+                format!("dev {:.2e} rel, tol {:.0e}", r.deviation(), r.tolerance)
+            }
+            Tolerance::Absolute => {
+                format!("dev {:.2e} abs, tol {:.0e}", r.deviation(), r.tolerance)
+            }
         };
         println!(
             "  {}  {:<40} measured {:>12.6e}  expected {:>12.6e} {:<6} {}",

@@ -85,11 +85,8 @@ impl Particles {
             let m = density_kg_m3 * 4.0 / 3.0 * PI * r * r * r;
             let inertia = 0.4 * m * r * r;
             p.pos_m.push(s.pos_m);
-            p.vel_m_s.push(if s.fixed {
-                Vector3::zeros()
-            } else {
-                s.vel_m_s
-            });
+            p.vel_m_s
+                .push(if s.fixed { Vector3::zeros() } else { s.vel_m_s });
             p.omega_rad_s.push(if s.fixed {
                 Vector3::zeros()
             } else {
@@ -101,7 +98,8 @@ impl Particles {
             p.mass_kg.push(m);
             p.inertia_kg_m2.push(inertia);
             p.inv_mass_per_kg.push(if s.fixed { 0.0 } else { 1.0 / m });
-            p.inv_inertia.push(if s.fixed { 0.0 } else { 1.0 / inertia });
+            p.inv_inertia
+                .push(if s.fixed { 0.0 } else { 1.0 / inertia });
         }
         p
     }

@@ -160,11 +160,7 @@ impl World {
             params.density_kg_m3,
             "the paper uses 2600 kg/m³ (glass)",
         )?;
-        let dt_s = require_positive(
-            "time_step_s",
-            params.time_step_s,
-            "the paper uses 2e-8 s",
-        )?;
+        let dt_s = require_positive("time_step_s", params.time_step_s, "the paper uses 2e-8 s")?;
         let gravity = Vector3::from(params.gravity_m_s2);
         if !finite(&gravity) {
             return Err(ParamError::new(
@@ -187,10 +183,7 @@ impl World {
             if !(s.diameter_m.is_finite() && s.diameter_m > 0.0) {
                 return Err(EngineError::BadParticle {
                     index,
-                    what: format!(
-                        "diameter {} m must be a finite number > 0",
-                        s.diameter_m
-                    ),
+                    what: format!("diameter {} m must be a finite number > 0", s.diameter_m),
                 });
             }
             if !(finite(&s.pos_m) && finite(&s.vel_m_s) && finite(&s.omega_rad_s)) {

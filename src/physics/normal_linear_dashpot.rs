@@ -22,7 +22,7 @@
 //! // Two 1.2 mm spheres of density 2600 kg/m³: m* = 1.176e-6 kg.
 //! let m = 2600.0 * std::f64::consts::PI / 6.0 * 1.2e-3_f64.powi(3);
 //! let e = law.restitution_coefficient(m / 2.0).unwrap();
-//! assert!((e - 0.4743).abs() < 1e-3);
+//! assert!((e - 0.4751).abs() < 1e-4);
 //! ```
 
 use super::kinematics::PairKinematics;

@@ -44,7 +44,12 @@ pub fn require_positive(name: &'static str, value: f64, fix: &str) -> Result<f64
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(ParamError::new(name, value, "must be a finite number > 0", fix))
+        Err(ParamError::new(
+            name,
+            value,
+            "must be a finite number > 0",
+            fix,
+        ))
     }
 }
 
@@ -53,7 +58,12 @@ pub fn require_non_negative(name: &'static str, value: f64, fix: &str) -> Result
     if value.is_finite() && value >= 0.0 {
         Ok(value)
     } else {
-        Err(ParamError::new(name, value, "must be a finite number ≥ 0", fix))
+        Err(ParamError::new(
+            name,
+            value,
+            "must be a finite number ≥ 0",
+            fix,
+        ))
     }
 }
 
@@ -150,9 +160,6 @@ mod tests {
             normal_stiffness_n_per_m: f64::NAN,
             ..Default::default()
         };
-        assert_eq!(
-            p.validate().unwrap_err().name,
-            "normal_stiffness_n_per_m"
-        );
+        assert_eq!(p.validate().unwrap_err().name, "normal_stiffness_n_per_m");
     }
 }

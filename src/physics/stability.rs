@@ -14,8 +14,13 @@
 //! Which modes limit a packing: the normal mode (`k_n`, `γ_n`, `m* = m_i m_j/(m_i+m_j)`) and the tangential
 //! mode (`k_t`, `γ_t`, with rotation `m_t = 2/7 m*` for solid spheres) of the two lightest particles, and of
 //! the lightest particle against a wall (`m* = m_i`). A particle squeezed by several contacts at once
-//! oscillates faster than any single contact, so practice stays well below this limit (the paper's
-//! 2e-8 s is about 1/20 of it for 0.6 mm glass-density spheres).
+//! oscillates faster than any single contact, so practice stays well below this limit. With the paper's
+//! parameters the tangential dashpot of two 0.6 mm spheres (`γ_t/m_t ≈ 1.2e7 /s`) sets it, at about
+//! 8.4e-8 s: the paper's 2e-8 s is a quarter of it.
+//!
+//! For a stiff dashpot alone the limit is `Δt = m/γ`, half of what plain velocity Verlet allows (`2m/γ`),
+//! because `a_n` was itself evaluated at a predicted velocity: second-order accuracy for damped motion costs
+//! that factor. Stiffer dashpots (the lubrication of the liquid bridges) must be treated implicitly.
 
 use nalgebra::Matrix3;
 
@@ -149,9 +154,11 @@ mod tests {
     }
 
     #[test]
-    fn pure_damping_limit_is_two_over_rate() {
-        // Heun's factor 1 − x + x²/2 reaches modulus 1 at x = γΔt/m = 2.
+    fn pure_damping_limit_is_mass_over_damping() {
+        // Without a spring the scaled state (v, Δt a) maps through [[1 − C/2, (1 − C)/2], [−C, −C]],
+        // C = γΔt/m, whose eigenvalue reaches −1 at C = 1: Δt_max = m/γ (half of what re-evaluating
+        // the force at v_n would allow, because a_n was itself evaluated at the predicted velocity).
         let dt = critical_time_step_s(1e-12, 1.0, 1.0);
-        assert!((dt - 2.0).abs() < 1e-6, "{dt}");
+        assert!((dt - 1.0).abs() < 1e-6, "{dt}");
     }
 }

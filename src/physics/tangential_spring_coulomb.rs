@@ -135,7 +135,11 @@ mod tests {
     fn the_cap_uses_only_compressive_normal_force() {
         let law = TangentialSpringCoulomb::new(8e5, 0.5, 0.5);
         let mut h = Vector3::zeros();
-        let f = law.force_n(&kin(Vector3::new(1e-7, 0.0, 0.0), Vector3::zeros()), &mut h, -3.0);
+        let f = law.force_n(
+            &kin(Vector3::new(1e-7, 0.0, 0.0), Vector3::zeros()),
+            &mut h,
+            -3.0,
+        );
         assert_eq!(f, Vector3::zeros());
         assert_eq!(h, Vector3::zeros());
     }

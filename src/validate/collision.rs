@@ -83,8 +83,11 @@ pub fn sphere_sphere(d1_m: f64, d2_m: f64) -> Measured {
     let r_sum = 0.5 * (d1_m + d2_m);
     let start_gap = 2.5e-7;
     let specs = [
-        ParticleSpec::at_rest(Vector3::zeros(), d1_m)
-            .with_velocity(Vector3::new(0.5 * APPROACH_M_S, 0.0, 0.0)),
+        ParticleSpec::at_rest(Vector3::zeros(), d1_m).with_velocity(Vector3::new(
+            0.5 * APPROACH_M_S,
+            0.0,
+            0.0,
+        )),
         ParticleSpec::at_rest(Vector3::new(r_sum + start_gap, 0.0, 0.0), d2_m)
             .with_velocity(Vector3::new(-0.5 * APPROACH_M_S, 0.0, 0.0)),
     ];
@@ -106,8 +109,10 @@ pub fn sphere_sphere(d1_m: f64, d2_m: f64) -> Measured {
 
 /// A sphere of diameter `d_m` hitting the plane `z = 0` at 1 m/s (no gravity).
 pub fn sphere_plane(d_m: f64) -> Measured {
-    let specs = [ParticleSpec::at_rest(Vector3::new(0.0, 0.0, 0.5 * d_m + 2.5e-7), d_m)
-        .with_velocity(Vector3::new(0.0, 0.0, -APPROACH_M_S))];
+    let specs = [
+        ParticleSpec::at_rest(Vector3::new(0.0, 0.0, 0.5 * d_m + 2.5e-7), d_m)
+            .with_velocity(Vector3::new(0.0, 0.0, -APPROACH_M_S)),
+    ];
     let world = World::new(&params(), &specs, &[Plane::floor(0.0)]).expect("valid scene");
     measure(
         world,

@@ -1,4 +1,4 @@
-//! Thread-count determinism: a dense colliding lattice of 1000 spheres above a floor, with gravity,
+//! Thread-count determinism: a dense colliding lattice of 1000 spheres shut in a box, with gravity,
 //! friction and damping, run for 5000 steps on a 1-thread and on a 2-thread pool. Every position,
 //! velocity and angular velocity must be bit-identical.
 
@@ -40,8 +40,8 @@ pub fn final_bits(threads: usize) -> (Vec<u64>, usize) {
 pub fn run() -> Vec<CaseResult> {
     let (one, contacts) = final_bits(1);
     let (two, _) = final_bits(2);
-    let differing = one.iter().zip(&two).filter(|(a, b)| a != b).count()
-        + one.len().abs_diff(two.len());
+    let differing =
+        one.iter().zip(&two).filter(|(a, b)| a != b).count() + one.len().abs_diff(two.len());
     vec![CaseResult::new(
         "determinism_1_vs_2_threads",
         format!(

@@ -44,11 +44,19 @@ pub fn colliding_lattice(
     (specs, vec![Plane::floor(0.0)])
 }
 
-/// The dense colliding packing of the determinism checks: 1000 spheres of 1.0–1.2 mm on a 1.22 mm lattice
-/// with velocities up to 3 m/s per component, above a floor, so that most spheres collide within a few
-/// thousand steps.
+/// The dense colliding packing of the determinism checks: 1000 spheres on a simple cubic lattice of
+/// 1.1 mm (solid fraction 0.52), shut in a box of six walls, with gravity. Diameters are uniform in
+/// 1.1 mm ± 0.6 %, so about half the lattice neighbours start squeezed by up to 6 µm (forces like a 3 m/s
+/// impact) and the rest just apart; with random velocities up to 1 m/s per component, the packing stays
+/// crowded with contacts that open and close all the time.
 pub fn dense_colliding_packing(seed: u64) -> (Vec<ParticleSpec>, Vec<Plane>) {
-    colliding_lattice(10, (1.0e-3, 1.2e-3), 1.22e-3, 3.0, seed)
+    let n_side = 10;
+    let spacing = 1.1e-3;
+    let (mut specs, _) = colliding_lattice(n_side, (1.0935e-3, 1.1065e-3), spacing, 1.0, seed);
+    for s in &mut specs {
+        s.pos_m += Vector3::new(0.5, 0.5, 0.0) * spacing;
+    }
+    (specs, box_walls(n_side as f64 * spacing))
 }
 
 /// The six walls of the box `[0, side]³`, facing in.
