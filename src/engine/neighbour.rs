@@ -18,11 +18,15 @@
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
+use crate::physics::bridge::BridgeState;
+
 /// What a pair remembers from step to step (survives neighbour-list rebuilds).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PairHistory {
     /// Accumulated tangential displacement of the contact [m]; zero while the pair is not in contact.
     pub tangential_displacement_m: Vector3<f64>,
+    /// The pair's liquid bridge, if any.
+    pub bridge: BridgeState,
 }
 
 /// One listed pair `(i, j)`, `i < j`: its history and the forces of the last step.
@@ -40,10 +44,30 @@ pub struct Pair {
     pub torque_on_i_n_m: Vector3<f64>,
     /// Torque on particle j [N m].
     pub torque_on_j_n_m: Vector3<f64>,
-    /// Normal contact force [N] (positive: repulsive), 0 out of contact.
+    /// Normal contact force [N] (spring + dashpot; positive: repulsive), 0 out of contact.
     pub normal_force_n: f64,
+    /// Capillary force [N] along the normal on i (negative: attractive), 0 without a bridge.
+    pub cohesion_force_n: f64,
+    /// Lubrication force [N] along the normal on i in the last step, 0 without a bridge.
+    pub lubrication_force_n: f64,
+    /// Unit normal from j to i at the last force evaluation (set while a bridge or contact exists).
+    pub normal: Vector3<f64>,
+    /// Lubrication coefficient `c(h)` [N s/m] at the last force evaluation (0 without a bridge).
+    pub lubrication_coefficient_n_s_per_m: f64,
     /// True when the two particles overlapped in the last step.
     pub in_contact: bool,
+}
+
+impl Pair {
+    /// Total normal interaction force on i [N]: contact + cohesion + lubrication (negative: tensile).
+    pub fn total_normal_force_n(&self) -> f64 {
+        self.normal_force_n + self.cohesion_force_n + self.lubrication_force_n
+    }
+
+    /// True if the pair holds a liquid bridge.
+    pub fn has_bridge(&self) -> bool {
+        self.history.bridge.exists()
+    }
 }
 
 impl Pair {

@@ -15,8 +15,9 @@ pub struct ParticleSpec {
     pub vel_m_s: Vector3<f64>,
     /// Initial angular velocity [rad/s].
     pub omega_rad_s: Vector3<f64>,
-    /// A fixed particle never moves (infinite mass for the dynamics); it still exerts contact forces.
-    pub fixed: bool,
+    /// A kinematic particle has infinite mass: it keeps its given velocity and angular velocity whatever
+    /// the forces, and still exerts them on the others. A fixed particle is a kinematic one at rest.
+    pub kinematic: bool,
 }
 
 impl ParticleSpec {
@@ -27,7 +28,7 @@ impl ParticleSpec {
             diameter_m,
             vel_m_s: Vector3::zeros(),
             omega_rad_s: Vector3::zeros(),
-            fixed: false,
+            kinematic: false,
         }
     }
 
@@ -43,15 +44,23 @@ impl ParticleSpec {
         self
     }
 
-    /// The same particle, fixed in space.
+    /// The same particle, fixed in space (kinematic at rest).
     pub fn fixed(mut self) -> Self {
-        self.fixed = true;
+        self.kinematic = true;
+        self.vel_m_s = Vector3::zeros();
+        self.omega_rad_s = Vector3::zeros();
+        self
+    }
+
+    /// The same particle, moving at its given velocity whatever the forces.
+    pub fn kinematic(mut self) -> Self {
+        self.kinematic = true;
         self
     }
 }
 
-/// The particle columns. Mass and inertia follow from the radius and the density; fixed particles have
-/// zero inverse mass and inverse inertia, so the integrator leaves them where they are.
+/// The particle columns. Mass and inertia follow from the radius and the density; kinematic particles
+/// have zero inverse mass and inverse inertia, so the integrator keeps their velocities.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Particles {
     /// Centre positions [m].
@@ -70,9 +79,9 @@ pub struct Particles {
     pub mass_kg: Vec<f64>,
     /// Moments of inertia `2/5 m R²` [kg m²].
     pub inertia_kg_m2: Vec<f64>,
-    /// `1/m` [1/kg], 0 for fixed particles.
+    /// `1/m` [1/kg], 0 for kinematic particles.
     pub inv_mass_per_kg: Vec<f64>,
-    /// `1/I` [1/(kg m²)], 0 for fixed particles.
+    /// `1/I` [1/(kg m²)], 0 for kinematic particles.
     pub inv_inertia: Vec<f64>,
 }
 
@@ -85,21 +94,17 @@ impl Particles {
             let m = density_kg_m3 * 4.0 / 3.0 * PI * r * r * r;
             let inertia = 0.4 * m * r * r;
             p.pos_m.push(s.pos_m);
-            p.vel_m_s
-                .push(if s.fixed { Vector3::zeros() } else { s.vel_m_s });
-            p.omega_rad_s.push(if s.fixed {
-                Vector3::zeros()
-            } else {
-                s.omega_rad_s
-            });
+            p.vel_m_s.push(s.vel_m_s);
+            p.omega_rad_s.push(s.omega_rad_s);
             p.force_n.push(Vector3::zeros());
             p.torque_n_m.push(Vector3::zeros());
             p.radius_m.push(r);
             p.mass_kg.push(m);
             p.inertia_kg_m2.push(inertia);
-            p.inv_mass_per_kg.push(if s.fixed { 0.0 } else { 1.0 / m });
+            p.inv_mass_per_kg
+                .push(if s.kinematic { 0.0 } else { 1.0 / m });
             p.inv_inertia
-                .push(if s.fixed { 0.0 } else { 1.0 / inertia });
+                .push(if s.kinematic { 0.0 } else { 1.0 / inertia });
         }
         p
     }
@@ -114,15 +119,15 @@ impl Particles {
         self.pos_m.is_empty()
     }
 
-    /// True if particle `i` is fixed.
-    pub fn is_fixed(&self, i: usize) -> bool {
+    /// True if particle `i` is kinematic (infinite mass).
+    pub fn is_kinematic(&self, i: usize) -> bool {
         self.inv_mass_per_kg[i] == 0.0
     }
 
-    /// Translational plus rotational kinetic energy of the free particles [J].
+    /// Translational plus rotational kinetic energy of the free (non-kinematic) particles [J].
     pub fn kinetic_energy_j(&self) -> f64 {
         (0..self.len())
-            .filter(|&i| !self.is_fixed(i))
+            .filter(|&i| !self.is_kinematic(i))
             .map(|i| {
                 0.5 * self.mass_kg[i] * self.vel_m_s[i].norm_squared()
                     + 0.5 * self.inertia_kg_m2[i] * self.omega_rad_s[i].norm_squared()
@@ -130,19 +135,19 @@ impl Particles {
             .sum()
     }
 
-    /// Total linear momentum of the free particles [kg m/s].
+    /// Total linear momentum of the free (non-kinematic) particles [kg m/s].
     pub fn momentum_kg_m_s(&self) -> Vector3<f64> {
         (0..self.len())
-            .filter(|&i| !self.is_fixed(i))
+            .filter(|&i| !self.is_kinematic(i))
             .map(|i| self.vel_m_s[i] * self.mass_kg[i])
             .sum()
     }
 
-    /// Mass-weighted centre [m] of the free particles.
+    /// Mass-weighted centre [m] of the free (non-kinematic) particles.
     pub fn centre_of_mass_m(&self) -> Vector3<f64> {
         let mut m = 0.0;
         let mut s = Vector3::zeros();
-        for i in (0..self.len()).filter(|&i| !self.is_fixed(i)) {
+        for i in (0..self.len()).filter(|&i| !self.is_kinematic(i)) {
             m += self.mass_kg[i];
             s += self.pos_m[i] * self.mass_kg[i];
         }

@@ -15,6 +15,24 @@
 //! stability limit of the scheme for one contact is computed in `physics::stability`; [`World::new`]
 //! refuses a larger `Δt`.
 //!
+//! # Lubrication
+//! The lubrication dashpot of a liquid bridge is far stiffer than the contact dashpot (at η = 3 Pa s a small
+//! sphere in contact has `c Δt/m ≈ 0.6` per bridge), so it is not a force of the step above but a velocity
+//! operator `V(τ)` applied for `Δt/2` before the kick–drift and `Δt/2` after the final kick (Strang
+//! splitting). `V(τ)` is linearly implicit per pair: with `D_k = Σ c` the viscous load on particle k (its
+//! bridges' coefficients) and `s_k = τ D_k/m_k`, each bridge acts with the reduced coefficient
+//! `c̃ = c/(1 + max(s_i, s_j))` on the velocities at the start of the operator,
+//!
+//! ```text
+//! J = −c̃ τ (v_i − v_j)·n,     v_i += J n/m_i,     v_j −= J n/m_j.
+//! ```
+//!
+//! Every particle then has `τ Σ c̃/m ≤ s/(1 + s) < 1`, which bounds the spectral radius of the damping
+//! matrix by 2/τ (Gershgorin), so `V` never increases the kinetic energy, whatever η and however many
+//! bridges; the impulses are equal and opposite, so it conserves momentum; and `c̃ → c` as `Δt → 0`, so it
+//! converges to the explicit dashpot (an isolated equal-mass pair gets exactly the Crank–Nicolson update).
+//! `LubricationScheme::Explicit` evaluates the same term as an ordinary force instead, for comparison.
+//!
 //! # Determinism
 //! Every parallel loop writes disjoint data: pair forces into their own pair record, plane forces into their
 //! particle's slot, and then each particle sums gravity, its pairs (in increasing pair index) and the planes
@@ -27,10 +45,11 @@ use serde::{Deserialize, Serialize};
 use super::error::EngineError;
 use super::neighbour::{NeighbourList, Pair};
 use super::particles::{ParticleSpec, Particles};
+use crate::physics::bridge::{BridgeState, LubricationScheme};
 use crate::physics::kinematics::{BodyMotion, PairKinematics};
 use crate::physics::params::{require_non_negative, require_positive};
 use crate::physics::stability::{ModeLimit, contact_time_step_limit};
-use crate::physics::{ContactParams, DryContact, ParamError};
+use crate::physics::{BridgeParams, ContactForce, ContactLaw, ContactParams, ParamError};
 
 /// Below this many items a parallel loop runs on one thread (the bits are the same either way).
 const MIN_PAR_LEN: usize = 512;
@@ -78,9 +97,11 @@ pub struct WorldParams {
     /// rebuild every few hundred steps, few enough that the list costs little, while the skin adds only
     /// ~30 % to the listed pairs.
     pub neighbour_skin_m: Option<f64>,
-    /// How far beyond contact pairs interact [m] (0 for dry contacts; the liquid bridge's rupture distance
-    /// when wet).
+    /// How far beyond contact pairs are listed [m]. With bridges the range is at least their rupture
+    /// distance, whatever is given here.
     pub interaction_range_m: f64,
+    /// Liquid-bridge parameters; `None` (the default) for dry particles.
+    pub bridges: Option<BridgeParams>,
 }
 
 impl Default for WorldParams {
@@ -92,6 +113,7 @@ impl Default for WorldParams {
             gravity_m_s2: [0.0, 0.0, -9.81],
             neighbour_skin_m: None,
             interaction_range_m: 0.0,
+            bridges: None,
         }
     }
 }
@@ -100,8 +122,11 @@ impl Default for WorldParams {
 #[derive(Clone, Debug)]
 struct PlaneContacts {
     history: Vec<Vector3<f64>>,
+    bridge: Vec<BridgeState>,
     force_n: Vec<Vector3<f64>>,
     torque_n_m: Vec<Vector3<f64>>,
+    lubrication_coefficient: Vec<f64>,
+    lubrication_force_n: Vec<f64>,
 }
 
 /// Velocities at the two instants the scheme uses inside a step.
@@ -111,6 +136,8 @@ struct Scratch {
     omega_half: Vec<Vector3<f64>>,
     vel_pred: Vec<Vector3<f64>>,
     omega_pred: Vec<Vector3<f64>>,
+    /// Each particle's viscous load `Σ c` [N s/m] (implicit lubrication).
+    viscous_load: Vec<f64>,
 }
 
 /// A DEM world. Build it with [`World::new`], advance it with [`World::step`].
@@ -120,7 +147,9 @@ pub struct World {
     pub particles: Particles,
     planes: Vec<Plane>,
     plane_state: Vec<PlaneContacts>,
-    law: DryContact,
+    law: ContactLaw,
+    /// True when the implicit lubrication operator has work to do (bridges with η > 0).
+    implicit_lubrication: bool,
     gravity_m_s2: Vector3<f64>,
     dt_s: f64,
     time_s: f64,
@@ -148,13 +177,15 @@ fn finite(v: &Vector3<f64>) -> bool {
 
 impl World {
     /// Validates the parameters, particles and planes, checks `Δt` against the stability limit, builds the
-    /// neighbour list and computes the initial forces.
+    /// neighbour list and computes the initial forces. Bridges exist only after [`World::wet`].
     pub fn new(
         params: &WorldParams,
         specs: &[ParticleSpec],
         planes: &[Plane],
     ) -> Result<World, EngineError> {
-        let law = params.contact.validate()?;
+        let dry = params.contact.validate()?;
+        let bridge = params.bridges.as_ref().map(|b| b.validate()).transpose()?;
+        let law = ContactLaw { dry, bridge };
         let density = require_positive(
             "density_kg_m3",
             params.density_kg_m3,
@@ -171,12 +202,15 @@ impl World {
             )
             .into());
         }
-        let range = require_non_negative(
+        let mut range = require_non_negative(
             "interaction_range_m",
             params.interaction_range_m,
             "0 for dry contacts",
         )?;
-        if specs.iter().all(|s| s.fixed) {
+        if let Some(b) = &law.bridge {
+            range = range.max(b.rupture_distance_m());
+        }
+        if specs.is_empty() {
             return Err(EngineError::NoParticles);
         }
         for (index, s) in specs.iter().enumerate() {
@@ -220,24 +254,7 @@ impl World {
             None => 0.1 * d_min,
         };
 
-        let mut free_masses: Vec<f64> = (0..particles.len())
-            .filter(|&k| !particles.is_fixed(k))
-            .map(|k| particles.mass_kg[k])
-            .collect();
-        free_masses.sort_by(f64::total_cmp);
-        let has_walls = !planes.is_empty() || free_masses.len() < particles.len();
-        let stability = contact_time_step_limit(
-            &law,
-            free_masses[0],
-            free_masses.get(1).copied().unwrap_or(f64::INFINITY),
-            has_walls,
-        );
-        if dt_s > stability.limit_s {
-            return Err(EngineError::TimeStepTooLarge {
-                dt_s,
-                limit: stability,
-            });
-        }
+        let stability = check_time_step(&law, &particles, !planes.is_empty(), dt_s)?;
 
         let n = particles.len();
         let scratch = Scratch {
@@ -245,20 +262,28 @@ impl World {
             omega_half: particles.omega_rad_s.clone(),
             vel_pred: particles.vel_m_s.clone(),
             omega_pred: particles.omega_rad_s.clone(),
+            viscous_load: vec![0.0; n],
         };
         let plane_state = planes
             .iter()
             .map(|_| PlaneContacts {
                 history: vec![Vector3::zeros(); n],
+                bridge: vec![BridgeState::NONE; n],
                 force_n: vec![Vector3::zeros(); n],
                 torque_n_m: vec![Vector3::zeros(); n],
+                lubrication_coefficient: vec![0.0; n],
+                lubrication_force_n: vec![0.0; n],
             })
             .collect();
+        let implicit_lubrication = law.bridge.is_some_and(|b| {
+            b.scheme == LubricationScheme::Implicit && b.lubrication.viscosity_pa_s > 0.0
+        });
         let mut world = World {
             particles,
             planes: planes.to_vec(),
             plane_state,
             law,
+            implicit_lubrication,
             gravity_m_s2: gravity,
             dt_s,
             time_s: 0.0,
@@ -275,8 +300,50 @@ impl World {
         Ok(world)
     }
 
+    /// Wets the packing: every listed pair whose gap is at most the rupture distance gets a bridge of the
+    /// configured volume (and, with `plane_wet`, every particle that close to a plane). Existing bridges
+    /// are kept. Returns the number of bridges made. Forces are recomputed. Does nothing for dry worlds.
+    pub fn wet(&mut self) -> usize {
+        let Some(bridge) = self.law.bridge else {
+            return 0;
+        };
+        let reach = bridge.rupture_distance_m();
+        let p = &self.particles;
+        let mut made = 0;
+        for pair in &mut self.neighbours.pairs {
+            let (i, j) = (pair.i as usize, pair.j as usize);
+            let (_, _, gap) = PairKinematics::sphere_sphere_gap(
+                &p.pos_m[i],
+                &p.pos_m[j],
+                p.radius_m[i],
+                p.radius_m[j],
+            );
+            if gap <= reach && !pair.history.bridge.exists() {
+                pair.history.bridge = bridge.new_sphere_sphere(p.radius_m[i], p.radius_m[j]);
+                made += 1;
+            }
+        }
+        if bridge.plane_wet {
+            for (plane, st) in self.planes.iter().zip(self.plane_state.iter_mut()) {
+                for k in 0..p.len() {
+                    let gap = (p.pos_m[k] - plane.point_m).dot(&plane.normal) - p.radius_m[k];
+                    if gap <= reach && !st.bridge[k].exists() {
+                        st.bridge[k] = bridge.new_sphere_plane(p.radius_m[k]);
+                        made += 1;
+                    }
+                }
+            }
+        }
+        self.compute_forces(0.0);
+        made
+    }
+
     /// Advances the world by one time step. No I/O, no allocation unless the neighbour list is rebuilt.
     pub fn step(&mut self) {
+        let half = 0.5 * self.dt_s;
+        if self.implicit_lubrication {
+            self.lubricate(half);
+        }
         self.kick_drift();
         if self.neighbours.needs_rebuild(&self.particles.pos_m) {
             self.neighbours
@@ -284,6 +351,9 @@ impl World {
         }
         self.compute_forces(self.dt_s);
         self.kick();
+        if self.implicit_lubrication {
+            self.lubricate(half);
+        }
         self.steps += 1;
         self.time_s = self.steps as f64 * self.dt_s;
     }
@@ -348,18 +418,26 @@ impl World {
         for (plane, state) in self.planes.iter().zip(self.plane_state.iter_mut()) {
             (
                 state.history.par_iter_mut(),
+                state.bridge.par_iter_mut(),
                 state.force_n.par_iter_mut(),
                 state.torque_n_m.par_iter_mut(),
+                state.lubrication_coefficient.par_iter_mut(),
+                state.lubrication_force_n.par_iter_mut(),
             )
                 .into_par_iter()
                 .enumerate()
                 .with_min_len(MIN_PAR_LEN)
-                .for_each(|(k, (hist, f, t))| {
+                .for_each(|(k, (hist, bridge, f, t, coeff, lub_force))| {
                     let gap = (p.pos_m[k] - plane.point_m).dot(&plane.normal) - p.radius_m[k];
-                    if gap >= 0.0 {
+                    if let Some(b) = law.bridge.filter(|b| b.plane_wet) {
+                        b.update_life(bridge, gap, || b.new_sphere_plane(p.radius_m[k]));
+                    }
+                    if gap >= 0.0 && !bridge.exists() {
                         *hist = Vector3::zeros();
                         *f = Vector3::zeros();
                         *t = Vector3::zeros();
+                        *coeff = 0.0;
+                        *lub_force = 0.0;
                         return;
                     }
                     let kin = PairKinematics::sphere_plane(
@@ -368,9 +446,16 @@ impl World {
                         &plane.normal,
                         increment_dt_s,
                     );
-                    let c = law.evaluate(&kin, hist);
-                    *f = c.total_on_i(&kin.normal);
-                    *t = -kin.normal.cross(&c.tangential_n) * kin.arm_i_m;
+                    let out = interaction(&law, &kin, hist, bridge);
+                    *coeff = out.coefficient_n_s_per_m;
+                    if law
+                        .bridge
+                        .is_some_and(|b| b.scheme == LubricationScheme::Explicit)
+                    {
+                        *lub_force = out.lubrication_n;
+                    }
+                    *f = out.force_on_i_n(&kin.normal);
+                    *t = -kin.normal.cross(&out.contact.tangential_n) * kin.arm_i_m;
                 });
         }
 
@@ -438,6 +523,95 @@ impl World {
             .for_each(|(w, wh, t, inv_i)| *w = wh + t * (half * *inv_i));
     }
 
+    /// The implicit lubrication operator `V(τ)` (see the module doc). Uses the normals and coefficients of
+    /// the last force evaluation, which are those of the current positions.
+    fn lubricate(&mut self, tau_s: f64) {
+        let nl = &self.neighbours;
+        let planes = &self.plane_state;
+        let p = &self.particles;
+        // 1. Each particle's viscous load, summed in a fixed order.
+        self.scratch
+            .viscous_load
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(MIN_PAR_LEN)
+            .for_each(|(k, load)| {
+                let mut d = 0.0;
+                for (idx, _) in nl.incident(k) {
+                    d += nl.pairs[idx].lubrication_coefficient_n_s_per_m;
+                }
+                for st in planes {
+                    d += st.lubrication_coefficient[k];
+                }
+                *load = d;
+            });
+        // 2. Pair impulses from the velocities at the start of the operator.
+        let load = &self.scratch.viscous_load;
+        let reduced = |c: f64, i: usize, j: Option<usize>| {
+            let s_i = tau_s * load[i] * p.inv_mass_per_kg[i];
+            let s_j = j.map_or(0.0, |j| tau_s * load[j] * p.inv_mass_per_kg[j]);
+            c / (1.0 + s_i.max(s_j))
+        };
+        self.neighbours
+            .pairs
+            .par_iter_mut()
+            .with_min_len(MIN_PAR_LEN)
+            .for_each(|pair| {
+                let c = pair.lubrication_coefficient_n_s_per_m;
+                if c == 0.0 {
+                    pair.lubrication_force_n = 0.0;
+                    return;
+                }
+                let (i, j) = (pair.i as usize, pair.j as usize);
+                let u = (p.vel_m_s[i] - p.vel_m_s[j]).dot(&pair.normal);
+                pair.lubrication_force_n = -reduced(c, i, Some(j)) * u;
+            });
+        for (plane, st) in self.planes.iter().zip(self.plane_state.iter_mut()) {
+            (
+                st.lubrication_force_n.par_iter_mut(),
+                st.lubrication_coefficient.par_iter(),
+            )
+                .into_par_iter()
+                .enumerate()
+                .with_min_len(MIN_PAR_LEN)
+                .for_each(|(k, (f, c))| {
+                    *f = if *c == 0.0 {
+                        0.0
+                    } else {
+                        -reduced(*c, k, None) * p.vel_m_s[k].dot(&plane.normal)
+                    };
+                });
+        }
+        // 3. Each particle applies its impulses, in a fixed order.
+        let nl = &self.neighbours;
+        let planes_geo = &self.planes;
+        let planes = &self.plane_state;
+        let p = &mut self.particles;
+        (p.vel_m_s.par_iter_mut(), p.inv_mass_per_kg.par_iter())
+            .into_par_iter()
+            .enumerate()
+            .with_min_len(MIN_PAR_LEN)
+            .for_each(|(k, (v, inv_m))| {
+                if *inv_m == 0.0 {
+                    return;
+                }
+                let mut impulse = Vector3::zeros();
+                for (idx, is_j) in nl.incident(k) {
+                    let pr = &nl.pairs[idx];
+                    let j = pr.normal * (pr.lubrication_force_n * tau_s);
+                    if is_j {
+                        impulse -= j;
+                    } else {
+                        impulse += j;
+                    }
+                }
+                for (plane, st) in planes_geo.iter().zip(planes) {
+                    impulse += plane.normal * (st.lubrication_force_n[k] * tau_s);
+                }
+                *v += impulse * *inv_m;
+            });
+    }
+
     /// Simulated time [s] since the world was built.
     pub fn time_s(&self) -> f64 {
         self.time_s
@@ -454,7 +628,7 @@ impl World {
     }
 
     /// The contact law in use.
-    pub fn law(&self) -> &DryContact {
+    pub fn law(&self) -> &ContactLaw {
         &self.law
     }
 
@@ -478,14 +652,22 @@ impl World {
         &self.planes
     }
 
-    /// Force of plane `plane` on particle `k` in the last step [N].
+    /// Force of plane `plane` on particle `k` in the last step [N], lubrication included.
     pub fn plane_force_on_particle_n(&self, plane: usize, k: usize) -> Vector3<f64> {
-        self.plane_state[plane].force_n[k]
+        let st = &self.plane_state[plane];
+        let lub = if self.implicit_lubrication {
+            self.planes[plane].normal * st.lubrication_force_n[k]
+        } else {
+            Vector3::zeros()
+        };
+        st.force_n[k] + lub
     }
 
     /// Total force that the particles exert on plane `plane` [N].
     pub fn force_on_plane_n(&self, plane: usize) -> Vector3<f64> {
-        -self.plane_state[plane].force_n.iter().sum::<Vector3<f64>>()
+        -(0..self.particles.len())
+            .map(|k| self.plane_force_on_particle_n(plane, k))
+            .sum::<Vector3<f64>>()
     }
 
     /// Number of pairs in contact (overlapping) in the last step.
@@ -497,9 +679,36 @@ impl World {
             .count()
     }
 
+    /// Number of liquid bridges between particles.
+    pub fn bridge_count(&self) -> usize {
+        self.neighbours
+            .pairs
+            .iter()
+            .filter(|p| p.has_bridge())
+            .count()
+    }
+
+    /// Number of liquid bridges between particles and planes.
+    pub fn plane_bridge_count(&self) -> usize {
+        self.plane_state
+            .iter()
+            .map(|st| st.bridge.iter().filter(|b| b.exists()).count())
+            .sum()
+    }
+
+    /// The force on particle i of pair `pair` in the last step [N]: contact, cohesion and lubrication.
+    pub fn pair_force_on_i_n(&self, pair: &Pair) -> Vector3<f64> {
+        if self.implicit_lubrication {
+            pair.force_on_i_n + pair.normal * pair.lubrication_force_n
+        } else {
+            pair.force_on_i_n
+        }
+    }
+
     /// Energy stored in the contact springs, pairs and planes [J].
     pub fn elastic_energy_j(&self) -> f64 {
         let p = &self.particles;
+        let dry = &self.law.dry;
         let mut e = 0.0;
         for pair in &self.neighbours.pairs {
             let (i, j) = (pair.i as usize, pair.j as usize);
@@ -509,7 +718,7 @@ impl World {
                 p.radius_m[i],
                 p.radius_m[j],
             );
-            e += self.law.elastic_energy_j(
+            e += dry.elastic_energy_j(
                 &geometry_only(dist, gap),
                 &pair.history.tangential_displacement_m,
             );
@@ -518,18 +727,101 @@ impl World {
             for k in 0..p.len() {
                 let dist = (p.pos_m[k] - plane.point_m).dot(&plane.normal);
                 let gap = dist - p.radius_m[k];
-                e += self
-                    .law
-                    .elastic_energy_j(&geometry_only(dist, gap), &st.history[k]);
+                e += dry.elastic_energy_j(&geometry_only(dist, gap), &st.history[k]);
             }
         }
         e
     }
 
-    /// Kinetic plus elastic energy [J] (gravity's potential not included).
-    pub fn mechanical_energy_j(&self) -> f64 {
-        self.particles.kinetic_energy_j() + self.elastic_energy_j()
+    /// Potential energy of the liquid bridges [J] (zero at rupture; see `CapillaryRichefeu2006`).
+    pub fn capillary_energy_j(&self) -> f64 {
+        let p = &self.particles;
+        let mut e = 0.0;
+        for pair in self.neighbours.pairs.iter().filter(|p| p.has_bridge()) {
+            let (i, j) = (pair.i as usize, pair.j as usize);
+            let (_, _, gap) = PairKinematics::sphere_sphere_gap(
+                &p.pos_m[i],
+                &p.pos_m[j],
+                p.radius_m[i],
+                p.radius_m[j],
+            );
+            e += pair.history.bridge.capillary.potential_energy_j(gap);
+        }
+        for (plane, st) in self.planes.iter().zip(&self.plane_state) {
+            for k in (0..p.len()).filter(|&k| st.bridge[k].exists()) {
+                let gap = (p.pos_m[k] - plane.point_m).dot(&plane.normal) - p.radius_m[k];
+                e += st.bridge[k].capillary.potential_energy_j(gap);
+            }
+        }
+        e
     }
+
+    /// Kinetic plus elastic plus capillary energy [J] (gravity's potential not included).
+    pub fn mechanical_energy_j(&self) -> f64 {
+        self.particles.kinetic_energy_j() + self.elastic_energy_j() + self.capillary_energy_j()
+    }
+}
+
+/// Checks `dt_s` against the contact stability limit and, for explicit lubrication, against the limit of
+/// a single bridge at contact.
+fn check_time_step(
+    law: &ContactLaw,
+    particles: &Particles,
+    has_planes: bool,
+    dt_s: f64,
+) -> Result<ModeLimit, EngineError> {
+    let mut free: Vec<usize> = (0..particles.len())
+        .filter(|&k| !particles.is_kinematic(k))
+        .collect();
+    free.sort_by(|&a, &b| particles.mass_kg[a].total_cmp(&particles.mass_kg[b]));
+    let Some(&lightest) = free.first() else {
+        // Nothing moves under forces: no limit.
+        return Ok(ModeLimit {
+            mode: "none (every particle is kinematic)".into(),
+            stiffness_n_per_m: 0.0,
+            damping_n_s_per_m: 0.0,
+            effective_mass_kg: f64::INFINITY,
+            limit_s: f64::INFINITY,
+        });
+    };
+    let second = free.get(1).copied();
+    let has_walls = has_planes || free.len() < particles.len();
+    let m1 = particles.mass_kg[lightest];
+    let m2 = second.map_or(f64::INFINITY, |k| particles.mass_kg[k]);
+    let stability = contact_time_step_limit(&law.dry, m1, m2, has_walls);
+    if dt_s > stability.limit_s {
+        return Err(EngineError::TimeStepTooLarge {
+            dt_s,
+            limit: stability,
+        });
+    }
+    if let Some(b) = law
+        .bridge
+        .filter(|b| b.scheme == LubricationScheme::Explicit)
+    {
+        let r1 = particles.radius_m[lightest];
+        let (r2, w) = match second {
+            Some(k) => (particles.radius_m[k], 1.0 / m1 + 1.0 / m2),
+            None => (r1, 1.0 / m1),
+        };
+        let c = b.lubrication.prefactor_n_s(r1, r2) / b.lubrication.roughness_m;
+        let load = c * dt_s * w;
+        // One bridge alone diverges beyond c Δt/m* = 1 (physics::stability: the pure-damping limit).
+        if load > 1.0 {
+            return Err(ParamError::new(
+                "lubrication_scheme",
+                "explicit",
+                format!(
+                    "one bridge of the two lightest particles in contact has c Δt/m* = {load:.3} > 1 at \
+                     viscosity {} Pa s and time_step_s = {dt_s:e}, so the explicit update diverges",
+                    b.lubrication.viscosity_pa_s
+                ),
+                "use lubrication_scheme = \"implicit\" (stable for any viscosity) or a smaller time step",
+            )
+            .into());
+        }
+    }
+    Ok(stability)
 }
 
 /// A kinematics record with only the geometry filled in (for energies).
@@ -546,27 +838,96 @@ fn geometry_only(distance_m: f64, gap_m: f64) -> PairKinematics {
     }
 }
 
+/// What one interaction (pair or sphere–plane) exerts on body i.
+struct Interaction {
+    /// Contact force (normal spring–dashpot and tangential).
+    contact: ContactForce,
+    /// Capillary force along the normal [N].
+    cohesion_n: f64,
+    /// Explicit lubrication force along the normal [N] (0 with the implicit scheme).
+    lubrication_n: f64,
+    /// Lubrication coefficient `c(h)` [N s/m].
+    coefficient_n_s_per_m: f64,
+}
+
+impl Interaction {
+    /// Force on body i [N], without the implicit lubrication.
+    fn force_on_i_n(&self, normal: &Vector3<f64>) -> Vector3<f64> {
+        normal * (self.contact.normal_n + self.cohesion_n + self.lubrication_n)
+            + self.contact.tangential_n
+    }
+}
+
+/// Evaluates the contact law and, if there is a bridge, its cohesion and lubrication, for kinematics
+/// `kin`; updates the tangential history.
+#[inline]
+fn interaction(
+    law: &ContactLaw,
+    kin: &PairKinematics,
+    tangential_history: &mut Vector3<f64>,
+    bridge: &BridgeState,
+) -> Interaction {
+    let contact = law.dry.evaluate(kin, tangential_history);
+    let mut out = Interaction {
+        contact,
+        cohesion_n: 0.0,
+        lubrication_n: 0.0,
+        coefficient_n_s_per_m: 0.0,
+    };
+    if let Some(b) = law.bridge.as_ref().filter(|_| bridge.exists()) {
+        out.cohesion_n = bridge.capillary.force_n(kin.gap_m);
+        out.coefficient_n_s_per_m = b.lubrication_coefficient(bridge, kin.gap_m);
+        if b.scheme == LubricationScheme::Explicit {
+            out.lubrication_n = -out.coefficient_n_s_per_m * kin.gap_rate_m_s;
+        }
+    }
+    out
+}
+
 /// Evaluates one listed pair into its record.
 #[inline]
-fn pair_force(law: &DryContact, p: &Particles, s: &Scratch, pair: &mut Pair, increment_dt_s: f64) {
+fn pair_force(law: &ContactLaw, p: &Particles, s: &Scratch, pair: &mut Pair, increment_dt_s: f64) {
     let (i, j) = (pair.i as usize, pair.j as usize);
     let (_, _, gap) =
         PairKinematics::sphere_sphere_gap(&p.pos_m[i], &p.pos_m[j], p.radius_m[i], p.radius_m[j]);
-    if gap >= 0.0 {
+    if let Some(b) = &law.bridge {
+        b.update_life(&mut pair.history.bridge, gap, || {
+            b.new_sphere_sphere(p.radius_m[i], p.radius_m[j])
+        });
+    }
+    let bridge = pair.history.bridge;
+    if gap >= 0.0 && !bridge.exists() {
         pair.history.tangential_displacement_m = Vector3::zeros();
         pair.force_on_i_n = Vector3::zeros();
         pair.torque_on_i_n_m = Vector3::zeros();
         pair.torque_on_j_n_m = Vector3::zeros();
         pair.normal_force_n = 0.0;
+        pair.cohesion_force_n = 0.0;
+        pair.lubrication_force_n = 0.0;
+        pair.lubrication_coefficient_n_s_per_m = 0.0;
         pair.in_contact = false;
         return;
     }
     let kin = PairKinematics::sphere_sphere(&body(p, s, i), &body(p, s, j), increment_dt_s);
-    let c = law.evaluate(&kin, &mut pair.history.tangential_displacement_m);
-    let n_cross_ft = kin.normal.cross(&c.tangential_n);
-    pair.force_on_i_n = c.total_on_i(&kin.normal);
+    let out = interaction(
+        law,
+        &kin,
+        &mut pair.history.tangential_displacement_m,
+        &bridge,
+    );
+    let n_cross_ft = kin.normal.cross(&out.contact.tangential_n);
+    pair.normal = kin.normal;
+    pair.force_on_i_n = out.force_on_i_n(&kin.normal);
     pair.torque_on_i_n_m = -n_cross_ft * kin.arm_i_m;
     pair.torque_on_j_n_m = -n_cross_ft * kin.arm_j_m;
-    pair.normal_force_n = c.normal_n;
-    pair.in_contact = true;
+    pair.normal_force_n = out.contact.normal_n;
+    pair.cohesion_force_n = out.cohesion_n;
+    pair.lubrication_coefficient_n_s_per_m = out.coefficient_n_s_per_m;
+    if law
+        .bridge
+        .is_some_and(|b| b.scheme == LubricationScheme::Explicit)
+    {
+        pair.lubrication_force_n = out.lubrication_n;
+    }
+    pair.in_contact = gap < 0.0;
 }

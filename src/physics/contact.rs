@@ -4,6 +4,7 @@
 
 use nalgebra::Vector3;
 
+use super::bridge::LiquidBridge;
 use super::kinematics::PairKinematics;
 use super::normal_linear_dashpot::LinearSpringDashpot;
 use super::tangential_spring_coulomb::TangentialSpringCoulomb;
@@ -58,4 +59,13 @@ impl DryContact {
         }
         self.normal.elastic_energy_j(kin) + self.tangential.elastic_energy_j(history)
     }
+}
+
+/// The complete law of a pair: the dry contact, plus the liquid bridge when the material is wet.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactLaw {
+    /// Normal and tangential contact.
+    pub dry: DryContact,
+    /// Capillary cohesion and lubrication, `None` for dry particles.
+    pub bridge: Option<LiquidBridge>,
 }

@@ -7,24 +7,34 @@
 //!
 //! - [`normal_linear_dashpot::LinearSpringDashpot`]: the normal contact force,
 //! - [`tangential_spring_coulomb::TangentialSpringCoulomb`]: tangential spring with history, Coulomb cap,
-//! - [`contact::DryContact`]: the composition used for sphere–sphere and sphere–plane contacts.
+//! - [`contact::DryContact`]: the composition used for sphere–sphere and sphere–plane contacts,
+//! - [`capillary_richefeu2006::CapillaryRichefeu2006`]: capillary cohesion of a liquid bridge (eq. A2–A4),
+//! - [`lubrication_lefebvre_jop2013::LubricationLefebvreJop2013`]: its lubrication dashpot (eq. A5),
+//! - [`bridge::LiquidBridge`]: the two, with the rules of a bridge's life; [`contact::ContactLaw`] is
+//!   the dry contact plus the optional bridge.
 //!
 //! Users give physical parameters ([`params::ContactParams`]); [`params::ContactParams::validate`] checks
 //! them once and builds the laws, so nothing is re-derived per pair per step. The time-step limit of the
 //! integration scheme for a linear contact is in [`stability`].
 //!
-//! To add a law (for example the liquid bridge of the next issue): one file with one struct, a field in
-//! the composed law, and a field in the parameter struct.
+//! To add a law: one file with one struct, a field in the composed law, and a field in the parameter
+//! struct.
 
+pub mod bridge;
+pub mod capillary_richefeu2006;
 pub mod contact;
 pub mod kinematics;
+pub mod lubrication_lefebvre_jop2013;
 pub mod normal_linear_dashpot;
 pub mod params;
 pub mod stability;
 pub mod tangential_spring_coulomb;
 
-pub use contact::{ContactForce, DryContact};
+pub use bridge::{BridgeFormation, BridgeState, LiquidBridge, LubricationScheme};
+pub use capillary_richefeu2006::{BridgeConstants, CapillaryRichefeu2006};
+pub use contact::{ContactForce, ContactLaw, DryContact};
 pub use kinematics::{BodyMotion, PairKinematics};
+pub use lubrication_lefebvre_jop2013::LubricationLefebvreJop2013;
 pub use normal_linear_dashpot::LinearSpringDashpot;
-pub use params::{ContactParams, ParamError};
+pub use params::{BridgeParams, ContactParams, ParamError};
 pub use tangential_spring_coulomb::TangentialSpringCoulomb;

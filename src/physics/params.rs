@@ -4,7 +4,10 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::bridge::{BridgeFormation, LiquidBridge, LubricationScheme};
+use super::capillary_richefeu2006::CapillaryRichefeu2006;
 use super::contact::DryContact;
+use super::lubrication_lefebvre_jop2013::LubricationLefebvreJop2013;
 use super::normal_linear_dashpot::LinearSpringDashpot;
 use super::tangential_spring_coulomb::TangentialSpringCoulomb;
 
@@ -130,6 +133,116 @@ impl ContactParams {
     }
 }
 
+/// Liquid-bridge parameters. The paper's choices are the defaults; where it is silent, the default is
+/// PHYSICS.md's and says so.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BridgeParams {
+    /// Liquid–vapour surface tension `γ_s` [N/m]. Sweeps give the cohesive stress `σ_c = γ_s/<d>`; the
+    /// default 37.12 N/m is the paper's Fig. 3 value `σ_c = 46.4 kPa` times `<d> = 0.8 mm`, the number mean
+    /// of the default size distribution on [0.6, 1.2] mm.
+    pub surface_tension_n_per_m: f64,
+    /// Liquid viscosity `η` [Pa s]. Default: 1 Pa s (the paper's Fig. 3).
+    pub viscosity_pa_s: f64,
+    /// Contact angle `θ` [degrees]. Paper: 0 (perfect wetting).
+    pub contact_angle_deg: f64,
+    /// Smallest particle diameter `d_min` [m] that the lengths below are scaled by. Paper: 600 µm.
+    pub d_min_m: f64,
+    /// Rupture distance `δ_max` in units of `d_min`; sets `V_b = (δ_max/(1 + θ/2))³`. The paper gives
+    /// no value; PHYSICS.md: 0.05 (`V_b ≈ 2.7e-14 m³`). Ignored when `bridge_volume_m3` is set.
+    pub rupture_distance_per_d_min: f64,
+    /// Bridge volume `V_b` [m³]; when set, overrides `rupture_distance_per_d_min`.
+    pub bridge_volume_m3: Option<f64>,
+    /// Prefactor `c` of the capillary fall-off length (eq. A4). Paper: 0.9.
+    pub falloff_prefactor: f64,
+    /// Roughness length `δ_0` of the lubrication force in units of `d_min`. Paper: 5e-4.
+    pub roughness_per_d_min: f64,
+    /// When bridges form after wetting. Default (PHYSICS.md): whenever two particles touch.
+    pub formation: BridgeFormation,
+    /// Integration of the lubrication term. Default: implicit (stable over the paper's whole range).
+    pub lubrication_scheme: LubricationScheme,
+    /// Whether particles form bridges with the plane. Default (PHYSICS.md): no, the plane is dry.
+    pub plane_wet: bool,
+}
+
+impl Default for BridgeParams {
+    fn default() -> Self {
+        Self {
+            surface_tension_n_per_m: 46.4e3 * 0.8e-3,
+            viscosity_pa_s: 1.0,
+            contact_angle_deg: 0.0,
+            d_min_m: 600e-6,
+            rupture_distance_per_d_min: 0.05,
+            bridge_volume_m3: None,
+            falloff_prefactor: 0.9,
+            roughness_per_d_min: 5e-4,
+            formation: BridgeFormation::OnContact,
+            lubrication_scheme: LubricationScheme::Implicit,
+            plane_wet: false,
+        }
+    }
+}
+
+impl BridgeParams {
+    /// Checks every value and builds the bridge law.
+    pub fn validate(&self) -> Result<LiquidBridge, ParamError> {
+        let gamma = require_non_negative(
+            "surface_tension_n_per_m",
+            self.surface_tension_n_per_m,
+            "give γ_s = σ_c <d>, e.g. 37.12 N/m for σ_c = 46.4 kPa and <d> = 0.8 mm",
+        )?;
+        let eta = require_non_negative(
+            "viscosity_pa_s",
+            self.viscosity_pa_s,
+            "the paper spans 1e-3 to 3 Pa s; 0 turns lubrication off",
+        )?;
+        let theta_deg = self.contact_angle_deg;
+        if !(theta_deg.is_finite() && (0.0..90.0).contains(&theta_deg)) {
+            return Err(ParamError::new(
+                "contact_angle_deg",
+                theta_deg,
+                "must be in [0, 90) degrees",
+                "the paper uses 0 (perfect wetting)",
+            ));
+        }
+        let theta = theta_deg.to_radians();
+        let d_min = require_positive("d_min_m", self.d_min_m, "the paper uses 600e-6 m")?;
+        let volume = match self.bridge_volume_m3 {
+            Some(v) => require_positive(
+                "bridge_volume_m3",
+                v,
+                "omit it to set the volume through rupture_distance_per_d_min",
+            )?,
+            None => {
+                let ratio = require_positive(
+                    "rupture_distance_per_d_min",
+                    self.rupture_distance_per_d_min,
+                    "PHYSICS.md uses 0.05",
+                )?;
+                (ratio * d_min / (1.0 + 0.5 * theta)).powi(3)
+            }
+        };
+        let c = require_positive(
+            "falloff_prefactor",
+            self.falloff_prefactor,
+            "the paper uses 0.9",
+        )?;
+        let roughness = require_positive(
+            "roughness_per_d_min",
+            self.roughness_per_d_min,
+            "the paper uses 5e-4",
+        )?;
+        Ok(LiquidBridge {
+            capillary: CapillaryRichefeu2006::new(gamma, theta, c),
+            lubrication: LubricationLefebvreJop2013::new(eta, roughness * d_min),
+            volume_m3: volume,
+            formation: self.formation,
+            scheme: self.lubrication_scheme,
+            plane_wet: self.plane_wet,
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -161,5 +274,28 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(p.validate().unwrap_err().name, "normal_stiffness_n_per_m");
+    }
+}
+
+#[cfg(test)]
+mod bridge_tests {
+    use super::*;
+
+    #[test]
+    fn default_volume_gives_the_rupture_distance_of_physics_md() {
+        let b = BridgeParams::default().validate().unwrap();
+        assert!((b.volume_m3 - 2.7e-14).abs() < 1e-20);
+        assert!((b.rupture_distance_m() - 3e-5).abs() < 1e-15);
+        assert!((b.lubrication.roughness_m - 3e-7).abs() < 1e-20);
+    }
+
+    #[test]
+    fn negative_viscosity_is_refused_by_name() {
+        let p = BridgeParams {
+            viscosity_pa_s: -1.0,
+            ..Default::default()
+        };
+        let msg = p.validate().unwrap_err().to_string();
+        assert!(msg.contains("viscosity_pa_s = -1"), "{msg}");
     }
 }
