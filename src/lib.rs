@@ -6,11 +6,13 @@
 //! - [`physics`]: contact laws, one small struct per law, no I/O.
 //! - [`engine`]: particle columns, neighbour list, planes, the deterministic parallel time step; no I/O.
 //! - [`validate`]: verification cases against closed-form answers (`agglo validate`); pure functions.
+//! - [`measure`]: measurements on a state (the stress of eq. 1–2); pure functions.
 //! - [`io`]: reading and writing files (the agglomerate CSV).
 //!
 //! See `ARCHITECTURE.md` for how the pieces fit.
 
 pub mod engine;
 pub mod io;
+pub mod measure;
 pub mod physics;
 pub mod validate;

@@ -70,19 +70,20 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(n) = cli.threads {
         if n == 0 {
             return Err(UsageError("--threads 0: give at least 1 thread".into()).into());
         }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-            .context("setting up the thread pool")?;
+        pool = pool.num_threads(n);
     }
-    match cli.command {
+    let pool = pool.build().context("setting up the thread pool")?;
+    // The command runs on a worker of the pool, so the engine's parallel loops start without the cost of
+    // handing each one over from a foreign thread.
+    pool.install(|| match cli.command {
         Command::Validate { json, only, list } => validate(json, &only, list),
         Command::CsvInfo { file } => csv_info(&file),
-    }
+    })
 }
 
 fn validate(json: bool, only: &[String], list: bool) -> anyhow::Result<ExitCode> {
@@ -153,6 +154,9 @@ fn print_table(results: &[CaseResult]) {
             }
             Tolerance::Absolute => {
                 format!("dev {:.2e} abs, tol {:.0e}", r.deviation(), r.tolerance)
+            }
+            Tolerance::AtLeast => {
+                format!("shortfall {:.2e}, tol {:.0e}", r.deviation(), r.tolerance)
             }
         };
         println!(

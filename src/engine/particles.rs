@@ -135,6 +135,14 @@ impl Particles {
             .sum()
     }
 
+    /// Translational kinetic energy of the free (non-kinematic) particles [J].
+    pub fn translational_kinetic_energy_j(&self) -> f64 {
+        (0..self.len())
+            .filter(|&i| !self.is_kinematic(i))
+            .map(|i| 0.5 * self.mass_kg[i] * self.vel_m_s[i].norm_squared())
+            .sum()
+    }
+
     /// Total linear momentum of the free (non-kinematic) particles [kg m/s].
     pub fn momentum_kg_m_s(&self) -> Vector3<f64> {
         (0..self.len())

@@ -1,17 +1,19 @@
 //! The world: particles, planes, contact law, neighbour list, and the time step.
 //!
 //! # The scheme
-//! Velocity Verlet with fixed `Δt`, made second order for velocity-dependent forces (dashpots) by evaluating
-//! them at the predicted end-of-step velocity:
+//! Velocity Verlet with fixed `Δt`, made second order for the normal dashpot by evaluating it at the
+//! predicted end-of-step velocity:
 //!
 //! ```text
 //! v_{n+½} = v_n + Δt/2 a_n            x_{n+1} = x_n + Δt v_{n+½}
 //! v*      = v_n + Δt a_n              (predicted v_{n+1}, error O(Δt²))
-//! a_{n+1} = a(x_{n+1}, v*, δ_t += v_t(v_{n+½}) Δt)
+//! a_{n+1} = a(x_{n+1}, v*, δ_t += v_t(v_{n+½}) Δt; tangential dashpot at v_{n+½})
 //! v_{n+1} = v_{n+½} + Δt/2 a_{n+1}
 //! ```
 //! and the same for angular velocities. Plain velocity Verlet evaluates dashpots at `v_{n+½}`, an O(Δt)
 //! error that makes damped motion first order; `agglo validate` measures the order of this one. The
+//! tangential dashpot keeps `v_{n+½}`: its rates add up over a particle's contacts on its rotation, and
+//! `v_{n+½}` doubles the damping rate the step can take (`physics::stability`). The
 //! stability limit of the scheme for one contact is computed in `physics::stability`; [`World::new`]
 //! refuses a larger `Δt`.
 //!

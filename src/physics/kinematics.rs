@@ -6,9 +6,14 @@
 //! negative in overlap. Velocities come in two flavours, because the integrator is second order for
 //! velocity-dependent forces (see `engine::world`):
 //!
-//! - the *predicted end-of-step* velocities feed the dashpots (`gap_rate_m_s`, `tangential_velocity_m_s`),
+//! - the *predicted end-of-step* velocities feed the normal dashpot (`gap_rate_m_s`): second order for
+//!   damped normal motion,
 //! - the *mid-step* velocities give the displacement increment over the step (`tangential_increment_m`),
-//!   which is exactly the relative displacement of the contact points between the two position updates.
+//!   which is exactly the relative displacement of the contact points between the two position updates,
+//!   and feed the tangential dashpot (`tangential_velocity_m_s`). A particle with many contacts sums their
+//!   tangential dashpots on its rotation (twelve 0.6 mm contacts at the paper's γ_t give a damping rate of
+//!   about 1/Δt); evaluated at the mid-step velocity this stays stable up to twice the rate that the
+//!   predicted velocity allows (see `physics::stability`).
 //!
 //! The contact point sits at `arm_i_m = R_i − δ/2` from centre i and `arm_j_m = R_j − δ/2` from centre j
 //! (δ the overlap, `arm_i + arm_j` = centre distance), so pair forces conserve angular momentum. For a wall,
@@ -45,7 +50,7 @@ pub struct PairKinematics {
     pub gap_m: f64,
     /// `dh/dt` [m/s] at the predicted end-of-step velocities; positive when the bodies separate.
     pub gap_rate_m_s: f64,
-    /// Tangential velocity of i relative to j at the contact point [m/s] (end-of-step prediction).
+    /// Tangential velocity of i relative to j at the contact point [m/s] (mid-step).
     pub tangential_velocity_m_s: Vector3<f64>,
     /// Tangential displacement of i relative to j at the contact point over this step [m].
     pub tangential_increment_m: Vector3<f64>,
@@ -121,7 +126,7 @@ impl PairKinematics {
             distance_m: dist,
             gap_m: gap,
             gap_rate_m_s: v_end.dot(&n),
-            tangential_velocity_m_s: tangential_part(v_end, &n),
+            tangential_velocity_m_s: tangential_part(v_mid, &n),
             tangential_increment_m: tangential_part(v_mid, &n) * dt_s,
             arm_i_m: arm_i,
             arm_j_m: arm_j,
@@ -158,7 +163,7 @@ impl PairKinematics {
             distance_m: dist,
             gap_m: gap,
             gap_rate_m_s: v_end.dot(normal),
-            tangential_velocity_m_s: tangential_part(v_end, normal),
+            tangential_velocity_m_s: tangential_part(v_mid, normal),
             tangential_increment_m: tangential_part(v_mid, normal) * dt_s,
             arm_i_m: arm_i,
             arm_j_m: 0.0,

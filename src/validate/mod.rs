@@ -6,14 +6,17 @@
 
 use serde::Serialize;
 
+pub mod capillary;
 pub mod collision;
 pub mod convergence;
 pub mod determinism;
 pub mod energy;
 pub mod free_fall;
 pub mod friction;
+pub mod lubrication;
 pub mod scenes;
 pub mod stability;
+pub mod wet;
 
 /// How a tolerance is read.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -23,6 +26,8 @@ pub enum Tolerance {
     Relative,
     /// `|measured − expected| ≤ tolerance`.
     Absolute,
+    /// `measured ≥ expected − tolerance` (a lower bound, e.g. an order of convergence).
+    AtLeast,
 }
 
 /// One measured number against its closed form.
@@ -57,10 +62,13 @@ impl CaseResult {
         tolerance: f64,
         tolerance_kind: Tolerance,
     ) -> Self {
-        let dev = (measured - expected).abs();
+        let dev = match tolerance_kind {
+            Tolerance::AtLeast => (expected - measured).max(0.0),
+            _ => (measured - expected).abs(),
+        };
         let allowed = match tolerance_kind {
             Tolerance::Relative => tolerance * expected.abs(),
-            Tolerance::Absolute => tolerance,
+            Tolerance::Absolute | Tolerance::AtLeast => tolerance,
         };
         CaseResult {
             name: name.into(),
@@ -79,6 +87,7 @@ impl CaseResult {
         let dev = (self.measured - self.expected).abs();
         match self.tolerance_kind {
             Tolerance::Relative if self.expected != 0.0 => dev / self.expected.abs(),
+            Tolerance::AtLeast => (self.expected - self.measured).max(0.0),
             _ => dev,
         }
     }
@@ -126,6 +135,21 @@ pub const CASES: &[Case] = &[
         name: "stability",
         summary: "the time-step limit of the scheme, found by running the engine",
         run: stability::run,
+    },
+    Case {
+        name: "capillary",
+        summary: "capillary force against gap (eq. A2–A4), rupture at δ_max, re-formation on contact",
+        run: capillary::run,
+    },
+    Case {
+        name: "lubrication",
+        summary: "approach under lubrication (eq. A5) vs its exact integral; implicit vs explicit",
+        run: lubrication::run,
+    },
+    Case {
+        name: "wet",
+        summary: "stability at η = 3 Pa s, the virial check, the corners of the paper's parameter box",
+        run: wet::run,
     },
     Case {
         name: "determinism",

@@ -5,7 +5,8 @@ use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::engine::{ParticleSpec, Plane};
+use crate::engine::{ParticleSpec, Plane, WorldParams};
+use crate::physics::BridgeParams;
 
 /// The paper's smallest diameter [m].
 pub const D_MIN_M: f64 = 600e-6;
@@ -69,4 +70,63 @@ pub fn box_walls(side_m: f64) -> Vec<Plane> {
         walls.push(Plane::new(n * side_m, -n));
     }
     walls
+}
+
+/// World parameters for wet particles with surface tension `surface_tension_n_per_m` and viscosity
+/// `viscosity_pa_s`, other bridge parameters at their defaults, no gravity.
+pub fn wet_params(surface_tension_n_per_m: f64, viscosity_pa_s: f64) -> WorldParams {
+    WorldParams {
+        gravity_m_s2: [0.0; 3],
+        bridges: Some(BridgeParams {
+            surface_tension_n_per_m,
+            viscosity_pa_s,
+            ..BridgeParams::default()
+        }),
+        ..WorldParams::default()
+    }
+}
+
+/// A ball of `n` spheres cut from a face-centred cubic lattice with nearest-neighbour distance
+/// `neighbour_distance_m`, diameters uniform in `d0 (1 ± spread)`, the `n` lattice sites closest to the
+/// centre. FCC is mechanically stable, and with a neighbour distance close to the diameters every
+/// particle has twelve bridged neighbours after wetting: the heaviest viscous load a particle can carry.
+pub fn fcc_ball(
+    n: usize,
+    d0_m: f64,
+    spread: f64,
+    neighbour_distance_m: f64,
+    seed: u64,
+) -> Vec<ParticleSpec> {
+    let a = neighbour_distance_m * std::f64::consts::SQRT_2;
+    let radius = (3.0 * n as f64 * a.powi(3) / (16.0 * std::f64::consts::PI)).cbrt() + 2.0 * a;
+    let m = (radius / a).ceil() as i64;
+    let basis = [
+        Vector3::new(0.0, 0.0, 0.0),
+        Vector3::new(0.5, 0.5, 0.0),
+        Vector3::new(0.5, 0.0, 0.5),
+        Vector3::new(0.0, 0.5, 0.5),
+    ];
+    // Centre off the lattice's symmetry points, so the cut is irregular.
+    let centre = Vector3::new(0.13, 0.29, 0.41) * a;
+    let mut sites = Vec::new();
+    for i in -m..=m {
+        for j in -m..=m {
+            for k in -m..=m {
+                for b in &basis {
+                    let p = (Vector3::new(i as f64, j as f64, k as f64) + b) * a - centre;
+                    sites.push(p);
+                }
+            }
+        }
+    }
+    sites.sort_by(|p, q| p.norm_squared().total_cmp(&q.norm_squared()));
+    sites.truncate(n);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    sites
+        .into_iter()
+        .map(|p| {
+            let d = d0_m * (1.0 + spread * rng.random_range(-1.0..1.0));
+            ParticleSpec::at_rest(p, d)
+        })
+        .collect()
 }

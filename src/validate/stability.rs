@@ -11,7 +11,7 @@ use super::scenes::sphere_mass_kg;
 use super::{CaseResult, Tolerance};
 use crate::engine::{ParticleSpec, Plane, World, WorldParams};
 use crate::physics::ContactParams;
-use crate::physics::stability::critical_time_step_s;
+use crate::physics::stability::{DashpotVelocity, critical_time_step_s};
 
 const STEPS: u64 = 4000;
 
@@ -57,6 +57,7 @@ pub fn predicted_limit_s() -> f64 {
         2.0 * c.normal_stiffness_n_per_m,
         2.0 * c.normal_damping_n_s_per_m,
         sphere_mass_kg(DIAMETER_M),
+        DashpotVelocity::Predicted,
     )
 }
 

@@ -1,0 +1,6 @@
+//! Measurements on a world's state: pure functions of a borrowed `World`, no I/O. Stage drivers call
+//! them on a trigger and hand the results to sinks.
+
+pub mod stress;
+
+pub use stress::{StressParams, StressSample, TensileSet, VolumeDefinition, convex_hull_volume_m3};
