@@ -109,8 +109,8 @@ fn undamped_frictionless_gas_conserves_energy() {
         "the gas must collide: {}",
         e.contacts_seen
     );
-    assert!(e.max_error < 1e-3, "max energy error {:e}", e.max_error);
-    assert!(e.final_error < 1e-3, "energy drift {:e}", e.final_error);
+    assert!(e.max_error < 1e-4, "max energy error {:e}", e.max_error);
+    assert!(e.final_error < 1e-4, "energy drift {:e}", e.final_error);
 }
 
 #[test]

@@ -18,7 +18,7 @@ use crate::physics::ContactParams;
 /// Steps of the energy case.
 pub const ENERGY_STEPS: u64 = 50_000;
 /// Largest relative energy error accepted at any time (velocity Verlet's bounded error at ω Δt ≈ 0.05).
-pub const ENERGY_TOLERANCE: f64 = 1e-3;
+pub const ENERGY_TOLERANCE: f64 = 1e-4;
 
 /// Measured energy behaviour of the conservative gas.
 #[derive(Clone, Copy, Debug)]
