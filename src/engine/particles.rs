@@ -135,6 +135,13 @@ impl Particles {
             .sum()
     }
 
+    /// Centre distance and surface gap `h = |x_i − x_j| − (R_i + R_j)` [m] of particles `i` and `j`.
+    #[inline]
+    pub fn pair_gap_m(&self, i: usize, j: usize) -> (f64, f64) {
+        let dist = (self.pos_m[i] - self.pos_m[j]).norm();
+        (dist, dist - (self.radius_m[i] + self.radius_m[j]))
+    }
+
     /// Translational kinetic energy of the free (non-kinematic) particles [J].
     pub fn translational_kinetic_energy_j(&self) -> f64 {
         (0..self.len())

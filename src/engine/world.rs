@@ -74,6 +74,12 @@ impl Plane {
         }
     }
 
+    /// Surface gap [m] of a sphere of radius `radius_m` centred at `pos_m` (negative in overlap).
+    #[inline]
+    pub fn gap_m(&self, pos_m: &Vector3<f64>, radius_m: f64) -> f64 {
+        (pos_m - self.point_m).dot(&self.normal) - radius_m
+    }
+
     /// A plane through `point_m` with normal `normal` (normalised here).
     pub fn new(point_m: Vector3<f64>, normal: Vector3<f64>) -> Self {
         Plane {
@@ -314,12 +320,7 @@ impl World {
         let mut made = 0;
         for pair in &mut self.neighbours.pairs {
             let (i, j) = (pair.i as usize, pair.j as usize);
-            let (_, _, gap) = PairKinematics::sphere_sphere_gap(
-                &p.pos_m[i],
-                &p.pos_m[j],
-                p.radius_m[i],
-                p.radius_m[j],
-            );
+            let (_, gap) = p.pair_gap_m(i, j);
             if gap <= reach && !pair.history.bridge.exists() {
                 pair.history.bridge = bridge.new_sphere_sphere(p.radius_m[i], p.radius_m[j]);
                 made += 1;
@@ -328,7 +329,7 @@ impl World {
         if bridge.plane_wet {
             for (plane, st) in self.planes.iter().zip(self.plane_state.iter_mut()) {
                 for k in 0..p.len() {
-                    let gap = (p.pos_m[k] - plane.point_m).dot(&plane.normal) - p.radius_m[k];
+                    let gap = plane.gap_m(&p.pos_m[k], p.radius_m[k]);
                     if gap <= reach && !st.bridge[k].exists() {
                         st.bridge[k] = bridge.new_sphere_plane(p.radius_m[k]);
                         made += 1;
@@ -430,7 +431,7 @@ impl World {
                 .enumerate()
                 .with_min_len(MIN_PAR_LEN)
                 .for_each(|(k, (hist, bridge, f, t, coeff, lub_force))| {
-                    let gap = (p.pos_m[k] - plane.point_m).dot(&plane.normal) - p.radius_m[k];
+                    let gap = plane.gap_m(&p.pos_m[k], p.radius_m[k]);
                     if let Some(b) = law.bridge.filter(|b| b.plane_wet) {
                         b.update_life(bridge, gap, || b.new_sphere_plane(p.radius_m[k]));
                     }
@@ -714,12 +715,7 @@ impl World {
         let mut e = 0.0;
         for pair in &self.neighbours.pairs {
             let (i, j) = (pair.i as usize, pair.j as usize);
-            let (_, dist, gap) = PairKinematics::sphere_sphere_gap(
-                &p.pos_m[i],
-                &p.pos_m[j],
-                p.radius_m[i],
-                p.radius_m[j],
-            );
+            let (dist, gap) = p.pair_gap_m(i, j);
             e += dry.elastic_energy_j(
                 &geometry_only(dist, gap),
                 &pair.history.tangential_displacement_m,
@@ -741,17 +737,12 @@ impl World {
         let mut e = 0.0;
         for pair in self.neighbours.pairs.iter().filter(|p| p.has_bridge()) {
             let (i, j) = (pair.i as usize, pair.j as usize);
-            let (_, _, gap) = PairKinematics::sphere_sphere_gap(
-                &p.pos_m[i],
-                &p.pos_m[j],
-                p.radius_m[i],
-                p.radius_m[j],
-            );
+            let (_, gap) = p.pair_gap_m(i, j);
             e += pair.history.bridge.capillary.potential_energy_j(gap);
         }
         for (plane, st) in self.planes.iter().zip(&self.plane_state) {
             for k in (0..p.len()).filter(|&k| st.bridge[k].exists()) {
-                let gap = (p.pos_m[k] - plane.point_m).dot(&plane.normal) - p.radius_m[k];
+                let gap = plane.gap_m(&p.pos_m[k], p.radius_m[k]);
                 e += st.bridge[k].capillary.potential_energy_j(gap);
             }
         }
@@ -890,8 +881,7 @@ fn interaction(
 #[inline]
 fn pair_force(law: &ContactLaw, p: &Particles, s: &Scratch, pair: &mut Pair, increment_dt_s: f64) {
     let (i, j) = (pair.i as usize, pair.j as usize);
-    let (_, _, gap) =
-        PairKinematics::sphere_sphere_gap(&p.pos_m[i], &p.pos_m[j], p.radius_m[i], p.radius_m[j]);
+    let (_, gap) = p.pair_gap_m(i, j);
     if let Some(b) = &law.bridge {
         b.update_life(&mut pair.history.bridge, gap, || {
             b.new_sphere_sphere(p.radius_m[i], p.radius_m[j])
