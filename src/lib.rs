@@ -8,6 +8,7 @@
 //! - [`validate`]: verification cases against closed-form answers (`agglo validate`); pure functions.
 //! - [`measure`]: measurements on a state (the stress of eq. 1–2); pure functions.
 //! - [`io`]: reading and writing files (the agglomerate CSV).
+//! - [`store`]: the content-addressed artefact store that stages talk through.
 //!
 //! See `ARCHITECTURE.md` for how the pieces fit.
 
@@ -15,4 +16,5 @@ pub mod engine;
 pub mod io;
 pub mod measure;
 pub mod physics;
+pub mod store;
 pub mod validate;

@@ -1,0 +1,603 @@
+//! The content-addressed artefact store: the only channel between stages (CONVENTIONS.md 2 and 11).
+//!
+//! Layout under the store's root:
+//!
+//! ```text
+//! objects/<stage>/<key>/manifest.json   what went into the key, the outputs' sizes and hashes, timings
+//! objects/<stage>/<key>/<outputs>       the stage's files
+//! tmp/<stage>-<key>-<pid>-<ns>/         a build in progress (never valid)
+//! locks/<stage>-<key>.lock              one lock file per key (advisory, `File::lock`)
+//! ```
+//!
+//! Invariants:
+//! - A key is the blake3 hash of the canonical JSON of [`KeyInputs`]: the stage name and version, the
+//!   numerics version, the canonical parameters after defaults, and the keys of the inputs. Nothing else
+//!   (no path, time, thread count or host).
+//! - A folder under `objects/` is complete: it is built under `tmp/`, its manifest written last, everything
+//!   synced, then renamed into place in one step. A crash leaves at most a folder under `tmp/`, which the next
+//!   build of the same key or `gc` removes.
+//! - A key is built by one process at a time: the builder holds the key's lock, and re-checks the store
+//!   after taking it, so two runs on one store compute each key once.
+//! - Loading an artefact checks every file against the manifest's hashes: a truncated or tampered file is
+//!   an error that names it, never silently used.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fs::{self, File};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Bumped by hand when a change to the engine changes results (the integrator, a law): every key changes.
+pub const NUMERICS_VERSION: u32 = 1;
+
+/// The name of the manifest file in every artefact folder.
+pub const MANIFEST: &str = "manifest.json";
+
+/// Errors of the store. Each names the path involved.
+#[derive(Debug, Error)]
+pub enum StoreError {
+    /// A file-system operation failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// An artefact is damaged: a missing or altered file, or a manifest that does not match its key.
+    #[error(
+        "corrupt artefact {path}: {reason} (run `agglo verify`; delete the folder to recompute it)"
+    )]
+    Corrupt {
+        /// The artefact folder or file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The stage's computation failed; nothing was committed.
+    #[error("building {stage} {key}")]
+    Build {
+        /// Stage name.
+        stage: String,
+        /// The key being built.
+        key: String,
+        /// The cause.
+        #[source]
+        source: anyhow::Error,
+    },
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {
+    move |source| StoreError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+/// Everything that goes into a stage key, and nothing else.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KeyInputs {
+    /// Stage name (`pack`, `wet`, ...).
+    pub stage: String,
+    /// Version of the stage's code; bumped when its output changes.
+    pub stage_version: u32,
+    /// [`NUMERICS_VERSION`] at the time.
+    pub numerics_version: u32,
+    /// The canonical parameters, after defaults.
+    pub params: serde_json::Value,
+    /// Upstream artefacts by role (`"packing"` → key).
+    pub inputs: BTreeMap<String, String>,
+}
+
+impl KeyInputs {
+    /// The key: blake3 of the canonical JSON (object keys sorted, shortest round-trip floats).
+    pub fn key(&self) -> String {
+        // serde_json's Value keeps object keys in a BTreeMap: sorted, so the text is canonical.
+        let value = serde_json::to_value(self).expect("key inputs serialise");
+        let text = serde_json::to_string(&value).expect("a JSON value serialises");
+        blake3::hash(text.as_bytes()).to_hex().to_string()
+    }
+}
+
+/// Size and hash of one output file.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileRecord {
+    /// Size [bytes].
+    pub bytes: u64,
+    /// blake3 of the content, hex.
+    pub blake3: String,
+}
+
+/// The manifest beside every artefact.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// The key (= the folder name).
+    pub key: String,
+    /// What went into the key.
+    pub key_inputs: KeyInputs,
+    /// agglo version that computed it.
+    pub software_version: String,
+    /// When it was committed [s since the Unix epoch].
+    pub created_unix_s: u64,
+    /// How long the computation took [s].
+    pub elapsed_s: f64,
+    /// Threads used (not part of the key: results do not depend on it).
+    pub threads: usize,
+    /// Output files by name.
+    pub files: BTreeMap<String, FileRecord>,
+    /// Stage-specific summary (for example packing fraction and coordination number).
+    pub summary: serde_json::Value,
+}
+
+/// A committed artefact: its folder and manifest.
+#[derive(Clone, Debug)]
+pub struct Artefact {
+    /// The folder.
+    pub dir: PathBuf,
+    /// Its manifest.
+    pub manifest: Manifest,
+}
+
+impl Artefact {
+    /// The path of output file `name`.
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+}
+
+/// One problem found by [`Store::verify`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Problem {
+    /// The artefact folder or file.
+    pub path: PathBuf,
+    /// What is wrong.
+    pub reason: String,
+}
+
+/// What [`Store::gc`] removed.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct GcReport {
+    /// Artefacts removed, as `stage/key`.
+    pub removed: Vec<String>,
+    /// Abandoned build folders removed.
+    pub removed_tmp: usize,
+    /// Bytes freed.
+    pub bytes: u64,
+}
+
+/// Held while a key is being built; released on drop.
+struct KeyLock {
+    _file: File,
+}
+
+/// The store.
+#[derive(Clone, Debug)]
+pub struct Store {
+    root: PathBuf,
+}
+
+fn hash_file(path: &Path) -> Result<FileRecord, StoreError> {
+    let mut hasher = blake3::Hasher::new();
+    let mut f = File::open(path).map_err(io(path))?;
+    let bytes = std::io::copy(&mut f, &mut hasher).map_err(io(path))?;
+    Ok(FileRecord {
+        bytes,
+        blake3: hasher.finalize().to_hex().to_string(),
+    })
+}
+
+fn is_key(name: &str) -> bool {
+    name.len() == 64 && name.bytes().all(|b| b.is_ascii_hexdigit())
+}
+
+fn dir_size(path: &Path) -> u64 {
+    let Ok(entries) = fs::read_dir(path) else {
+        return 0;
+    };
+    entries
+        .flatten()
+        .map(|e| {
+            let p = e.path();
+            if p.is_dir() {
+                dir_size(&p)
+            } else {
+                e.metadata().map_or(0, |m| m.len())
+            }
+        })
+        .sum()
+}
+
+impl Store {
+    /// Opens (and creates if needed) the store at `root`.
+    pub fn open(root: impl Into<PathBuf>) -> Result<Store, StoreError> {
+        let root = root.into();
+        for sub in ["objects", "tmp", "locks"] {
+            let p = root.join(sub);
+            fs::create_dir_all(&p).map_err(io(&p))?;
+        }
+        Ok(Store { root })
+    }
+
+    /// The store's root folder.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// The folder of artefact `stage`/`key` (whether or not it exists).
+    pub fn artefact_dir(&self, stage: &str, key: &str) -> PathBuf {
+        self.root.join("objects").join(stage).join(key)
+    }
+
+    /// True if `stage`/`key` is committed (the manifest is there; contents not checked).
+    pub fn contains(&self, stage: &str, key: &str) -> bool {
+        self.artefact_dir(stage, key).join(MANIFEST).is_file()
+    }
+
+    /// Loads artefact `stage`/`key`, checking its manifest and every file's size and hash. `Ok(None)` if
+    /// it is not in the store.
+    pub fn load(&self, stage: &str, key: &str) -> Result<Option<Artefact>, StoreError> {
+        let dir = self.artefact_dir(stage, key);
+        if !dir.join(MANIFEST).is_file() {
+            return Ok(None);
+        }
+        let problems = check_artefact(&dir, stage, key);
+        if let Some(p) = problems.into_iter().next() {
+            return Err(StoreError::Corrupt {
+                path: p.path,
+                reason: p.reason,
+            });
+        }
+        let manifest = read_manifest(&dir)?;
+        Ok(Some(Artefact { dir, manifest }))
+    }
+
+    fn lock(&self, stage: &str, key: &str) -> Result<KeyLock, StoreError> {
+        let path = self.root.join("locks").join(format!("{stage}-{key}.lock"));
+        let file = File::create(&path).map_err(io(&path))?;
+        file.lock().map_err(io(&path))?;
+        Ok(KeyLock { _file: file })
+    }
+
+    /// Returns the artefact for `inputs`, building it with `build` if the store does not have it. `build`
+    /// writes the stage's files into the folder it is given and returns the summary for the manifest; it
+    /// runs at most once per key across all processes sharing the store. The `bool` is true if this call
+    /// built it.
+    pub fn get_or_build(
+        &self,
+        inputs: &KeyInputs,
+        threads: usize,
+        build: impl FnOnce(&Path) -> anyhow::Result<serde_json::Value>,
+    ) -> Result<(Artefact, bool), StoreError> {
+        let stage = inputs.stage.as_str();
+        let key = inputs.key();
+        if let Some(a) = self.load(stage, &key)? {
+            return Ok((a, false));
+        }
+        let _lock = self.lock(stage, &key)?;
+        // Someone may have built it while we waited for the lock.
+        if let Some(a) = self.load(stage, &key)? {
+            return Ok((a, false));
+        }
+        self.remove_abandoned_builds(stage, &key)?;
+        let nanos = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos());
+        let tmp = self
+            .root
+            .join("tmp")
+            .join(format!("{stage}-{key}-{}-{nanos}", std::process::id()));
+        fs::create_dir_all(&tmp).map_err(io(&tmp))?;
+        let start = Instant::now();
+        let summary = match build(&tmp) {
+            Ok(s) => s,
+            Err(source) => {
+                let _ = fs::remove_dir_all(&tmp);
+                return Err(StoreError::Build {
+                    stage: stage.to_owned(),
+                    key,
+                    source,
+                });
+            }
+        };
+        let elapsed_s = start.elapsed().as_secs_f64();
+        let mut files = BTreeMap::new();
+        for entry in fs::read_dir(&tmp).map_err(io(&tmp))? {
+            let entry = entry.map_err(io(&tmp))?;
+            let path = entry.path();
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if !path.is_file() || name == MANIFEST {
+                continue;
+            }
+            File::open(&path)
+                .and_then(|f| f.sync_all())
+                .map_err(io(&path))?;
+            files.insert(name, hash_file(&path)?);
+        }
+        let manifest = Manifest {
+            key: key.clone(),
+            key_inputs: inputs.clone(),
+            software_version: env!("CARGO_PKG_VERSION").to_owned(),
+            created_unix_s: SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs()),
+            elapsed_s,
+            threads,
+            files,
+            summary,
+        };
+        let mpath = tmp.join(MANIFEST);
+        let mut f = File::create(&mpath).map_err(io(&mpath))?;
+        let text = serde_json::to_string_pretty(&manifest).expect("a manifest serialises");
+        f.write_all(text.as_bytes()).map_err(io(&mpath))?;
+        f.sync_all().map_err(io(&mpath))?;
+        drop(f);
+        File::open(&tmp)
+            .and_then(|d| d.sync_all())
+            .map_err(io(&tmp))?;
+        let dest = self.artefact_dir(stage, &key);
+        let parent = dest.parent().expect("artefact folders have a parent");
+        fs::create_dir_all(parent).map_err(io(parent))?;
+        fs::rename(&tmp, &dest).map_err(io(&dest))?;
+        File::open(parent)
+            .and_then(|d| d.sync_all())
+            .map_err(io(parent))?;
+        Ok((
+            Artefact {
+                dir: dest,
+                manifest,
+            },
+            true,
+        ))
+    }
+
+    /// Removes leftover build folders of `stage`/`key` (the caller holds the key's lock).
+    fn remove_abandoned_builds(&self, stage: &str, key: &str) -> Result<usize, StoreError> {
+        let tmp = self.root.join("tmp");
+        let prefix = format!("{stage}-{key}-");
+        let mut n = 0;
+        for entry in fs::read_dir(&tmp).map_err(io(&tmp))?.flatten() {
+            if entry.file_name().to_string_lossy().starts_with(&prefix) {
+                let p = entry.path();
+                fs::remove_dir_all(&p).map_err(io(&p))?;
+                n += 1;
+            }
+        }
+        Ok(n)
+    }
+
+    /// Every committed artefact, as `(stage, key)`, sorted.
+    pub fn list(&self) -> Result<Vec<(String, String)>, StoreError> {
+        let objects = self.root.join("objects");
+        let mut out = Vec::new();
+        for stage in fs::read_dir(&objects).map_err(io(&objects))?.flatten() {
+            if !stage.path().is_dir() {
+                continue;
+            }
+            let sname = stage.file_name().to_string_lossy().into_owned();
+            for art in fs::read_dir(stage.path())
+                .map_err(io(&stage.path()))?
+                .flatten()
+            {
+                let kname = art.file_name().to_string_lossy().into_owned();
+                if art.path().is_dir() {
+                    out.push((sname.clone(), kname));
+                }
+            }
+        }
+        out.sort();
+        Ok(out)
+    }
+
+    /// Rechecks every artefact against its manifest: the key recomputed from the key inputs, every file's
+    /// size and hash, no file missing or added. Returns the problems found (empty: all good).
+    pub fn verify(&self) -> Result<Vec<Problem>, StoreError> {
+        let mut problems = Vec::new();
+        for (stage, key) in self.list()? {
+            problems.extend(check_artefact(
+                &self.artefact_dir(&stage, &key),
+                &stage,
+                &key,
+            ));
+        }
+        Ok(problems)
+    }
+
+    /// Removes every artefact not in `keep` (as `(stage, key)`) and every abandoned build folder.
+    pub fn gc(&self, keep: &BTreeSet<(String, String)>) -> Result<GcReport, StoreError> {
+        let mut report = GcReport::default();
+        for (stage, key) in self.list()? {
+            if keep.contains(&(stage.clone(), key.clone())) {
+                continue;
+            }
+            let _lock = self.lock(&stage, &key)?;
+            let dir = self.artefact_dir(&stage, &key);
+            report.bytes += dir_size(&dir);
+            fs::remove_dir_all(&dir).map_err(io(&dir))?;
+            report.removed.push(format!("{stage}/{key}"));
+        }
+        let tmp = self.root.join("tmp");
+        for entry in fs::read_dir(&tmp).map_err(io(&tmp))?.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            // <stage>-<key>-<pid>-<ns>: skip builds whose key is locked (in progress elsewhere).
+            let mut parts = name.splitn(3, '-');
+            let (Some(stage), Some(key)) = (parts.next(), parts.next()) else {
+                continue;
+            };
+            let path = self.root.join("locks").join(format!("{stage}-{key}.lock"));
+            let Ok(file) = File::create(&path) else {
+                continue;
+            };
+            if file.try_lock().is_ok() {
+                let p = entry.path();
+                report.bytes += dir_size(&p);
+                fs::remove_dir_all(&p).map_err(io(&p))?;
+                report.removed_tmp += 1;
+            }
+        }
+        Ok(report)
+    }
+}
+
+fn read_manifest(dir: &Path) -> Result<Manifest, StoreError> {
+    let path = dir.join(MANIFEST);
+    let text = fs::read_to_string(&path).map_err(io(&path))?;
+    serde_json::from_str(&text).map_err(|e| StoreError::Corrupt {
+        path,
+        reason: format!("unreadable manifest: {e}"),
+    })
+}
+
+/// All problems of the artefact in `dir`, expected to be `stage`/`key`.
+fn check_artefact(dir: &Path, stage: &str, key: &str) -> Vec<Problem> {
+    let problem = |path: PathBuf, reason: String| Problem { path, reason };
+    if !is_key(key) {
+        return vec![problem(dir.to_owned(), "folder name is not a key".into())];
+    }
+    let manifest = match read_manifest(dir) {
+        Ok(m) => m,
+        Err(e) => return vec![problem(dir.join(MANIFEST), e.to_string())],
+    };
+    let mut out = Vec::new();
+    if manifest.key != key || manifest.key_inputs.key() != key || manifest.key_inputs.stage != stage
+    {
+        out.push(problem(
+            dir.join(MANIFEST),
+            "the manifest's key inputs do not hash to the folder's key".into(),
+        ));
+    }
+    let mut seen = BTreeSet::new();
+    if let Ok(entries) = fs::read_dir(dir) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name != MANIFEST && !manifest.files.contains_key(&name) {
+                out.push(problem(e.path(), "file not listed in the manifest".into()));
+            }
+            seen.insert(name);
+        }
+    }
+    for (name, rec) in &manifest.files {
+        let path = dir.join(name);
+        if !seen.contains(name) {
+            out.push(problem(path, "listed in the manifest but missing".into()));
+            continue;
+        }
+        match hash_file(&path) {
+            Ok(got) if got.bytes != rec.bytes => out.push(problem(
+                path,
+                format!("size {} bytes, the manifest says {}", got.bytes, rec.bytes),
+            )),
+            Ok(got) if got.blake3 != rec.blake3 => out.push(problem(
+                path,
+                "content hash differs from the manifest (altered)".into(),
+            )),
+            Ok(_) => {}
+            Err(e) => out.push(problem(path, e.to_string())),
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn inputs(x: f64) -> KeyInputs {
+        KeyInputs {
+            stage: "pack".into(),
+            stage_version: 1,
+            numerics_version: NUMERICS_VERSION,
+            params: serde_json::json!({ "n_particles": 10, "x": x }),
+            inputs: BTreeMap::new(),
+        }
+    }
+
+    #[test]
+    fn key_depends_on_parameters_only() {
+        assert_eq!(inputs(1.0).key(), inputs(1.0).key());
+        assert_ne!(inputs(1.0).key(), inputs(1.5).key());
+        // Object key order does not matter.
+        let mut a = inputs(1.0);
+        a.params = serde_json::json!({ "x": 1.0, "n_particles": 10 });
+        assert_eq!(a.key(), inputs(1.0).key());
+    }
+
+    #[test]
+    fn build_once_then_load_and_verify() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let mut calls = 0;
+        let (a, built) = store
+            .get_or_build(&inputs(1.0), 1, |out| {
+                calls += 1;
+                fs::write(out.join("data.txt"), "hello")?;
+                Ok(serde_json::json!({ "phi": 0.6 }))
+            })
+            .unwrap();
+        assert!(built);
+        assert_eq!(a.manifest.files["data.txt"].bytes, 5);
+        let (_, built) = store
+            .get_or_build(&inputs(1.0), 1, |_| {
+                calls += 1;
+                Ok(serde_json::Value::Null)
+            })
+            .unwrap();
+        assert!(!built);
+        assert_eq!(calls, 1);
+        assert!(store.verify().unwrap().is_empty());
+
+        // Tampering is found and named.
+        fs::write(a.file("data.txt"), "hellO").unwrap();
+        let problems = store.verify().unwrap();
+        assert_eq!(problems.len(), 1);
+        assert!(problems[0].path.ends_with("data.txt"));
+        assert!(problems[0].reason.contains("altered"), "{problems:?}");
+        let err = store.load("pack", &inputs(1.0).key()).unwrap_err();
+        assert!(err.to_string().contains("data.txt"), "{err}");
+    }
+
+    #[test]
+    fn a_failed_build_commits_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let err = store
+            .get_or_build(&inputs(2.0), 1, |out| {
+                fs::write(out.join("half.txt"), "par")?;
+                anyhow::bail!("diverged at step 7")
+            })
+            .unwrap_err();
+        assert!(format!("{:#}", anyhow::Error::from(err)).contains("diverged at step 7"));
+        assert!(store.list().unwrap().is_empty());
+        assert_eq!(fs::read_dir(dir.path().join("tmp")).unwrap().count(), 0);
+    }
+
+    #[test]
+    fn gc_keeps_what_is_asked_and_removes_abandoned_builds() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        for x in [1.0, 2.0] {
+            store
+                .get_or_build(&inputs(x), 1, |out| {
+                    fs::write(out.join("d"), format!("{x}"))?;
+                    Ok(serde_json::Value::Null)
+                })
+                .unwrap();
+        }
+        fs::create_dir_all(
+            dir.path()
+                .join("tmp")
+                .join(format!("pack-{}-1-2", inputs(3.0).key())),
+        )
+        .unwrap();
+        let keep = BTreeSet::from([("pack".to_string(), inputs(1.0).key())]);
+        let r = store.gc(&keep).unwrap();
+        assert_eq!(r.removed, vec![format!("pack/{}", inputs(2.0).key())]);
+        assert_eq!(r.removed_tmp, 1);
+        assert!(store.contains("pack", &inputs(1.0).key()));
+    }
+}
