@@ -16,5 +16,6 @@ pub mod engine;
 pub mod io;
 pub mod measure;
 pub mod physics;
+pub mod scene;
 pub mod store;
 pub mod validate;

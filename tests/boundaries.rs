@@ -1,4 +1,5 @@
-//! The architecture's boundary (CONVENTIONS.md 1 and 14): the physics and the engine do no I/O. Their
+//! The architecture's boundary (CONVENTIONS.md 1 and 14): the physics, the engine, the measurements and
+//! the scene builders do no I/O. Their
 //! sources must not open files, print, or import an output crate; stage drivers and sinks do that.
 
 use std::path::Path;
@@ -40,7 +41,7 @@ fn scan(dir: &Path, hits: &mut Vec<String>) {
 fn physics_and_engine_do_no_io() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let mut hits = Vec::new();
-    for module in ["physics", "engine", "validate"] {
+    for module in ["physics", "engine", "validate", "measure", "scene"] {
         scan(&root.join(module), &mut hits);
     }
     assert!(

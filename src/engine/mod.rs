@@ -7,9 +7,11 @@
 pub mod error;
 pub mod neighbour;
 pub mod particles;
+pub mod snapshot;
 pub mod world;
 
 pub use error::EngineError;
 pub use neighbour::{NeighbourList, Pair, PairHistory};
 pub use particles::{ParticleSpec, Particles};
+pub use snapshot::{PairRecord, ParticleRecord, State};
 pub use world::{Plane, World, WorldParams};

@@ -101,6 +101,8 @@ pub struct NeighbourList {
     pub range_m: f64,
     /// Builds so far (the first counts).
     pub builds: u64,
+    /// Part of the half skin used up by particle growth since the last build [m].
+    grown_m: f64,
 }
 
 impl NeighbourList {
@@ -114,7 +116,14 @@ impl NeighbourList {
             skin_m,
             range_m,
             builds: 0,
+            grown_m: 0.0,
         }
+    }
+
+    /// Records that every `R_i + R_j` grew by at most `growth_m` since the last build: the particles may
+    /// then move less before the list must be rebuilt.
+    pub fn note_growth(&mut self, growth_m: f64) {
+        self.grown_m += 0.5 * growth_m.max(0.0);
     }
 
     /// True when some particle has moved more than half the skin since the last build.
@@ -122,7 +131,11 @@ impl NeighbourList {
         if self.reference_pos_m.len() != pos_m.len() {
             return true;
         }
-        let half_skin_sq = 0.25 * self.skin_m * self.skin_m;
+        let allowance = 0.5 * self.skin_m - self.grown_m;
+        if allowance <= 0.0 {
+            return true;
+        }
+        let half_skin_sq = allowance * allowance;
         pos_m
             .par_iter()
             .zip(self.reference_pos_m.par_iter())
@@ -251,6 +264,7 @@ impl NeighbourList {
         self.incident_offsets = counts;
         self.incident = incident;
         self.reference_pos_m = pos_m.to_vec();
+        self.grown_m = 0.0;
         self.builds += 1;
     }
 }

@@ -47,6 +47,7 @@ use serde::{Deserialize, Serialize};
 use super::error::EngineError;
 use super::neighbour::{NeighbourList, Pair};
 use super::particles::{ParticleSpec, Particles};
+use super::snapshot::{PairRecord, ParticleRecord, State};
 use crate::physics::bridge::{BridgeState, LubricationScheme};
 use crate::physics::kinematics::{BodyMotion, PairKinematics};
 use crate::physics::params::{require_non_negative, require_positive};
@@ -110,6 +111,9 @@ pub struct WorldParams {
     pub interaction_range_m: f64,
     /// Liquid-bridge parameters; `None` (the default) for dry particles.
     pub bridges: Option<BridgeParams>,
+    /// Background damping rate `ζ` [1/s]: a drag `−m ζ v` and `−I ζ ω` on every particle. 0 (the
+    /// default) for physics; preparation stages (compaction) use it to drain kinetic energy.
+    pub background_damping_per_s: f64,
 }
 
 impl Default for WorldParams {
@@ -122,6 +126,7 @@ impl Default for WorldParams {
             neighbour_skin_m: None,
             interaction_range_m: 0.0,
             bridges: None,
+            background_damping_per_s: 0.0,
         }
     }
 }
@@ -159,6 +164,8 @@ pub struct World {
     /// True when the implicit lubrication operator has work to do (bridges with η > 0).
     implicit_lubrication: bool,
     gravity_m_s2: Vector3<f64>,
+    background_damping_per_s: f64,
+    density_kg_m3: f64,
     dt_s: f64,
     time_s: f64,
     steps: u64,
@@ -207,6 +214,20 @@ impl World {
                 format!("{:?}", params.gravity_m_s2),
                 "must be three finite numbers",
                 "the paper uses [0, 0, -9.81]",
+            )
+            .into());
+        }
+        let zeta = require_non_negative(
+            "background_damping_per_s",
+            params.background_damping_per_s,
+            "0 for physics",
+        )?;
+        if zeta * params.time_step_s > 0.5 {
+            return Err(ParamError::new(
+                "background_damping_per_s",
+                zeta,
+                format!("ζ Δt = {} is above 0.5", zeta * params.time_step_s),
+                "lower it (the drag must act over many steps)",
             )
             .into());
         }
@@ -293,6 +314,8 @@ impl World {
             law,
             implicit_lubrication,
             gravity_m_s2: gravity,
+            background_damping_per_s: zeta,
+            density_kg_m3: density,
             dt_s,
             time_s: 0.0,
             steps: 0,
@@ -339,6 +362,121 @@ impl World {
         }
         self.compute_forces(0.0);
         made
+    }
+
+    /// The state of the particles and of every pair with a history, with particle ids `ids` (one per
+    /// particle, in order).
+    pub fn export_state(&self, ids: &[u64]) -> State {
+        let p = &self.particles;
+        let particles = (0..p.len())
+            .map(|k| ParticleRecord {
+                id: ids[k],
+                x_m: p.pos_m[k].into(),
+                d_m: 2.0 * p.radius_m[k],
+                v_m_s: p.vel_m_s[k].into(),
+                w_rad_s: p.omega_rad_s[k].into(),
+            })
+            .collect();
+        let pairs = self
+            .neighbours
+            .pairs
+            .iter()
+            .filter(|pr| {
+                pr.has_bridge() || pr.history.tangential_displacement_m != Vector3::zeros()
+            })
+            .map(|pr| PairRecord {
+                i: pr.i,
+                j: pr.j,
+                tangential_m: pr.history.tangential_displacement_m.into(),
+                bridge_volume_m3: pr.history.bridge.capillary.volume_m3,
+            })
+            .collect();
+        State { particles, pairs }
+    }
+
+    /// Restores pair histories saved by [`World::export_state`] (bridges need a wet world) and
+    /// recomputes the forces. Pairs no longer within range are skipped (they can hold neither a contact
+    /// nor a bridge). Returns the number restored.
+    pub fn restore_pairs(&mut self, records: &[PairRecord]) -> usize {
+        let bridge = self.law.bridge;
+        let radius = &self.particles.radius_m;
+        let pairs = &mut self.neighbours.pairs;
+        let mut restored = 0;
+        for r in records {
+            let Ok(idx) = pairs.binary_search_by(|p| (p.i, p.j).cmp(&(r.i, r.j))) else {
+                continue;
+            };
+            let pr = &mut pairs[idx];
+            pr.history.tangential_displacement_m = Vector3::from(r.tangential_m);
+            if let Some(b) = bridge.filter(|_| r.bridge_volume_m3 > 0.0) {
+                pr.history.bridge = b.sphere_sphere_with_volume(
+                    radius[r.i as usize],
+                    radius[r.j as usize],
+                    r.bridge_volume_m3,
+                );
+            }
+            restored += 1;
+        }
+        self.compute_forces(0.0);
+        restored
+    }
+
+    /// Scales every particle's radius by `factor` about its centre (mass and inertia follow, at the same
+    /// density), and every position about `centre_m` by `position_factor`. Growth at fixed positions
+    /// (`position_factor = 1`) compacts a packing; scaling both by the same factor rescales it. The
+    /// neighbour list is rebuilt when needed and the forces recomputed.
+    pub fn scale_sizes(&mut self, factor: f64, centre_m: Vector3<f64>, position_factor: f64) {
+        let rho = self.density_kg_m3;
+        let r_max = self.particles.radius_m.iter().copied().fold(0.0, f64::max);
+        let p = &mut self.particles;
+        for k in 0..p.len() {
+            p.pos_m[k] = centre_m + (p.pos_m[k] - centre_m) * position_factor;
+            let r = p.radius_m[k] * factor;
+            let m = rho * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+            let inertia = 0.4 * m * r * r;
+            p.radius_m[k] = r;
+            p.mass_kg[k] = m;
+            p.inertia_kg_m2[k] = inertia;
+            if p.inv_mass_per_kg[k] > 0.0 {
+                p.inv_mass_per_kg[k] = 1.0 / m;
+                p.inv_inertia[k] = 1.0 / inertia;
+            }
+        }
+        self.neighbours.note_growth(2.0 * r_max * (factor - 1.0));
+        if position_factor != 1.0 || self.neighbours.needs_rebuild(&self.particles.pos_m) {
+            self.neighbours
+                .rebuild(&self.particles.pos_m, &self.particles.radius_m);
+        }
+        self.compute_forces(0.0);
+    }
+
+    /// Grows every radius by `factor` between two steps (mass and inertia follow), without recomputing
+    /// forces: the next step sees the new sizes. Cheap enough to call every step of a compaction.
+    pub fn grow_radii(&mut self, factor: f64) {
+        let rho = self.density_kg_m3;
+        let p = &mut self.particles;
+        let mut r_max: f64 = 0.0;
+        for k in 0..p.len() {
+            let r = p.radius_m[k] * factor;
+            r_max = r_max.max(r);
+            let m = rho * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+            let inertia = 0.4 * m * r * r;
+            p.radius_m[k] = r;
+            p.mass_kg[k] = m;
+            p.inertia_kg_m2[k] = inertia;
+            if p.inv_mass_per_kg[k] > 0.0 {
+                p.inv_mass_per_kg[k] = 1.0 / m;
+                p.inv_inertia[k] = 1.0 / inertia;
+            }
+        }
+        self.neighbours
+            .note_growth(2.0 * r_max * (1.0 - 1.0 / factor));
+    }
+
+    /// Moves plane `k` to `plane` (walls of a compaction box). The move is kinematic: the contact laws do
+    /// not see the wall's velocity.
+    pub fn set_plane(&mut self, k: usize, plane: Plane) {
+        self.planes[k] = plane;
     }
 
     /// Advances the world by one time step. No I/O, no allocation unless the neighbour list is rebuilt.
@@ -463,25 +601,29 @@ impl World {
         }
 
         let gravity = self.gravity_m_s2;
+        let zeta = self.background_damping_per_s;
         let nl = &self.neighbours;
         let planes = &self.plane_state;
+        let s = &self.scratch;
         let p = &mut self.particles;
         (
             p.force_n.par_iter_mut(),
             p.torque_n_m.par_iter_mut(),
             p.mass_kg.par_iter(),
+            p.inertia_kg_m2.par_iter(),
             p.inv_mass_per_kg.par_iter(),
         )
             .into_par_iter()
             .enumerate()
             .with_min_len(MIN_PAR_LEN)
-            .for_each(|(k, (f, t, m, inv_m))| {
-                let mut fk = if *inv_m > 0.0 {
-                    gravity * *m
-                } else {
-                    Vector3::zeros()
-                };
+            .for_each(|(k, (f, t, m, inertia, inv_m))| {
+                let free = *inv_m > 0.0;
+                let mut fk = if free { gravity * *m } else { Vector3::zeros() };
                 let mut tk = Vector3::zeros();
+                if free && zeta > 0.0 {
+                    fk -= s.vel_pred[k] * (*m * zeta);
+                    tk -= s.omega_pred[k] * (*inertia * zeta);
+                }
                 for (idx, is_j) in nl.incident(k) {
                     let pr = &nl.pairs[idx];
                     if is_j {

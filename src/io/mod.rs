@@ -2,3 +2,4 @@
 //! the value; nothing in `physics` or `engine` touches a file.
 
 pub mod csv;
+pub mod state;

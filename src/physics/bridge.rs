@@ -93,8 +93,13 @@ impl LiquidBridge {
 
     /// A new bridge between spheres of radii `ri_m`, `rj_m`.
     pub fn new_sphere_sphere(&self, ri_m: f64, rj_m: f64) -> BridgeState {
+        self.sphere_sphere_with_volume(ri_m, rj_m, self.volume_m3)
+    }
+
+    /// A bridge of volume `volume_m3` between spheres of radii `ri_m`, `rj_m` (restoring a saved state).
+    pub fn sphere_sphere_with_volume(&self, ri_m: f64, rj_m: f64, volume_m3: f64) -> BridgeState {
         BridgeState {
-            capillary: self.capillary.bridge(ri_m, rj_m, self.volume_m3),
+            capillary: self.capillary.bridge(ri_m, rj_m, volume_m3),
             lubrication_prefactor_n_s: self.lubrication.prefactor_n_s(ri_m, rj_m),
         }
     }

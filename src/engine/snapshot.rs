@@ -1,0 +1,61 @@
+//! A snapshot of a world: the particles and the history of every pair (tangential spring, liquid
+//! bridge), enough to continue a simulation exactly. Plain data; `io::state` reads and writes it.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use super::ParticleSpec;
+
+/// One particle.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleRecord {
+    /// Stable particle id (kept through extraction).
+    pub id: u64,
+    /// Position [m].
+    pub x_m: [f64; 3],
+    /// Diameter [m].
+    pub d_m: f64,
+    /// Velocity [m/s].
+    pub v_m_s: [f64; 3],
+    /// Angular velocity [rad/s].
+    pub w_rad_s: [f64; 3],
+}
+
+/// One pair's history, by particle index in `particles`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PairRecord {
+    /// Lower particle index.
+    pub i: u32,
+    /// Higher particle index.
+    pub j: u32,
+    /// Tangential displacement of a contact [m].
+    pub tangential_m: [f64; 3],
+    /// Liquid-bridge volume [m³] (0: none).
+    pub bridge_volume_m3: f64,
+}
+
+/// A saved state.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct State {
+    /// Particles.
+    pub particles: Vec<ParticleRecord>,
+    /// Pairs with a history (sorted by `(i, j)`).
+    pub pairs: Vec<PairRecord>,
+}
+
+impl State {
+    /// The particles as specs for `World::new`.
+    pub fn specs(&self) -> Vec<ParticleSpec> {
+        self.particles
+            .iter()
+            .map(|p| {
+                ParticleSpec::at_rest(Vector3::from(p.x_m), p.d_m)
+                    .with_velocity(Vector3::from(p.v_m_s))
+                    .with_omega(Vector3::from(p.w_rad_s))
+            })
+            .collect()
+    }
+}

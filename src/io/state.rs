@@ -1,0 +1,22 @@
+//! The particle-state artefact file (`state.json`): an `engine::State` as JSON, which keeps it readable
+//! and round-trips every `f64` exactly (shortest representation).
+
+use std::path::Path;
+
+use crate::engine::State;
+
+/// Writes `state` as JSON to `path`.
+pub fn write_state(path: &Path, state: &State) -> anyhow::Result<()> {
+    let file = std::fs::File::create(path)?;
+    let mut w = std::io::BufWriter::new(file);
+    serde_json::to_writer(&mut w, state)?;
+    std::io::Write::flush(&mut w)?;
+    Ok(())
+}
+
+/// Reads a state written by [`write_state`].
+pub fn read_state(path: &Path) -> anyhow::Result<State> {
+    let file = std::fs::File::open(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    serde_json::from_reader(std::io::BufReader::new(file))
+        .map_err(|e| anyhow::anyhow!("{}: not a valid state: {e}", path.display()))
+}

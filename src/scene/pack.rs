@@ -1,0 +1,495 @@
+//! The pack stage's computation: a polydisperse dry cuboid compacted isotropically to static equilibrium
+//! under a confining pressure, inside six rigid walls, by growing the particles.
+//!
+//! 1. Diameters on `[d_min, d_max]` (default uniform by volume fraction: number density ∝ d⁻³), seeded.
+//! 2. A cube sized for packing fraction `guess_packing_fraction` at full size; the particles, shrunk to
+//!    reach `initial_packing_fraction`, are placed at random without overlap.
+//! 3. All radii grow by the same factor (`growth_per_check` each check) while the mean normal stress on
+//!    the walls `P` (averaged over the check interval) is below the target, with a background drag draining
+//!    the kinetic energy; growth stops while `P` is above it. Equilibrium: `P` within `pressure_tolerance`
+//!    of the target and kinetic energy below `kinetic_tolerance × P V` for three checks in a row.
+//! 4. Positions, radii and box are scaled together back to the true diameters (a similarity: the packing
+//!    fraction and the contact network are unchanged).
+//!
+//! Growing in a fixed box is isotropic by construction and needs only local particle motion, unlike
+//! pushing walls through a loose gas, whose impacts alone exceed a confining pressure of 1 kPa.
+//!
+//! **Work in progress (issue 4).** The placement, the size distribution and the growth machinery work;
+//! the pressure control does not yet reach a static equilibrium: at 10 kPa the contact overlaps are
+//! ~1e-8 m, and the frictional packing jams and un-jams within a relative size change of 1e-7, so the
+//! bisection on the size keeps finding transient jams. The next step is a slower final approach with
+//! longer settling (or compaction to a higher pressure followed by unloading). The stage is not wired
+//! into a command yet.
+//!
+//! Reports the packing fraction φ (solid volume over box volume) and the coordination number Z (contacts
+//! per particle, all particles; and excluding rattlers with fewer than two contacts).
+
+use nalgebra::Vector3;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::Progress;
+use crate::engine::{EngineError, ParticleSpec, Plane, State, World, WorldParams};
+use crate::physics::ContactParams;
+use crate::physics::params::{ParamError, require_positive};
+
+/// How diameters are distributed on `[d_min, d_max]`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SizeDistribution {
+    /// Uniform by volume fraction: number density ∝ d⁻³ (PHYSICS.md default).
+    #[default]
+    UniformVolumeFraction,
+    /// Uniform by number.
+    UniformNumber,
+}
+
+/// Parameters of the pack stage.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PackParams {
+    /// Particles in the cuboid. It must be large enough for the probe of the extract stage.
+    pub n_particles: usize,
+    /// Smallest diameter [m]. Paper: 600 µm.
+    pub d_min_m: f64,
+    /// `d_max/d_min`. Paper: 2.
+    pub d_max_over_d_min: f64,
+    /// Size distribution. PHYSICS.md: uniform by volume fraction.
+    pub size_distribution: SizeDistribution,
+    /// Solid density [kg/m³]. Paper: 2600.
+    pub density_kg_m3: f64,
+    /// Contact law (Table I of the paper).
+    pub contact: ContactParams,
+    /// Friction coefficient during compaction; `None` keeps the contact friction (PHYSICS.md default).
+    pub friction_during_compaction: Option<f64>,
+    /// Confining pressure of the compaction [Pa]. The paper gives none; 1 kPa keeps the contact forces
+    /// (~P d²) a few percent of the weakest capillary force of the study (σ_c = 4 kPa), so the packing is
+    /// essentially unstressed when wetted.
+    pub confining_pressure_pa: f64,
+    /// Packing fraction of the random placement before growth (random sequential addition reaches about
+    /// 0.38 at most).
+    pub initial_packing_fraction: f64,
+    /// Packing fraction the box is sized for at full particle size (only sets how far particles grow; the
+    /// final packing fraction is whatever the packing jams at).
+    pub guess_packing_fraction: f64,
+    /// Relative radius growth per step while the pressure is well below the target (proportional near
+    /// it, negative above it). Small steps keep the growth from kicking the contacts.
+    pub growth_per_step: f64,
+    /// Time step [s]. The compaction is dry and quasi-static; 5e-8 s is a third of the single-contact
+    /// limit for 0.6 mm spheres and 2.5 × the paper's Δt of the wet stages.
+    pub time_step_s: f64,
+    /// Background damping `ζ` [1/s] during compaction (drag `−m ζ v`), draining the kinetic energy of the
+    /// growth; it vanishes with the velocities, so the static packing is in equilibrium without it.
+    pub background_damping_per_s: f64,
+    /// Relative pressure tolerance of the equilibrium.
+    pub pressure_tolerance: f64,
+    /// Kinetic-energy tolerance of the equilibrium, in units of `P × V_box`.
+    pub kinetic_tolerance: f64,
+    /// Steps between equilibrium checks.
+    pub check_every_steps: u64,
+    /// Give up (with an error) after this many steps.
+    pub max_steps: u64,
+    /// Seed of the diameters and placement.
+    pub seed: u64,
+}
+
+impl Default for PackParams {
+    fn default() -> Self {
+        Self {
+            n_particles: 4000,
+            d_min_m: 600e-6,
+            d_max_over_d_min: 2.0,
+            size_distribution: SizeDistribution::UniformVolumeFraction,
+            density_kg_m3: 2600.0,
+            contact: ContactParams::default(),
+            friction_during_compaction: None,
+            confining_pressure_pa: 1e4,
+            initial_packing_fraction: 0.3,
+            guess_packing_fraction: 0.58,
+            growth_per_step: 1e-5,
+            time_step_s: 5e-8,
+            background_damping_per_s: 5e4,
+            pressure_tolerance: 0.05,
+            kinetic_tolerance: 1e-5,
+            check_every_steps: 50,
+            max_steps: 5_000_000,
+            seed: 1,
+        }
+    }
+}
+
+impl PackParams {
+    /// Checks the values that the engine does not check itself.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        if self.n_particles < 10 {
+            return Err(ParamError::new(
+                "pack.n_particles",
+                self.n_particles,
+                "must be at least 10",
+                "the paper's cuboid holds tens of thousands",
+            ));
+        }
+        require_positive("pack.d_min_m", self.d_min_m, "the paper uses 600e-6 m")?;
+        if !(self.d_max_over_d_min.is_finite() && self.d_max_over_d_min >= 1.0) {
+            return Err(ParamError::new(
+                "pack.d_max_over_d_min",
+                self.d_max_over_d_min,
+                "d_max must not be smaller than d_min",
+                "the paper uses 2",
+            ));
+        }
+        require_positive(
+            "pack.confining_pressure_pa",
+            self.confining_pressure_pa,
+            "1e3 Pa keeps the packing nearly unstressed",
+        )?;
+        let phi0 = self.initial_packing_fraction;
+        if !(phi0 > 0.0 && phi0 <= 0.38) {
+            return Err(ParamError::new(
+                "pack.initial_packing_fraction",
+                phi0,
+                "must be in (0, 0.38]: random placement cannot go denser",
+                "use 0.3",
+            ));
+        }
+        let guess = self.guess_packing_fraction;
+        if !(guess > phi0 && guess < 0.74) {
+            return Err(ParamError::new(
+                "pack.guess_packing_fraction",
+                guess,
+                "must lie between pack.initial_packing_fraction and 0.74",
+                "use 0.58",
+            ));
+        }
+        require_positive("pack.growth_per_step", self.growth_per_step, "use 1e-5")?;
+        require_positive(
+            "pack.pressure_tolerance",
+            self.pressure_tolerance,
+            "use 0.05",
+        )?;
+        require_positive("pack.kinetic_tolerance", self.kinetic_tolerance, "use 1e-5")?;
+        if self.check_every_steps == 0 || self.max_steps == 0 {
+            return Err(ParamError::new(
+                "pack.check_every_steps",
+                self.check_every_steps,
+                "steps must be > 0",
+                "use 500",
+            ));
+        }
+        Ok(())
+    }
+
+    fn world_params(&self) -> WorldParams {
+        let mut contact = self.contact;
+        if let Some(mu) = self.friction_during_compaction {
+            contact.friction_coefficient = mu;
+        }
+        WorldParams {
+            contact,
+            density_kg_m3: self.density_kg_m3,
+            time_step_s: self.time_step_s,
+            gravity_m_s2: [0.0; 3],
+            background_damping_per_s: self.background_damping_per_s,
+            ..WorldParams::default()
+        }
+    }
+}
+
+/// Why packing failed.
+#[derive(Debug, thiserror::Error)]
+pub enum PackError {
+    /// A parameter is out of range.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// The engine refused the set-up.
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+    /// Random placement found no free spot.
+    #[error(
+        "could not place particle {index} of {n} without overlap at packing fraction {phi}; lower \
+         pack.initial_packing_fraction"
+    )]
+    Placement {
+        /// Which particle.
+        index: usize,
+        /// Of how many.
+        n: usize,
+        /// The target packing fraction.
+        phi: f64,
+    },
+    /// No equilibrium within the step budget.
+    #[error(
+        "no equilibrium after {steps} steps (pressure {pressure_pa:.3e} Pa for {target_pa:.3e} Pa, \
+         kinetic energy {kinetic_j:.3e} J); raise pack.max_steps or the tolerances"
+    )]
+    NotConverged {
+        /// Steps run.
+        steps: u64,
+        /// Last wall pressure [Pa].
+        pressure_pa: f64,
+        /// Target [Pa].
+        target_pa: f64,
+        /// Last kinetic energy [J].
+        kinetic_j: f64,
+    },
+}
+
+/// The packed cuboid.
+#[derive(Clone, Debug)]
+pub struct Packing {
+    /// Particles (ids 0..n) and contact histories, walls removed.
+    pub state: State,
+    /// The box: lower corner and upper corner [m].
+    pub box_lo_m: [f64; 3],
+    /// Upper corner [m].
+    pub box_hi_m: [f64; 3],
+    /// Packing fraction.
+    pub packing_fraction: f64,
+    /// Contacts per particle (all particles).
+    pub coordination: f64,
+    /// Contacts per particle among non-rattlers (at least two contacts).
+    pub coordination_without_rattlers: f64,
+    /// Fraction of rattlers.
+    pub rattler_fraction: f64,
+    /// Number-mean diameter `<d>` [m].
+    pub mean_diameter_m: f64,
+    /// Final wall pressure [Pa].
+    pub pressure_pa: f64,
+    /// Steps taken.
+    pub steps: u64,
+}
+
+/// Draws `n` diameters.
+pub fn sample_diameters(p: &PackParams, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    let (d0, d1) = (p.d_min_m, p.d_min_m * p.d_max_over_d_min);
+    (0..p.n_particles)
+        .map(|_| {
+            let u: f64 = rng.random_range(0.0..1.0);
+            match p.size_distribution {
+                SizeDistribution::UniformNumber => d0 + u * (d1 - d0),
+                // CDF ∝ d0⁻² − d⁻²: invert.
+                SizeDistribution::UniformVolumeFraction => {
+                    let a = d0.powi(-2);
+                    let b = d1.powi(-2);
+                    (a - u * (a - b)).powf(-0.5)
+                }
+            }
+        })
+        .collect()
+}
+
+/// Random sequential placement of spheres of diameters `d` (largest first) in the cube `[0, side]³`.
+fn place(
+    d: &[f64],
+    side: f64,
+    rng: &mut ChaCha8Rng,
+    phi: f64,
+) -> Result<Vec<Vector3<f64>>, PackError> {
+    let d_max = d.iter().copied().fold(0.0, f64::max);
+    let cells = ((side / d_max).floor() as usize).max(1);
+    let cell = side / cells as f64;
+    let mut grid: Vec<Vec<usize>> = vec![Vec::new(); cells * cells * cells];
+    let idx = |c: [usize; 3]| (c[0] * cells + c[1]) * cells + c[2];
+    let coord = |x: &Vector3<f64>| [0, 1, 2].map(|a| ((x[a] / cell) as usize).min(cells - 1));
+    let mut pos: Vec<Vector3<f64>> = Vec::with_capacity(d.len());
+    for (k, &dk) in d.iter().enumerate() {
+        let r = 0.5 * dk;
+        let mut placed = false;
+        for _ in 0..10_000 {
+            let x = Vector3::new(
+                rng.random_range(r..side - r),
+                rng.random_range(r..side - r),
+                rng.random_range(r..side - r),
+            );
+            let c = coord(&x);
+            let mut free = true;
+            'search: for cx in c[0].saturating_sub(1)..=(c[0] + 1).min(cells - 1) {
+                for cy in c[1].saturating_sub(1)..=(c[1] + 1).min(cells - 1) {
+                    for cz in c[2].saturating_sub(1)..=(c[2] + 1).min(cells - 1) {
+                        for &o in &grid[idx([cx, cy, cz])] {
+                            let min = 0.5 * (dk + d[o]);
+                            if (pos[o] - x).norm_squared() < min * min {
+                                free = false;
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+            if free {
+                grid[idx(c)].push(k);
+                pos.push(x);
+                placed = true;
+                break;
+            }
+        }
+        if !placed {
+            return Err(PackError::Placement {
+                index: k,
+                n: d.len(),
+                phi,
+            });
+        }
+    }
+    Ok(pos)
+}
+
+fn walls(lo: f64, hi: f64) -> Vec<Plane> {
+    let mut w = Vec::new();
+    for axis in 0..3 {
+        let mut n = Vector3::zeros();
+        n[axis] = 1.0;
+        w.push(Plane::new(n * lo, n));
+        w.push(Plane::new(n * hi, -n));
+    }
+    w
+}
+
+/// Packs a cuboid (see the module doc). Deterministic for a given `params` (any thread count).
+pub fn pack(params: &PackParams, progress: Progress) -> Result<Packing, PackError> {
+    params.validate()?;
+    let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
+    let mut d = sample_diameters(params, &mut rng);
+    let mean_d = d.iter().sum::<f64>() / d.len() as f64;
+    d.sort_by(|a, b| b.total_cmp(a));
+    let solid: f64 = d
+        .iter()
+        .map(|x| std::f64::consts::PI / 6.0 * x * x * x)
+        .sum();
+    let side = (solid / params.guess_packing_fraction).cbrt();
+    let mut scale = (params.initial_packing_fraction / params.guess_packing_fraction).cbrt();
+    let small: Vec<f64> = d.iter().map(|x| x * scale).collect();
+    let pos = place(&small, side, &mut rng, params.initial_packing_fraction)?;
+    let specs: Vec<ParticleSpec> = pos
+        .iter()
+        .zip(&small)
+        .map(|(x, &dk)| ParticleSpec::at_rest(*x, dk))
+        .collect();
+    let mut world = World::new(&params.world_params(), &specs, &walls(0.0, side))?;
+    let target = params.confining_pressure_pa;
+    let area = side * side;
+    let centre = Vector3::repeat(0.5 * side);
+    let mut pressure = 0.0;
+    // The scale at which the pressure was last seen below (lo) and above (hi) the target.
+    let (mut s_lo, mut s_hi) = (scale, f64::INFINITY);
+    let mut calm_checks = 0;
+    let mut hold = false;
+    let steps = params.check_every_steps;
+    while world.steps() < params.max_steps {
+        // Next scale: grow freely until the packing jams, then bisect between the last scales seen
+        // below and above the target (the packing rearranges, so the bracket is reopened when a
+        // measurement falls outside it).
+        let next = if hold {
+            scale
+        } else if s_hi.is_finite() {
+            (s_lo * s_hi).sqrt()
+        } else {
+            scale * (1.0 + params.growth_per_step).powf(steps as f64)
+        };
+        // Change size gradually over one interval, then let the packing settle for one and measure it
+        // at rest (a pressure read while growing is a dynamic one).
+        let per_step = (next / scale).powf(1.0 / steps as f64);
+        for _ in 0..steps {
+            world.grow_radii(per_step);
+            world.step();
+        }
+        scale = next;
+        let mut force_sum = 0.0;
+        for _ in 0..steps {
+            world.step();
+            force_sum += (0..6)
+                .map(|k| world.force_on_plane_n(k).dot(&-world.planes()[k].normal))
+                .sum::<f64>();
+        }
+        pressure = force_sum / (6.0 * area * steps as f64);
+        let kinetic = world.particles.kinetic_energy_j();
+        progress(world.steps(), params.max_steps);
+        let low = pressure < target * (1.0 - params.pressure_tolerance);
+        let high = pressure > target * (1.0 + params.pressure_tolerance);
+        if low {
+            s_lo = scale;
+            if s_hi <= s_lo {
+                s_hi = s_lo * (1.0 + params.growth_per_step).powf(steps as f64);
+            }
+        } else if high {
+            s_hi = scale;
+            if s_lo >= s_hi {
+                s_lo = s_hi / (1.0 + params.growth_per_step).powf(steps as f64);
+            }
+        }
+        hold = !low && !high;
+        let calm = kinetic <= params.kinetic_tolerance * target * side.powi(3);
+        calm_checks = if !low && !high && calm {
+            calm_checks + 1
+        } else {
+            0
+        };
+        if calm_checks >= 2 {
+            // Back to the true diameters: scale everything by 1/scale about the box centre.
+            world.scale_sizes(1.0 / scale, centre, 1.0 / scale);
+            let lo = centre.x - 0.5 * side / scale;
+            let hi = centre.x + 0.5 * side / scale;
+            return Ok(finish(&world, lo, hi, solid, mean_d, pressure));
+        }
+    }
+    Err(PackError::NotConverged {
+        steps: world.steps(),
+        pressure_pa: pressure,
+        target_pa: target,
+        kinetic_j: world.particles.kinetic_energy_j(),
+    })
+}
+
+fn finish(world: &World, lo: f64, hi: f64, solid: f64, mean_d: f64, pressure: f64) -> Packing {
+    let n = world.particles.len();
+    let mut contacts = vec![0u32; n];
+    for p in world.pairs().iter().filter(|p| p.in_contact) {
+        contacts[p.i as usize] += 1;
+        contacts[p.j as usize] += 1;
+    }
+    let total: u32 = contacts.iter().sum();
+    let non_rattlers: Vec<u32> = contacts.iter().copied().filter(|&c| c >= 2).collect();
+    let ids: Vec<u64> = (0..n as u64).collect();
+    Packing {
+        state: world.export_state(&ids),
+        box_lo_m: [lo; 3],
+        box_hi_m: [hi; 3],
+        packing_fraction: solid / (hi - lo).powi(3),
+        coordination: total as f64 / n as f64,
+        coordination_without_rattlers: non_rattlers.iter().sum::<u32>() as f64
+            / non_rattlers.len().max(1) as f64,
+        rattler_fraction: 1.0 - non_rattlers.len() as f64 / n as f64,
+        mean_diameter_m: mean_d,
+        pressure_pa: pressure,
+        steps: world.steps(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn volume_fraction_distribution_has_the_closed_form_mean() {
+        let p = PackParams {
+            n_particles: 200_000,
+            ..PackParams::default()
+        };
+        let d = sample_diameters(&p, &mut ChaCha8Rng::seed_from_u64(3));
+        let mean = d.iter().sum::<f64>() / d.len() as f64;
+        // Number density ∝ d⁻³ on [0.6, 1.2] mm: <d> = 0.8 mm.
+        assert!((mean - 0.8e-3).abs() < 2e-6, "{mean}");
+        assert!(d.iter().all(|&x| (0.6e-3..=1.2e-3).contains(&x)));
+    }
+
+    #[test]
+    fn d_max_below_d_min_is_refused() {
+        let p = PackParams {
+            d_max_over_d_min: 0.5,
+            ..PackParams::default()
+        };
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("pack.d_max_over_d_min = 0.5"), "{e}");
+    }
+}
