@@ -14,12 +14,10 @@
 //! Growing in a fixed box is isotropic by construction and needs only local particle motion, unlike
 //! pushing walls through a loose gas, whose impacts alone exceed a confining pressure of 1 kPa.
 //!
-//! **Work in progress (issue 4).** The placement, the size distribution and the growth machinery work;
-//! the pressure control does not yet reach a static equilibrium: at 10 kPa the contact overlaps are
-//! ~1e-8 m, and the frictional packing jams and un-jams within a relative size change of 1e-7, so the
-//! bisection on the size keeps finding transient jams. The next step is a slower final approach with
-//! longer settling (or compaction to a higher pressure followed by unloading). The stage is not wired
-//! into a command yet.
+//! The size is driven by alternating intervals: one growing (gradually), one settling, at the end of which
+//! the pressure is measured at rest. Until the first jam the growth rate doubles each interval; then the
+//! size is bisected between the last sizes seen below and above the target, the bracket reopening when
+//! the packing creeps out of it. The stage is not wired into a command yet (issue 4).
 //!
 //! Reports the packing fraction φ (solid volume over box volume) and the coordination number Z (contacts
 //! per particle, all particles; and excluding rattlers with fewer than two contacts).
@@ -63,9 +61,11 @@ pub struct PackParams {
     pub contact: ContactParams,
     /// Friction coefficient during compaction; `None` keeps the contact friction (PHYSICS.md default).
     pub friction_during_compaction: Option<f64>,
-    /// Confining pressure of the compaction [Pa]. The paper gives none; 1 kPa keeps the contact forces
-    /// (~P d²) a few percent of the weakest capillary force of the study (σ_c = 4 kPa), so the packing is
-    /// essentially unstressed when wetted.
+    /// Confining pressure of the compaction [Pa]. The paper gives none. At 100 kPa the overlaps are
+    /// ~1e-4 d (a packing in the rigid limit) and the elastic energy of a contact (~2e-9 J) is a fortieth of
+    /// the energy of one bridge at the weakest cohesion of the study (σ_c = 4 kPa), so releasing the walls
+    /// does not disturb the wetted agglomerate; a lower pressure sits so close to jamming that the
+    /// frictional packing jams and un-jams under the servo.
     pub confining_pressure_pa: f64,
     /// Packing fraction of the random placement before growth (random sequential addition reaches about
     /// 0.38 at most).
@@ -104,15 +104,15 @@ impl Default for PackParams {
             density_kg_m3: 2600.0,
             contact: ContactParams::default(),
             friction_during_compaction: None,
-            confining_pressure_pa: 1e4,
-            initial_packing_fraction: 0.3,
+            confining_pressure_pa: 1e5,
+            initial_packing_fraction: 0.35,
             guess_packing_fraction: 0.58,
             growth_per_step: 1e-5,
             time_step_s: 5e-8,
             background_damping_per_s: 5e4,
             pressure_tolerance: 0.05,
             kinetic_tolerance: 1e-5,
-            check_every_steps: 50,
+            check_every_steps: 2000,
             max_steps: 5_000_000,
             seed: 1,
         }
@@ -376,6 +376,13 @@ pub fn pack(params: &PackParams, progress: Progress) -> Result<Packing, PackErro
     let mut calm_checks = 0;
     let mut hold = false;
     let steps = params.check_every_steps;
+    // Before the first jam the packing is a loose gas: the growth rate doubles each interval while the
+    // walls feel less than a tenth of the target, up to `GAS_GROWTH_FACTOR` × the set rate.
+    const GAS_GROWTH_FACTOR: f64 = 8.0;
+    let mut gas_growth = params.growth_per_step;
+    // The narrowest bracket worth bisecting: the packing creeps, so the size that gave the target
+    // pressure moves; a collapsed bracket is reopened by this much on the side the pressure asks for.
+    const BRACKET_REOPEN: f64 = 2e-4;
     while world.steps() < params.max_steps {
         // Next scale: grow freely until the packing jams, then bisect between the last scales seen
         // below and above the target (the packing rearranges, so the bracket is reopened when a
@@ -385,7 +392,7 @@ pub fn pack(params: &PackParams, progress: Progress) -> Result<Packing, PackErro
         } else if s_hi.is_finite() {
             (s_lo * s_hi).sqrt()
         } else {
-            scale * (1.0 + params.growth_per_step).powf(steps as f64)
+            scale * (1.0 + gas_growth).powf(steps as f64)
         };
         // Change size gradually over one interval, then let the packing settle for one and measure it
         // at rest (a pressure read while growing is a dynamic one).
@@ -407,15 +414,19 @@ pub fn pack(params: &PackParams, progress: Progress) -> Result<Packing, PackErro
         progress(world.steps(), params.max_steps);
         let low = pressure < target * (1.0 - params.pressure_tolerance);
         let high = pressure > target * (1.0 + params.pressure_tolerance);
+        if !s_hi.is_finite() && pressure < 0.1 * target {
+            gas_growth = (2.0 * gas_growth).min(GAS_GROWTH_FACTOR * params.growth_per_step);
+        }
+        let collapsed = s_hi.is_finite() && s_hi <= s_lo * (1.0 + 1e-3 * BRACKET_REOPEN);
         if low {
             s_lo = scale;
-            if s_hi <= s_lo {
-                s_hi = s_lo * (1.0 + params.growth_per_step).powf(steps as f64);
+            if collapsed || s_hi <= s_lo {
+                s_hi = s_lo * (1.0 + BRACKET_REOPEN);
             }
         } else if high {
             s_hi = scale;
-            if s_lo >= s_hi {
-                s_lo = s_hi / (1.0 + params.growth_per_step).powf(steps as f64);
+            if collapsed || s_lo >= s_hi {
+                s_lo = s_hi / (1.0 + BRACKET_REOPEN);
             }
         }
         hold = !low && !high;
@@ -481,6 +492,51 @@ mod tests {
         // Number density ∝ d⁻³ on [0.6, 1.2] mm: <d> = 0.8 mm.
         assert!((mean - 0.8e-3).abs() < 2e-6, "{mean}");
         assert!(d.iter().all(|&x| (0.6e-3..=1.2e-3).contains(&x)));
+    }
+
+    #[test]
+    fn a_small_cuboid_reaches_static_equilibrium_at_the_target_pressure() {
+        let p = PackParams {
+            n_particles: 300,
+            ..PackParams::default()
+        };
+        let r = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap()
+            .install(|| pack(&p, &mut |_, _| {}))
+            .unwrap();
+        let target = p.confining_pressure_pa;
+        assert!(
+            (r.pressure_pa - target).abs() <= p.pressure_tolerance * target,
+            "{}",
+            r.pressure_pa
+        );
+        // A frictional random packing in a small box: loose, and with mechanical coordination.
+        assert!(
+            (0.45..0.64).contains(&r.packing_fraction),
+            "φ = {}",
+            r.packing_fraction
+        );
+        assert!(
+            r.coordination_without_rattlers > 3.0,
+            "Z = {}",
+            r.coordination_without_rattlers
+        );
+        // Back at the true sizes: the smallest diameter is d_min or more.
+        let d_min = r
+            .state
+            .particles
+            .iter()
+            .map(|q| q.d_m)
+            .fold(f64::INFINITY, f64::min);
+        assert!(d_min >= p.d_min_m * (1.0 - 1e-12), "{d_min}");
+        assert!(
+            r.state
+                .particles
+                .iter()
+                .all(|q| q.d_m <= 2.0 * p.d_min_m * (1.0 + 1e-12))
+        );
     }
 
     #[test]
