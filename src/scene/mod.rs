@@ -2,7 +2,9 @@
 //! measurements, no I/O (the stage drivers in `stages` load and commit artefacts). Long loops report
 //! progress through a callback.
 
+pub mod extract;
 pub mod pack;
+pub mod wet;
 
 /// Progress of a long computation: steps done and the most it may take.
 pub type Progress<'a> = &'a mut dyn FnMut(u64, u64);

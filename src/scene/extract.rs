@@ -1,0 +1,214 @@
+//! The extract stage's computation: a spherical probe at the cuboid's centre keeps the `n` particles whose
+//! centres are closest to it (its radius is the `n`-th distance), with their pairs; then the free
+//! agglomerate (no gravity, no walls) relaxes until it is at rest: translational kinetic energy below
+//! `kinetic_tolerance` of the bridges' energy and the tensile stress σ_t steady to `stress_tolerance`
+//! between two checks.
+
+use std::collections::BTreeMap;
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use super::Progress;
+use crate::engine::{EngineError, PairRecord, State, World, WorldParams};
+use crate::measure::stress::{StressParams, sample};
+use crate::physics::ParamError;
+
+/// Parameters of the extract stage.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExtractParams {
+    /// Particles kept by the probe. Paper: 31,470.
+    pub n_particles: usize,
+    /// Time step of the relaxation [s]. Paper: 2e-8.
+    pub time_step_s: f64,
+    /// Steps between relaxation checks.
+    pub check_every_steps: u64,
+    /// Give up (with an error) after this many steps.
+    pub max_steps: u64,
+    /// At rest when the translational kinetic energy is below this fraction of the capillary energy.
+    pub kinetic_tolerance: f64,
+    /// Steady when σ_t changes by less than this fraction between two checks.
+    pub stress_tolerance: f64,
+}
+
+impl Default for ExtractParams {
+    fn default() -> Self {
+        Self {
+            n_particles: 2000,
+            time_step_s: 2e-8,
+            check_every_steps: 2000,
+            max_steps: 500_000,
+            kinetic_tolerance: 1e-6,
+            stress_tolerance: 0.01,
+        }
+    }
+}
+
+/// Why extraction failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExtractError {
+    /// A parameter is out of range.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// The engine refused the set-up.
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+    /// The probe reaches the cuboid's boundary layer.
+    #[error(
+        "extract.n_particles = {n}: the probe (radius {probe_m:.3e} m) reaches within two largest \
+         diameters of the cuboid's walls (half side {half_side_m:.3e} m); raise pack.n_particles to at \
+         least {suggest} or lower extract.n_particles"
+    )]
+    CuboidTooSmall {
+        /// Requested particles.
+        n: usize,
+        /// Probe radius [m].
+        probe_m: f64,
+        /// Half the cuboid side [m].
+        half_side_m: f64,
+        /// A cuboid size that would do.
+        suggest: usize,
+    },
+    /// Not at rest within the step budget.
+    #[error(
+        "the agglomerate is not at rest after {steps} steps (kinetic/capillary energy {ratio:.2e}); \
+         raise extract.max_steps"
+    )]
+    NotRelaxed {
+        /// Steps run.
+        steps: u64,
+        /// Last ratio.
+        ratio: f64,
+    },
+}
+
+/// The relaxed agglomerate.
+#[derive(Clone, Debug)]
+pub struct Extracted {
+    /// Particles (ids of the cuboid kept) and pairs.
+    pub state: State,
+    /// Probe radius [m].
+    pub probe_radius_m: f64,
+    /// Agglomerate radius [m]: largest distance of a particle's surface from the centre of mass.
+    pub radius_m: f64,
+    /// σ_t at rest [Pa].
+    pub sigma_t_pa: f64,
+    /// Bridges per particle.
+    pub bridges_per_particle: f64,
+    /// Relaxation steps.
+    pub steps: u64,
+}
+
+/// Keeps the `n` particles of `cuboid` nearest to the centre of the box `[lo, hi]³` and their pairs.
+pub fn probe(cuboid: &State, lo_m: f64, hi_m: f64, n: usize) -> Result<(State, f64), ExtractError> {
+    let total = cuboid.particles.len();
+    if n < 4 || n > total {
+        return Err(ParamError::new(
+            "extract.n_particles",
+            n,
+            format!("must be between 4 and the cuboid's {total} particles"),
+            "raise pack.n_particles or lower extract.n_particles",
+        )
+        .into());
+    }
+    let centre = Vector3::repeat(0.5 * (lo_m + hi_m));
+    let mut order: Vec<(f64, usize)> = cuboid
+        .particles
+        .iter()
+        .enumerate()
+        .map(|(k, p)| ((Vector3::from(p.x_m) - centre).norm(), k))
+        .collect();
+    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let probe_m = order[n - 1].0;
+    let d_max = cuboid.particles.iter().map(|p| p.d_m).fold(0.0, f64::max);
+    let half = 0.5 * (hi_m - lo_m);
+    if probe_m + 2.0 * d_max > half {
+        let needed = total as f64 * ((probe_m + 2.0 * d_max) / half).powi(3) * 1.2;
+        return Err(ExtractError::CuboidTooSmall {
+            n,
+            probe_m,
+            half_side_m: half,
+            suggest: needed.ceil() as usize,
+        });
+    }
+    let mut kept: Vec<usize> = order[..n].iter().map(|&(_, k)| k).collect();
+    kept.sort_unstable();
+    let new_index: BTreeMap<usize, u32> = kept
+        .iter()
+        .enumerate()
+        .map(|(new, &old)| (old, new as u32))
+        .collect();
+    let particles = kept.iter().map(|&k| cuboid.particles[k]).collect();
+    let mut pairs: Vec<PairRecord> = cuboid
+        .pairs
+        .iter()
+        .filter_map(|p| {
+            let i = *new_index.get(&(p.i as usize))?;
+            let j = *new_index.get(&(p.j as usize))?;
+            Some(PairRecord {
+                i: i.min(j),
+                j: i.max(j),
+                ..*p
+            })
+        })
+        .collect();
+    pairs.sort_by_key(|p| (p.i, p.j));
+    Ok((State { particles, pairs }, probe_m))
+}
+
+/// Extracts and relaxes (see the module doc). `world` must carry the bridge parameters.
+pub fn extract(
+    cuboid: &State,
+    lo_m: f64,
+    hi_m: f64,
+    world: &WorldParams,
+    params: &ExtractParams,
+    progress: Progress,
+) -> Result<Extracted, ExtractError> {
+    let (state, probe_m) = probe(cuboid, lo_m, hi_m, params.n_particles)?;
+    let wp = WorldParams {
+        time_step_s: params.time_step_s,
+        gravity_m_s2: [0.0; 3],
+        ..world.clone()
+    };
+    let mut w = World::new(&wp, &state.specs(), &[])?;
+    w.restore_pairs(&state.pairs);
+    let stress = StressParams::default();
+    let mut last_sigma = f64::NAN;
+    let mut calm = 0;
+    let mut ratio = f64::NAN;
+    while w.steps() < params.max_steps {
+        w.run(params.check_every_steps);
+        progress(w.steps(), params.max_steps);
+        let sigma = sample(&w, &stress).map_or(0.0, |s| s.sigma_t_pa());
+        let cap = w.capillary_energy_j().abs();
+        ratio = w.particles.translational_kinetic_energy_j() / cap.max(f64::MIN_POSITIVE);
+        let steady = (sigma - last_sigma).abs() <= params.stress_tolerance * sigma.abs();
+        calm = if ratio <= params.kinetic_tolerance && steady {
+            calm + 1
+        } else {
+            0
+        };
+        last_sigma = sigma;
+        if calm >= 2 {
+            let ids: Vec<u64> = state.particles.iter().map(|p| p.id).collect();
+            let com = w.particles.centre_of_mass_m();
+            let radius_m = (0..w.particles.len())
+                .map(|k| (w.particles.pos_m[k] - com).norm() + w.particles.radius_m[k])
+                .fold(0.0, f64::max);
+            return Ok(Extracted {
+                state: w.export_state(&ids),
+                probe_radius_m: probe_m,
+                radius_m,
+                sigma_t_pa: sigma,
+                bridges_per_particle: 2.0 * w.bridge_count() as f64 / w.particles.len() as f64,
+                steps: w.steps(),
+            });
+        }
+    }
+    Err(ExtractError::NotRelaxed {
+        steps: w.steps(),
+        ratio,
+    })
+}

@@ -1,0 +1,89 @@
+//! The stage computations (pure functions of `scene`) on small inputs: wetting bridges every close pair,
+//! the probe keeps the requested particles with their pairs, the free agglomerate relaxes to rest, and a
+//! cuboid too small for the probe is refused with the fix.
+
+use agglo::engine::{World, WorldParams};
+use agglo::scene::extract::{ExtractError, ExtractParams, extract, probe};
+use agglo::scene::wet::{WetParams, wet};
+use agglo::validate::scenes::fcc_ball;
+
+fn cuboid() -> (agglo::engine::State, f64, f64) {
+    let specs = fcc_ball(800, 0.6e-3, 0.002, 0.6e-3 * 1.002, 9);
+    let w = World::new(&WorldParams::default(), &specs, &[]).unwrap();
+    let ids: Vec<u64> = (0..specs.len() as u64).collect();
+    let half = specs
+        .iter()
+        .map(|s| s.pos_m.abs().max() + 0.5 * s.diameter_m)
+        .fold(0.0, f64::max);
+    (w.export_state(&ids), -half, half)
+}
+
+#[test]
+fn wetting_bridges_every_close_pair_with_sigma_c_times_mean_d() {
+    let (state, _, _) = cuboid();
+    let bridge = WetParams::default().bridge_params(0.6e-3, 600e-6).unwrap();
+    assert!((bridge.surface_tension_n_per_m - 46.4e3 * 0.6e-3).abs() < 1e-9);
+    let wetted = wet(&state, &WorldParams::default(), bridge).unwrap();
+    // FCC: twelve neighbours within 0.2 % of contact, all well inside the rupture distance.
+    assert!(
+        wetted.bridges_per_particle > 10.0,
+        "{}",
+        wetted.bridges_per_particle
+    );
+    assert_eq!(
+        wetted
+            .state
+            .pairs
+            .iter()
+            .filter(|p| p.bridge_volume_m3 > 0.0)
+            .count(),
+        wetted.bridges
+    );
+}
+
+#[test]
+fn the_probe_keeps_the_nearest_particles_and_their_pairs() {
+    let (state, lo, hi) = cuboid();
+    let bridge = WetParams::default().bridge_params(0.6e-3, 600e-6).unwrap();
+    let wetted = wet(&state, &WorldParams::default(), bridge).unwrap();
+    let (kept, radius) = probe(&wetted.state, lo, hi, 100).unwrap();
+    assert_eq!(kept.particles.len(), 100);
+    assert!(kept.pairs.iter().all(|p| p.i < p.j && (p.j as usize) < 100));
+    assert!(
+        kept.pairs
+            .windows(2)
+            .all(|w| (w[0].i, w[0].j) < (w[1].i, w[1].j))
+    );
+    for p in &kept.particles {
+        let r = p.x_m.iter().map(|c| c * c).sum::<f64>().sqrt();
+        assert!(r <= radius * (1.0 + 1e-12));
+    }
+    let err = probe(&wetted.state, lo, hi, 790).unwrap_err();
+    assert!(matches!(err, ExtractError::CuboidTooSmall { .. }));
+    assert!(err.to_string().contains("raise pack.n_particles"), "{err}");
+}
+
+#[test]
+fn the_extracted_agglomerate_relaxes_to_rest() {
+    let (state, lo, hi) = cuboid();
+    let bridge = WetParams::default().bridge_params(0.6e-3, 600e-6).unwrap();
+    let wetted = wet(&state, &WorldParams::default(), bridge).unwrap();
+    let world = WorldParams {
+        bridges: Some(bridge),
+        ..WorldParams::default()
+    };
+    let params = ExtractParams {
+        n_particles: 100,
+        ..ExtractParams::default()
+    };
+    let e = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap()
+        .install(|| extract(&wetted.state, lo, hi, &world, &params, &mut |_, _| {}))
+        .unwrap();
+    assert_eq!(e.state.particles.len(), 100);
+    assert!(e.sigma_t_pa > 0.0, "σ_t at rest {}", e.sigma_t_pa);
+    assert!(e.bridges_per_particle > 5.0);
+    assert!(e.radius_m > e.probe_radius_m);
+}
