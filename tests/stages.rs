@@ -87,3 +87,87 @@ fn the_extracted_agglomerate_relaxes_to_rest() {
     assert!(e.bridges_per_particle > 5.0);
     assert!(e.radius_m > e.probe_radius_m);
 }
+
+fn relaxed(n: usize) -> (agglo::engine::State, WorldParams) {
+    let (state, lo, hi) = cuboid();
+    let bridge = WetParams::default().bridge_params(0.6e-3, 600e-6).unwrap();
+    let wetted = wet(&state, &WorldParams::default(), bridge).unwrap();
+    let world = WorldParams {
+        bridges: Some(bridge),
+        ..WorldParams::default()
+    };
+    let params = ExtractParams {
+        n_particles: n,
+        ..ExtractParams::default()
+    };
+    let e = extract(&wetted.state, lo, hi, &world, &params, &mut |_, _| {}).unwrap();
+    (e.state, world)
+}
+
+#[test]
+fn impact_raises_the_tensile_stress_and_full_drop_agrees_with_ballistic() {
+    use agglo::scene::impact::{Approach, ImpactParams, impact};
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap()
+        .install(|| {
+            let (agg, world) = relaxed(100);
+            let run = |approach| {
+                let p = ImpactParams {
+                    v0_m_s: 1.0,
+                    approach,
+                    duration_d_p: 0.3,
+                    // Every step: a sampled peak on a coarser grid depends on where contact falls.
+                    sample_every_steps: 1,
+                    ..ImpactParams::default()
+                };
+                let mut seen = 0;
+                let r = impact(
+                    &agg,
+                    &world,
+                    &p,
+                    0.6e-3,
+                    &mut |_, _| seen += 1,
+                    &mut |_, _| {},
+                )
+                .unwrap();
+                assert_eq!(seen, r.samples.len());
+                eprintln!(
+                    "{approach:?}: peak {:e} at {:e} s",
+                    r.sigma_t_peak_pa, r.t_peak_s
+                );
+                r
+            };
+            let ballistic = run(Approach::Ballistic);
+            let full = run(Approach::FullDrop);
+            let rest = ballistic.samples[0].sigma_t_pa;
+            assert!(rest > 0.0);
+            assert!(
+                ballistic.sigma_t_peak_pa > 1.2 * rest,
+                "peak {} vs rest {rest}",
+                ballistic.sigma_t_peak_pa
+            );
+            let last = ballistic.samples.last().unwrap();
+            assert!(last.d_p >= 0.29, "{last:?}");
+            assert!(ballistic.samples.iter().any(|s| s.plane_force_n > 0.0));
+            assert!(
+                ballistic
+                    .samples
+                    .iter()
+                    .filter(|s| s.t_s < 0.0)
+                    .all(|s| s.plane_force_n == 0.0)
+            );
+            assert!(ballistic.samples.windows(2).all(|w| w[0].t_s < w[1].t_s));
+            // Same arrival: v_i = √(v0² + g R).
+            assert_eq!(ballistic.v_i_m_s, full.v_i_m_s);
+            let rel =
+                (ballistic.sigma_t_peak_pa - full.sigma_t_peak_pa).abs() / full.sigma_t_peak_pa;
+            assert!(
+                rel < 0.02,
+                "ballistic {} vs full drop {}",
+                ballistic.sigma_t_peak_pa,
+                full.sigma_t_peak_pa
+            );
+        });
+}

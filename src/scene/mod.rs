@@ -3,6 +3,7 @@
 //! progress through a callback.
 
 pub mod extract;
+pub mod impact;
 pub mod pack;
 pub mod wet;
 

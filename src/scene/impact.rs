@@ -1,0 +1,283 @@
+//! The impact stage's computation: the relaxed agglomerate hits the rigid plane `z = 0` (PHYSICS.md).
+//!
+//! Placement: the lowest particle surface is `R/2` above the plane (`R` the agglomerate radius), every
+//! particle gets `v0` downward on top of its own relaxed velocity, gravity acts. Uniform gravity does not
+//! change relative motion, so by default ([`Approach::Ballistic`]) the fall is skipped: the agglomerate is
+//! moved to `clearance` above the plane with the exact arrival velocity `v_i = √(v0² + 2 g h)`,
+//! `h = R/2 − clearance`, and the clock offset `(v_i − v0)/g`. [`Approach::FullDrop`] simulates the fall.
+//!
+//! Time `t = 0` is the first particle–plane contact; the run ends at `D_p = v0 t/<d>` = `duration_d_p`.
+//! Every `sample_every_steps` a [`Sample`] of the time series is taken and handed, with the world, to the
+//! sink (recordings) as it is taken, its time counted from the start of the run (the contact time is
+//! known only later: [`ImpactRun::contact_time_s`]); the returned series has `t = 0` at contact. The
+//! computation itself does no I/O.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use super::Progress;
+use crate::engine::{EngineError, Plane, State, World, WorldParams};
+use crate::measure::stress::{StressParams, sample};
+use crate::physics::ParamError;
+use crate::physics::params::require_positive;
+
+/// How the agglomerate reaches the plane.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Approach {
+    /// Skip the free fall exactly (PHYSICS.md default).
+    #[default]
+    Ballistic,
+    /// Simulate the fall from `R/2`.
+    FullDrop,
+}
+
+/// Parameters of the impact stage.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImpactParams {
+    /// Initial velocity `v0` [m/s], downward. Paper: 0.3 to 5.
+    pub v0_m_s: f64,
+    /// Ballistic approach or full drop.
+    pub approach: Approach,
+    /// Run until `D_p = v0 t/<d>` reaches this after the first contact.
+    pub duration_d_p: f64,
+    /// Steps between samples of the time series.
+    pub sample_every_steps: u64,
+    /// Time step [s]. Paper: 2e-8.
+    pub time_step_s: f64,
+    /// Gravity [m/s²], downward. Paper: 9.81.
+    pub gravity_m_s2: f64,
+    /// Ballistic approach: gap left under the lowest particle, in units of `d_min`.
+    pub clearance_per_d_min: f64,
+    /// Smallest diameter parameter `d_min` [m] (for the clearance).
+    pub d_min_m: f64,
+    /// Give up after this many steps.
+    pub max_steps: u64,
+    /// Stress measurement choices.
+    pub stress: StressParams,
+}
+
+impl Default for ImpactParams {
+    fn default() -> Self {
+        Self {
+            v0_m_s: 1.0,
+            approach: Approach::Ballistic,
+            duration_d_p: 1.0,
+            sample_every_steps: 100,
+            time_step_s: 2e-8,
+            gravity_m_s2: 9.81,
+            clearance_per_d_min: 0.01,
+            d_min_m: 600e-6,
+            max_steps: 20_000_000,
+            stress: StressParams::default(),
+        }
+    }
+}
+
+/// One row of the impact time series.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    /// Time since the first plane contact [s] (negative before).
+    pub t_s: f64,
+    /// `D_p = v0 t/<d>`.
+    pub d_p: f64,
+    /// Tensile `σ_xx` [Pa] (positive in tension).
+    pub sigma_xx_pa: f64,
+    /// Tensile `σ_yy` [Pa].
+    pub sigma_yy_pa: f64,
+    /// Tensile `σ_zz` [Pa].
+    pub sigma_zz_pa: f64,
+    /// `σ_t = (σ_xx + σ_yy)/2` [Pa].
+    pub sigma_t_pa: f64,
+    /// Convex-hull volume `V_a` [m³].
+    pub v_a_m3: f64,
+    /// Liquid bridges.
+    pub n_bridges: usize,
+    /// Tensile bridges.
+    pub n_tensile_bridges: usize,
+    /// Particle–particle contacts.
+    pub n_contacts: usize,
+    /// Kinetic energy [J].
+    pub kinetic_energy_j: f64,
+    /// Normal force on the plane [N] (positive: pushed).
+    pub plane_force_n: f64,
+    /// Centre-of-mass height [m].
+    pub com_z_m: f64,
+    /// Centre-of-mass vertical velocity [m/s].
+    pub com_vz_m_s: f64,
+}
+
+/// The result of an impact.
+#[derive(Clone, Debug)]
+pub struct ImpactRun {
+    /// The time series.
+    pub samples: Vec<Sample>,
+    /// Arrival velocity `v_i` [m/s].
+    pub v_i_m_s: f64,
+    /// Simulated time skipped by the ballistic approach [s].
+    pub skipped_s: f64,
+    /// Peak of σ_t after the first contact [Pa].
+    pub sigma_t_peak_pa: f64,
+    /// Time of the peak [s].
+    pub t_peak_s: f64,
+    /// Steps run.
+    pub steps: u64,
+    /// Time of the first contact, from the start of the run [s].
+    pub contact_time_s: f64,
+}
+
+/// Why an impact failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ImpactError {
+    /// A parameter is out of range.
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    /// The engine refused the set-up.
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+    /// The step budget ran out.
+    #[error(
+        "impact.max_steps = {0} reached before D_p = impact.duration_d_p; raise impact.max_steps"
+    )]
+    TooLong(u64),
+}
+
+fn take_sample(w: &World, params: &ImpactParams, t_contact: f64, mean_d: f64) -> Sample {
+    let s = sample(w, &params.stress);
+    let t = w.time_s() - t_contact;
+    let p = &w.particles;
+    let (m, mut mv) = (0..p.len()).fold((0.0, 0.0), |(m, mv), k| {
+        (m + p.mass_kg[k], mv + p.mass_kg[k] * p.vel_m_s[k].z)
+    });
+    mv /= m;
+    let (sxx, syy, szz) = s.map_or((0.0, 0.0, 0.0), |s| {
+        (
+            s.tensile_pa[(0, 0)],
+            s.tensile_pa[(1, 1)],
+            s.tensile_pa[(2, 2)],
+        )
+    });
+    Sample {
+        t_s: t,
+        d_p: params.v0_m_s * t / mean_d,
+        sigma_xx_pa: sxx,
+        sigma_yy_pa: syy,
+        sigma_zz_pa: szz,
+        sigma_t_pa: 0.5 * (sxx + syy),
+        v_a_m3: s.map_or(0.0, |s| s.volume_m3),
+        n_bridges: w.bridge_count(),
+        n_tensile_bridges: s.map_or(0, |s| s.n_tensile),
+        n_contacts: w.contact_count(),
+        kinetic_energy_j: p.kinetic_energy_j(),
+        plane_force_n: -w.force_on_plane_n(0).z,
+        com_z_m: p.centre_of_mass_m().z,
+        com_vz_m_s: mv,
+    }
+}
+
+/// Runs the impact (see the module doc). `mean_d_m` is the sample's `<d>`; `sink` sees every sample.
+pub fn impact(
+    agglomerate: &State,
+    world: &WorldParams,
+    params: &ImpactParams,
+    mean_d_m: f64,
+    sink: &mut dyn FnMut(&World, &Sample),
+    progress: Progress,
+) -> Result<ImpactRun, ImpactError> {
+    let v0 = require_positive(
+        "impact.v0_m_s",
+        params.v0_m_s,
+        "the paper spans 0.3 to 5 m/s",
+    )?;
+    let g = require_positive("impact.gravity_m_s2", params.gravity_m_s2, "use 9.81")?;
+    require_positive("impact.duration_d_p", params.duration_d_p, "use 1")?;
+    let mut specs = agglomerate.specs();
+    let n = specs.len() as f64;
+    let com = specs.iter().map(|s| s.pos_m).sum::<Vector3<f64>>() / n;
+    let radius = specs
+        .iter()
+        .map(|s| (s.pos_m - com).norm() + 0.5 * s.diameter_m)
+        .fold(0.0, f64::max);
+    let lowest = specs
+        .iter()
+        .map(|s| s.pos_m.z - 0.5 * s.diameter_m)
+        .fold(f64::INFINITY, f64::min);
+    let drop = 0.5 * radius;
+    let (height, v_start, skipped) = match params.approach {
+        Approach::FullDrop => (drop, v0, 0.0),
+        Approach::Ballistic => {
+            let clearance = (params.clearance_per_d_min * params.d_min_m).min(drop);
+            let h = drop - clearance;
+            let vi = (v0 * v0 + 2.0 * g * h).sqrt();
+            (clearance, vi, (vi - v0) / g)
+        }
+    };
+    for s in &mut specs {
+        s.pos_m.z += height - lowest;
+        s.vel_m_s.z -= v_start;
+    }
+    let wp = WorldParams {
+        time_step_s: params.time_step_s,
+        gravity_m_s2: [0.0, 0.0, -g],
+        ..world.clone()
+    };
+    let mut w = World::new(&wp, &specs, &[Plane::floor(0.0)])?;
+    w.restore_pairs(&agglomerate.pairs);
+    let v_i = (v0 * v0 + 2.0 * g * drop).sqrt();
+
+    let mut raw: Vec<Sample> = Vec::new();
+    let mut t_contact: Option<f64> = None;
+    let end_t = params.duration_d_p * mean_d_m / v0;
+    let mut last_report = 0;
+    loop {
+        if w.steps() >= params.max_steps {
+            return Err(ImpactError::TooLong(params.max_steps));
+        }
+        if w.steps() % params.sample_every_steps == 0 {
+            let s = take_sample(&w, params, 0.0, mean_d_m);
+            sink(&w, &s);
+            raw.push(s);
+        }
+        w.step();
+        if t_contact.is_none() {
+            let p = &w.particles;
+            if (0..p.len()).any(|k| p.pos_m[k].z < p.radius_m[k]) {
+                t_contact = Some(w.time_s());
+            }
+        }
+        if let Some(t0) = t_contact {
+            if w.time_s() - t0 >= end_t {
+                break;
+            }
+            if w.steps() >= last_report + 1000 {
+                last_report = w.steps();
+                progress(((w.time_s() - t0) / end_t * 1000.0) as u64, 1000);
+            }
+        }
+    }
+    let t0 = t_contact.unwrap_or(0.0);
+    let mut samples = Vec::with_capacity(raw.len());
+    for mut s in raw {
+        s.t_s -= t0;
+        s.d_p = v0 * s.t_s / mean_d_m;
+        samples.push(s);
+    }
+    let (sigma_t_peak_pa, t_peak_s) = samples
+        .iter()
+        .filter(|s| s.t_s >= 0.0)
+        .map(|s| (s.sigma_t_pa, s.t_s))
+        .fold(
+            (f64::NEG_INFINITY, 0.0),
+            |a, b| if b.0 > a.0 { b } else { a },
+        );
+    Ok(ImpactRun {
+        samples,
+        v_i_m_s: v_i,
+        skipped_s: skipped,
+        sigma_t_peak_pa,
+        t_peak_s,
+        steps: w.steps(),
+        contact_time_s: t0,
+    })
+}
