@@ -164,7 +164,7 @@ fn impact_raises_the_tensile_stress_and_full_drop_agrees_with_ballistic() {
             let rel =
                 (ballistic.sigma_t_peak_pa - full.sigma_t_peak_pa).abs() / full.sigma_t_peak_pa;
             assert!(
-                rel < 0.02,
+                rel < 0.01,
                 "ballistic {} vs full drop {}",
                 ballistic.sigma_t_peak_pa,
                 full.sigma_t_peak_pa
