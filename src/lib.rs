@@ -16,6 +16,7 @@ pub mod engine;
 pub mod io;
 pub mod measure;
 pub mod physics;
+pub mod pipeline;
 pub mod scene;
 pub mod store;
 pub mod validate;
