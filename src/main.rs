@@ -43,6 +43,22 @@ enum Command {
         /// The CSV file.
         file: PathBuf,
     },
+    /// For each case of a pipeline and each stage: is its artefact in the store (fresh) or not (stale)?
+    Status {
+        /// The pipeline file (TOML).
+        pipeline: PathBuf,
+        /// The artefact store (default: the pipeline's `store`, else data/store).
+        #[arg(long, value_name = "DIR")]
+        store: Option<PathBuf>,
+    },
+    /// Recheck every stored artefact against its manifest (key, file sizes and hashes).
+    ///
+    /// Exit status 0 if all are intact, 1 if any is damaged.
+    Verify {
+        /// The artefact store.
+        #[arg(long, value_name = "DIR", default_value = "data/store")]
+        store: PathBuf,
+    },
 }
 
 /// An error caused by the user's input: exit status 2.
@@ -63,6 +79,7 @@ fn main() -> ExitCode {
                 c.is::<UsageError>()
                     || c.is::<agglo::io::csv::CsvError>()
                     || c.is::<agglo::engine::EngineError>()
+                    || c.is::<agglo::pipeline::PipelineError>()
             });
             ExitCode::from(if bad_input { 2 } else { 1 })
         }
@@ -83,6 +100,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     pool.install(|| match cli.command {
         Command::Validate { json, only, list } => validate(json, &only, list),
         Command::CsvInfo { file } => csv_info(&file),
+        Command::Status { pipeline, store } => status(&pipeline, store),
+        Command::Verify { store } => verify(&store),
     })
 }
 
@@ -199,4 +218,65 @@ fn csv_info(file: &std::path::Path) -> anyhow::Result<ExitCode> {
     );
     println!("  enclosing radius   {radius:.4e} m (about the centroid)");
     Ok(ExitCode::SUCCESS)
+}
+
+fn load_pipeline(path: &std::path::Path) -> anyhow::Result<agglo::pipeline::PipelineFile> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| UsageError(format!("{}: {e}", path.display())))?;
+    Ok(agglo::pipeline::parse(&text, &path.display().to_string())?)
+}
+
+fn status(pipeline: &std::path::Path, store: Option<PathBuf>) -> anyhow::Result<ExitCode> {
+    let file = load_pipeline(pipeline)?;
+    let cases = agglo::pipeline::plan(&file)?;
+    let root = store
+        .or_else(|| file.store.clone())
+        .unwrap_or_else(|| PathBuf::from("data/store"));
+    let store = agglo::store::Store::open(&root)?;
+    println!(
+        "{} ({} case{}), store {}",
+        file.name,
+        cases.len(),
+        if cases.len() == 1 { "" } else { "s" },
+        root.display()
+    );
+    for case in &cases {
+        let cells: Vec<String> = case
+            .stages
+            .iter()
+            .map(|k| {
+                let key = k.key();
+                let state = if store.contains(&k.stage, &key) {
+                    "fresh"
+                } else {
+                    "stale"
+                };
+                format!("{} {} {}", k.stage, state, &key[..12])
+            })
+            .collect();
+        println!("  case {:>3}  {}", case.index, case.label);
+        println!("            {}", cells.join("  |  "));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn verify(root: &std::path::Path) -> anyhow::Result<ExitCode> {
+    let store = agglo::store::Store::open(root)?;
+    let n = store.list()?.len();
+    let problems = store.verify()?;
+    for p in &problems {
+        println!("DAMAGED  {}: {}", p.path.display(), p.reason);
+    }
+    println!(
+        "{} artefact{} checked, {} problem{}",
+        n,
+        if n == 1 { "" } else { "s" },
+        problems.len(),
+        if problems.len() == 1 { "" } else { "s" }
+    );
+    Ok(if problems.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }

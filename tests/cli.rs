@@ -105,3 +105,94 @@ fn zero_threads_is_refused() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn status_says_which_stages_are_in_the_store() {
+    let dir = tempfile::tempdir().unwrap();
+    let store_dir = dir.path().join("store");
+    let run_status = || {
+        let out = agglo()
+            .args(["status", "tests/data/tiny.toml", "--store"])
+            .arg(&store_dir)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let before = run_status();
+    assert!(
+        before.contains("tiny (2 cases)") && !before.contains("fresh"),
+        "{before}"
+    );
+    // Commit the pack artefact of the plan: both cases share it.
+    let text = std::fs::read_to_string("tests/data/tiny.toml").unwrap();
+    let cases = agglo::pipeline::plan(&agglo::pipeline::parse(&text, "tiny").unwrap()).unwrap();
+    let store = agglo::store::Store::open(&store_dir).unwrap();
+    store
+        .get_or_build(&cases[0].stages[0], 1, |out| {
+            std::fs::write(out.join("state.json"), "{}")?;
+            Ok(serde_json::Value::Null)
+        })
+        .unwrap();
+    let after = run_status();
+    assert_eq!(after.matches("pack fresh").count(), 2, "{after}");
+    assert_eq!(after.matches("impact stale").count(), 2, "{after}");
+}
+
+#[test]
+fn verify_names_a_tampered_artefact() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = agglo::store::Store::open(dir.path()).unwrap();
+    let inputs = agglo::store::KeyInputs {
+        stage: "pack".into(),
+        stage_version: 1,
+        numerics_version: agglo::store::NUMERICS_VERSION,
+        params: serde_json::json!({ "n": 1 }),
+        inputs: Default::default(),
+    };
+    let (a, _) = store
+        .get_or_build(&inputs, 1, |out| {
+            std::fs::write(out.join("state.json"), "{\"particles\": []}")?;
+            Ok(serde_json::Value::Null)
+        })
+        .unwrap();
+    let ok = agglo()
+        .args(["verify", "--store"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(ok.status.success());
+    std::fs::write(a.file("state.json"), "{\"particles\": [1]}").unwrap();
+    let bad = agglo()
+        .args(["verify", "--store"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(1));
+    let text = String::from_utf8(bad.stdout).unwrap();
+    assert!(
+        text.contains("DAMAGED") && text.contains("state.json"),
+        "{text}"
+    );
+}
+
+#[test]
+fn a_pipeline_with_an_unknown_key_fails_before_any_work_with_exit_code_two() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("bad.toml");
+    std::fs::write(&file, "name = \"x\"\n[wet]\nviscosity = 1.0\n").unwrap();
+    let out = agglo()
+        .args(["status"])
+        .arg(&file)
+        .arg("--store")
+        .arg(dir.path().join("store"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("unknown field `viscosity`"), "{err}");
+}
