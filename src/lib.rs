@@ -18,5 +18,6 @@ pub mod measure;
 pub mod physics;
 pub mod pipeline;
 pub mod scene;
+pub mod stages;
 pub mod store;
 pub mod validate;

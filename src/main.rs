@@ -51,6 +51,14 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         store: Option<PathBuf>,
     },
+    /// Run a pipeline: every stage of every case that is not in the store yet, in order.
+    Run {
+        /// The pipeline file (TOML).
+        pipeline: PathBuf,
+        /// The artefact store (default: the pipeline's `store`, else data/store).
+        #[arg(long, value_name = "DIR")]
+        store: Option<PathBuf>,
+    },
     /// Recheck every stored artefact against its manifest (key, file sizes and hashes).
     ///
     /// Exit status 0 if all are intact, 1 if any is damaged.
@@ -102,6 +110,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::CsvInfo { file } => csv_info(&file),
         Command::Status { pipeline, store } => status(&pipeline, store),
         Command::Verify { store } => verify(&store),
+        Command::Run { pipeline, store } => run_pipeline(&pipeline, store),
     })
 }
 
@@ -279,4 +288,54 @@ fn verify(root: &std::path::Path) -> anyhow::Result<ExitCode> {
     } else {
         ExitCode::FAILURE
     })
+}
+
+fn run_pipeline(pipeline: &std::path::Path, store: Option<PathBuf>) -> anyhow::Result<ExitCode> {
+    use agglo::stages;
+    let file = load_pipeline(pipeline)?;
+    let cases = agglo::pipeline::plan(&file)?;
+    let root = store
+        .or_else(|| file.store.clone())
+        .unwrap_or_else(|| PathBuf::from("data/store"));
+    let store = agglo::store::Store::open(&root)?;
+    let mut built_any = 0;
+    for case in &cases {
+        eprintln!("case {} of {}: {}", case.index + 1, cases.len(), case.label);
+        let report = |stage: &str, o: &stages::Outcome| {
+            let what = if o.built {
+                format!("computed in {:.1} s", o.artefact.manifest.elapsed_s)
+            } else {
+                "in the store".to_owned()
+            };
+            eprintln!("  {stage:<8} {}  {what}", &o.artefact.manifest.key[..12]);
+        };
+        let mut quiet = |_: u64, _: u64| {};
+        let p = stages::pack(&store, &case.stages[0], &case.params.pack, &mut quiet)?;
+        report("pack", &p);
+        let w = stages::wet(&store, &case.stages[1], &case.params.wet, &p.artefact)?;
+        report("wet", &w);
+        let e = stages::extract(
+            &store,
+            &case.stages[2],
+            &case.params.extract,
+            &w.artefact,
+            &mut quiet,
+        )?;
+        report("extract", &e);
+        let i = stages::impact(
+            &store,
+            &case.stages[3],
+            &case.params.impact,
+            &e.artefact,
+            &mut quiet,
+        )?;
+        report("impact", &i);
+        built_any += [&p, &w, &e, &i].iter().filter(|o| o.built).count();
+    }
+    if built_any == 0 {
+        eprintln!("nothing to recompute: every stage of every case is in the store");
+    } else {
+        eprintln!("{built_any} stage(s) computed");
+    }
+    Ok(ExitCode::SUCCESS)
 }

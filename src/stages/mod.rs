@@ -1,0 +1,184 @@
+//! Stage drivers: each loads its inputs from the store (by the keys of the plan), runs its `scene`
+//! computation, writes its files into the build folder the store gives it, and returns the summary for
+//! the manifest. Stages talk only through the store: what a later stage needs of an earlier one (the
+//! world parameters, `<d>`, the box) travels in the earlier artefact's summary.
+
+use anyhow::{Context, anyhow};
+use serde_json::{Value, json};
+
+use crate::engine::WorldParams;
+use crate::io::state::{read_state, write_state};
+use crate::scene::{self, Progress};
+use crate::store::{Artefact, KeyInputs, Store};
+
+/// File name of the particle state in pack, wet and extract artefacts.
+pub const STATE: &str = "state.json";
+/// File name of the impact time series.
+pub const TIMESERIES: &str = "timeseries.csv";
+
+/// A stage's artefact and whether this call computed it.
+#[derive(Clone, Debug)]
+pub struct Outcome {
+    /// The artefact.
+    pub artefact: Artefact,
+    /// True if computed now, false if it was in the store.
+    pub built: bool,
+}
+
+fn field<'a>(a: &'a Artefact, name: &str) -> anyhow::Result<&'a Value> {
+    a.manifest.summary.get(name).ok_or_else(|| {
+        anyhow!(
+            "{}: the manifest's summary has no `{name}` (made by an older agglo? delete it to recompute)",
+            a.dir.display()
+        )
+    })
+}
+
+fn number(a: &Artefact, name: &str) -> anyhow::Result<f64> {
+    field(a, name)?
+        .as_f64()
+        .ok_or_else(|| anyhow!("{}: summary `{name}` is not a number", a.dir.display()))
+}
+
+fn world_of(a: &Artefact) -> anyhow::Result<WorldParams> {
+    serde_json::from_value(field(a, "world")?.clone())
+        .with_context(|| format!("{}: summary `world`", a.dir.display()))
+}
+
+fn threads() -> usize {
+    rayon::current_num_threads()
+}
+
+/// Pack: a dry cuboid at equilibrium.
+pub fn pack(
+    store: &Store,
+    key: &KeyInputs,
+    params: &scene::pack::PackParams,
+    progress: Progress,
+) -> anyhow::Result<Outcome> {
+    let (artefact, built) = store.get_or_build(key, threads(), |dir| {
+        let r = scene::pack::pack(params, progress)?;
+        write_state(&dir.join(STATE), &r.state)?;
+        let world = WorldParams {
+            contact: params.contact,
+            density_kg_m3: params.density_kg_m3,
+            ..WorldParams::default()
+        };
+        Ok(json!({
+            "n_particles": r.state.particles.len(),
+            "packing_fraction": r.packing_fraction,
+            "coordination": r.coordination,
+            "coordination_without_rattlers": r.coordination_without_rattlers,
+            "rattler_fraction": r.rattler_fraction,
+            "mean_diameter_m": r.mean_diameter_m,
+            "d_min_m": params.d_min_m,
+            "box_lo_m": r.box_lo_m[0],
+            "box_hi_m": r.box_hi_m[0],
+            "pressure_pa": r.pressure_pa,
+            "steps": r.steps,
+            "world": world,
+        }))
+    })?;
+    Ok(Outcome { artefact, built })
+}
+
+/// Wet: bridges on the packing.
+pub fn wet(
+    store: &Store,
+    key: &KeyInputs,
+    params: &scene::wet::WetParams,
+    packing: &Artefact,
+) -> anyhow::Result<Outcome> {
+    let (artefact, built) = store.get_or_build(key, threads(), |dir| {
+        let mean_d = number(packing, "mean_diameter_m")?;
+        let d_min = number(packing, "d_min_m")?;
+        let bridge = params.bridge_params(mean_d, d_min)?;
+        let world = world_of(packing)?;
+        let state = read_state(&packing.file(STATE))?;
+        let w = scene::wet::wet(&state, &world, bridge)?;
+        write_state(&dir.join(STATE), &w.state)?;
+        let world = WorldParams {
+            bridges: Some(bridge),
+            ..world
+        };
+        Ok(json!({
+            "bridges": w.bridges,
+            "bridges_per_particle": w.bridges_per_particle,
+            "surface_tension_n_per_m": bridge.surface_tension_n_per_m,
+            "mean_diameter_m": mean_d,
+            "d_min_m": d_min,
+            "box_lo_m": number(packing, "box_lo_m")?,
+            "box_hi_m": number(packing, "box_hi_m")?,
+            "world": world,
+        }))
+    })?;
+    Ok(Outcome { artefact, built })
+}
+
+/// Extract: the probe and the relaxation of the free agglomerate.
+pub fn extract(
+    store: &Store,
+    key: &KeyInputs,
+    params: &scene::extract::ExtractParams,
+    wetted: &Artefact,
+    progress: Progress,
+) -> anyhow::Result<Outcome> {
+    let (artefact, built) = store.get_or_build(key, threads(), |dir| {
+        let world = world_of(wetted)?;
+        let state = read_state(&wetted.file(STATE))?;
+        let e = scene::extract::extract(
+            &state,
+            number(wetted, "box_lo_m")?,
+            number(wetted, "box_hi_m")?,
+            &world,
+            params,
+            progress,
+        )?;
+        write_state(&dir.join(STATE), &e.state)?;
+        Ok(json!({
+            "n_particles": e.state.particles.len(),
+            "probe_radius_m": e.probe_radius_m,
+            "radius_m": e.radius_m,
+            "sigma_t_rest_pa": e.sigma_t_pa,
+            "bridges_per_particle": e.bridges_per_particle,
+            "relax_steps": e.steps,
+            "mean_diameter_m": number(wetted, "mean_diameter_m")?,
+            "surface_tension_n_per_m": number(wetted, "surface_tension_n_per_m")?,
+            "world": world,
+        }))
+    })?;
+    Ok(Outcome { artefact, built })
+}
+
+/// Impact: the agglomerate on the plane, with its time series.
+pub fn impact(
+    store: &Store,
+    key: &KeyInputs,
+    params: &scene::impact::ImpactParams,
+    agglomerate: &Artefact,
+    progress: Progress,
+) -> anyhow::Result<Outcome> {
+    let (artefact, built) = store.get_or_build(key, threads(), |dir| {
+        let world = world_of(agglomerate)?;
+        let mean_d = number(agglomerate, "mean_diameter_m")?;
+        let state = read_state(&agglomerate.file(STATE))?;
+        let r = scene::impact::impact(&state, &world, params, mean_d, &mut |_, _| {}, progress)?;
+        let mut w = csv::Writer::from_path(dir.join(TIMESERIES))?;
+        for s in &r.samples {
+            w.serialize(s)?;
+        }
+        w.flush()?;
+        Ok(json!({
+            "v0_m_s": params.v0_m_s,
+            "v_i_m_s": r.v_i_m_s,
+            "sigma_t_peak_pa": r.sigma_t_peak_pa,
+            "t_peak_s": r.t_peak_s,
+            "skipped_s": r.skipped_s,
+            "steps": r.steps,
+            "samples": r.samples.len(),
+            "mean_diameter_m": mean_d,
+            "surface_tension_n_per_m": number(agglomerate, "surface_tension_n_per_m")?,
+        }))
+    })?;
+    Ok(Outcome { artefact, built })
+}
