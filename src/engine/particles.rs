@@ -109,6 +109,20 @@ impl Particles {
         p
     }
 
+    /// Sets particle `k`'s radius to `radius_m`; mass and inertia follow at `density_kg_m3`, and a
+    /// kinematic particle stays kinematic.
+    pub fn set_radius(&mut self, k: usize, radius_m: f64, density_kg_m3: f64) {
+        let m = density_kg_m3 * 4.0 / 3.0 * PI * radius_m * radius_m * radius_m;
+        let inertia = 0.4 * m * radius_m * radius_m;
+        self.radius_m[k] = radius_m;
+        self.mass_kg[k] = m;
+        self.inertia_kg_m2[k] = inertia;
+        if self.inv_mass_per_kg[k] > 0.0 {
+            self.inv_mass_per_kg[k] = 1.0 / m;
+            self.inv_inertia[k] = 1.0 / inertia;
+        }
+    }
+
     /// Number of particles.
     pub fn len(&self) -> usize {
         self.pos_m.len()

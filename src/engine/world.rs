@@ -426,23 +426,10 @@ impl World {
     /// (`position_factor = 1`) compacts a packing; scaling both by the same factor rescales it. The
     /// neighbour list is rebuilt when needed and the forces recomputed.
     pub fn scale_sizes(&mut self, factor: f64, centre_m: Vector3<f64>, position_factor: f64) {
-        let rho = self.density_kg_m3;
-        let r_max = self.particles.radius_m.iter().copied().fold(0.0, f64::max);
-        let p = &mut self.particles;
-        for k in 0..p.len() {
-            p.pos_m[k] = centre_m + (p.pos_m[k] - centre_m) * position_factor;
-            let r = p.radius_m[k] * factor;
-            let m = rho * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
-            let inertia = 0.4 * m * r * r;
-            p.radius_m[k] = r;
-            p.mass_kg[k] = m;
-            p.inertia_kg_m2[k] = inertia;
-            if p.inv_mass_per_kg[k] > 0.0 {
-                p.inv_mass_per_kg[k] = 1.0 / m;
-                p.inv_inertia[k] = 1.0 / inertia;
-            }
+        for x in &mut self.particles.pos_m {
+            *x = centre_m + (*x - centre_m) * position_factor;
         }
-        self.neighbours.note_growth(2.0 * r_max * (factor - 1.0));
+        self.grow_radii(factor);
         if position_factor != 1.0 || self.neighbours.needs_rebuild(&self.particles.pos_m) {
             self.neighbours
                 .rebuild(&self.particles.pos_m, &self.particles.radius_m);
@@ -453,24 +440,13 @@ impl World {
     /// Grows every radius by `factor` between two steps (mass and inertia follow), without recomputing
     /// forces: the next step sees the new sizes. Cheap enough to call every step of a compaction.
     pub fn grow_radii(&mut self, factor: f64) {
-        let rho = self.density_kg_m3;
         let p = &mut self.particles;
-        let mut r_max: f64 = 0.0;
+        let r_max = p.radius_m.iter().copied().fold(0.0, f64::max);
         for k in 0..p.len() {
-            let r = p.radius_m[k] * factor;
-            r_max = r_max.max(r);
-            let m = rho * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
-            let inertia = 0.4 * m * r * r;
-            p.radius_m[k] = r;
-            p.mass_kg[k] = m;
-            p.inertia_kg_m2[k] = inertia;
-            if p.inv_mass_per_kg[k] > 0.0 {
-                p.inv_mass_per_kg[k] = 1.0 / m;
-                p.inv_inertia[k] = 1.0 / inertia;
-            }
+            p.set_radius(k, p.radius_m[k] * factor, self.density_kg_m3);
         }
-        self.neighbours
-            .note_growth(2.0 * r_max * (1.0 - 1.0 / factor));
+        // The largest R_i + R_j grew by 2 R_max (factor − 1); shrinking frees no skin.
+        self.neighbours.note_growth(2.0 * r_max * (factor - 1.0));
     }
 
     /// Moves plane `k` to `plane` (walls of a compaction box). The move is kinematic: the contact laws do
