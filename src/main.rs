@@ -235,12 +235,16 @@ fn load_pipeline(path: &std::path::Path) -> anyhow::Result<agglo::pipeline::Pipe
     Ok(agglo::pipeline::parse(&text, &path.display().to_string())?)
 }
 
+/// The store a command uses: `--store`, else the pipeline's `store`, else `data/store`.
+fn store_root(flag: Option<PathBuf>, file: &agglo::pipeline::PipelineFile) -> PathBuf {
+    flag.or_else(|| file.store.clone())
+        .unwrap_or_else(|| PathBuf::from("data/store"))
+}
+
 fn status(pipeline: &std::path::Path, store: Option<PathBuf>) -> anyhow::Result<ExitCode> {
     let file = load_pipeline(pipeline)?;
     let cases = agglo::pipeline::plan(&file)?;
-    let root = store
-        .or_else(|| file.store.clone())
-        .unwrap_or_else(|| PathBuf::from("data/store"));
+    let root = store_root(store, &file);
     let store = agglo::store::Store::open(&root)?;
     println!(
         "{} ({} case{}), store {}",
@@ -294,9 +298,7 @@ fn run_pipeline(pipeline: &std::path::Path, store: Option<PathBuf>) -> anyhow::R
     use agglo::stages;
     let file = load_pipeline(pipeline)?;
     let cases = agglo::pipeline::plan(&file)?;
-    let root = store
-        .or_else(|| file.store.clone())
-        .unwrap_or_else(|| PathBuf::from("data/store"));
+    let root = store_root(store, &file);
     let store = agglo::store::Store::open(&root)?;
     let mut built_any = 0;
     for case in &cases {

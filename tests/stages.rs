@@ -65,30 +65,19 @@ fn the_probe_keeps_the_nearest_particles_and_their_pairs() {
 
 #[test]
 fn the_extracted_agglomerate_relaxes_to_rest() {
-    let (state, lo, hi) = cuboid();
-    let bridge = WetParams::default().bridge_params(0.6e-3, 600e-6).unwrap();
-    let wetted = wet(&state, &WorldParams::default(), bridge).unwrap();
-    let world = WorldParams {
-        bridges: Some(bridge),
-        ..WorldParams::default()
-    };
-    let params = ExtractParams {
-        n_particles: 100,
-        ..ExtractParams::default()
-    };
-    let e = rayon::ThreadPoolBuilder::new()
+    let (e, _) = rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
         .unwrap()
-        .install(|| extract(&wetted.state, lo, hi, &world, &params, &mut |_, _| {}))
-        .unwrap();
+        .install(|| extracted(100));
     assert_eq!(e.state.particles.len(), 100);
     assert!(e.sigma_t_pa > 0.0, "σ_t at rest {}", e.sigma_t_pa);
     assert!(e.bridges_per_particle > 5.0);
     assert!(e.radius_m > e.probe_radius_m);
 }
 
-fn relaxed(n: usize) -> (agglo::engine::State, WorldParams) {
+/// The 800-particle FCC cuboid, wetted, with `n` particles extracted and relaxed.
+fn extracted(n: usize) -> (agglo::scene::extract::Extracted, WorldParams) {
     let (state, lo, hi) = cuboid();
     let bridge = WetParams::default().bridge_params(0.6e-3, 600e-6).unwrap();
     let wetted = wet(&state, &WorldParams::default(), bridge).unwrap();
@@ -101,7 +90,7 @@ fn relaxed(n: usize) -> (agglo::engine::State, WorldParams) {
         ..ExtractParams::default()
     };
     let e = extract(&wetted.state, lo, hi, &world, &params, &mut |_, _| {}).unwrap();
-    (e.state, world)
+    (e, world)
 }
 
 #[test]
@@ -112,7 +101,8 @@ fn impact_raises_the_tensile_stress_and_full_drop_agrees_with_ballistic() {
         .build()
         .unwrap()
         .install(|| {
-            let (agg, world) = relaxed(100);
+            let (e, world) = extracted(100);
+            let agg = e.state;
             let run = |approach| {
                 let p = ImpactParams {
                     v0_m_s: 1.0,
