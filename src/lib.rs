@@ -12,6 +12,7 @@
 //!
 //! See `ARCHITECTURE.md` for how the pieces fit.
 
+pub mod analysis;
 pub mod engine;
 pub mod io;
 pub mod measure;

@@ -1,14 +1,19 @@
 //! The `agglo` command line. Errors are handled here, once: each command returns `anyhow::Result`, and
 //! `main` prints the error chain and exits with 2 for bad input, 1 for a failed check, 0 otherwise.
 
+mod ui;
+
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 
+use agglo::pipeline::{Case, PipelineFile, Plan, Source};
+use agglo::store::{Artefact, KeyInputs, Store};
 use agglo::validate::{CASES, CaseResult, Tolerance};
+use ui::Ui;
 
 /// Discrete-element simulations of wet granular agglomerates hitting a plane
 /// (after T.-T. Vo, Phys. Rev. E 103, 042902, 2021).
@@ -20,6 +25,19 @@ struct Cli {
     threads: Option<usize>,
     #[command(subcommand)]
     command: Command,
+}
+
+/// Where a pipeline command reads and writes.
+#[derive(clap::Args, Debug, Clone)]
+struct PipelineArgs {
+    /// The pipeline file (TOML; see pipelines/README.md).
+    pipeline: PathBuf,
+    /// The artefact store (default: the pipeline's `store`, else data/store).
+    #[arg(long, value_name = "DIR")]
+    store: Option<PathBuf>,
+    /// Only these cases (repeatable; numbers as `agglo status` shows them).
+    #[arg(long = "case", value_name = "N")]
+    cases: Vec<usize>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -43,21 +61,52 @@ enum Command {
         /// The CSV file.
         file: PathBuf,
     },
-    /// For each case of a pipeline and each stage: is its artefact in the store (fresh) or not (stale)?
-    Status {
-        /// The pipeline file (TOML).
-        pipeline: PathBuf,
-        /// The artefact store (default: the pipeline's `store`, else data/store).
-        #[arg(long, value_name = "DIR")]
-        store: Option<PathBuf>,
-    },
-    /// Run a pipeline: every stage of every case that is not in the store yet, in order.
+    /// Run a pipeline: every stage of every case that is not in the store yet, then the analysis;
+    /// the results are also linked under data/runs/<name>/.
     Run {
-        /// The pipeline file (TOML).
-        pipeline: PathBuf,
-        /// The artefact store (default: the pipeline's `store`, else data/store).
-        #[arg(long, value_name = "DIR")]
-        store: Option<PathBuf>,
+        #[command(flatten)]
+        args: PipelineArgs,
+        /// Where the per-pipeline result folders go.
+        #[arg(long, value_name = "DIR", default_value = "data/runs")]
+        runs: PathBuf,
+    },
+    /// For each case of a pipeline and each stage: in the store (fresh) or not (stale), and why.
+    Status {
+        #[command(flatten)]
+        args: PipelineArgs,
+    },
+    /// Pack stage only: the dry cuboid of each case.
+    Pack {
+        #[command(flatten)]
+        args: PipelineArgs,
+    },
+    /// Wet stage only (needs each case's packing in the store).
+    Wet {
+        #[command(flatten)]
+        args: PipelineArgs,
+    },
+    /// Extract stage only (needs each case's wetted packing in the store).
+    Extract {
+        #[command(flatten)]
+        args: PipelineArgs,
+    },
+    /// Import stage only, for pipelines with an `agglomerate_csv`.
+    Import {
+        #[command(flatten)]
+        args: PipelineArgs,
+    },
+    /// Impact stage only (needs each case's agglomerate in the store).
+    Impact {
+        #[command(flatten)]
+        args: PipelineArgs,
+    },
+    /// Analyze stage only: the table of all impacts (needs every impact in the store).
+    Analyze {
+        #[command(flatten)]
+        args: PipelineArgs,
+        /// Where the per-pipeline result folders go.
+        #[arg(long, value_name = "DIR", default_value = "data/runs")]
+        runs: PathBuf,
     },
     /// Recheck every stored artefact against its manifest (key, file sizes and hashes).
     ///
@@ -66,6 +115,19 @@ enum Command {
         /// The artefact store.
         #[arg(long, value_name = "DIR", default_value = "data/store")]
         store: PathBuf,
+    },
+    /// Remove the artefacts that none of the given pipelines uses, and abandoned build folders.
+    ///
+    /// With no pipeline, only abandoned build folders (of killed runs) are removed.
+    Gc {
+        /// Pipelines whose artefacts are kept.
+        pipelines: Vec<PathBuf>,
+        /// The artefact store.
+        #[arg(long, value_name = "DIR", default_value = "data/store")]
+        store: PathBuf,
+        /// Say what would be removed, remove nothing.
+        #[arg(long)]
+        dry_run: bool,
     },
 }
 
@@ -108,9 +170,20 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     pool.install(|| match cli.command {
         Command::Validate { json, only, list } => validate(json, &only, list),
         Command::CsvInfo { file } => csv_info(&file),
-        Command::Status { pipeline, store } => status(&pipeline, store),
+        Command::Status { args } => status(&args),
         Command::Verify { store } => verify(&store),
-        Command::Run { pipeline, store } => run_pipeline(&pipeline, store),
+        Command::Gc {
+            pipelines,
+            store,
+            dry_run,
+        } => gc(&pipelines, &store, dry_run),
+        Command::Run { args, runs } => execute(&args, None, Some(&runs)),
+        Command::Pack { args } => execute(&args, Some("pack"), None),
+        Command::Wet { args } => execute(&args, Some("wet"), None),
+        Command::Extract { args } => execute(&args, Some("extract"), None),
+        Command::Import { args } => execute(&args, Some("import"), None),
+        Command::Impact { args } => execute(&args, Some("impact"), None),
+        Command::Analyze { args, runs } => execute(&args, Some("analyze"), Some(&runs)),
     })
 }
 
@@ -229,52 +302,95 @@ fn csv_info(file: &std::path::Path) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn load_pipeline(path: &std::path::Path) -> anyhow::Result<agglo::pipeline::PipelineFile> {
+/// A pipeline file read and planned.
+struct Loaded {
+    file: PipelineFile,
+    plan: Plan,
+    text: String,
+}
+
+fn load_pipeline(path: &Path) -> anyhow::Result<Loaded> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| UsageError(format!("{}: {e}", path.display())))?;
-    Ok(agglo::pipeline::parse(&text, &path.display().to_string())?)
+    let file = agglo::pipeline::parse(&text, &path.display().to_string())?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let plan = agglo::pipeline::plan(&file, base)?;
+    Ok(Loaded { file, plan, text })
 }
 
 /// The store a command uses: `--store`, else the pipeline's `store`, else `data/store`.
-fn store_root(flag: Option<PathBuf>, file: &agglo::pipeline::PipelineFile) -> PathBuf {
+fn store_root(flag: Option<PathBuf>, file: &PipelineFile) -> PathBuf {
     flag.or_else(|| file.store.clone())
         .unwrap_or_else(|| PathBuf::from("data/store"))
 }
 
-fn status(pipeline: &std::path::Path, store: Option<PathBuf>) -> anyhow::Result<ExitCode> {
-    let file = load_pipeline(pipeline)?;
-    let cases = agglo::pipeline::plan(&file)?;
-    let root = store_root(store, &file);
-    let store = agglo::store::Store::open(&root)?;
+/// The cases `--case` selects (all if none), refusing numbers the plan does not have.
+fn selected<'a>(plan: &'a Plan, wanted: &[usize]) -> anyhow::Result<Vec<&'a Case>> {
+    if let Some(bad) = wanted.iter().find(|&&n| n >= plan.cases.len()) {
+        return Err(UsageError(format!(
+            "--case {bad}: the pipeline has cases 0 to {}",
+            plan.cases.len() - 1
+        ))
+        .into());
+    }
+    Ok(plan
+        .cases
+        .iter()
+        .filter(|c| wanted.is_empty() || wanted.contains(&c.index))
+        .collect())
+}
+
+fn status(args: &PipelineArgs) -> anyhow::Result<ExitCode> {
+    let loaded = load_pipeline(&args.pipeline)?;
+    let root = store_root(args.store.clone(), &loaded.file);
+    let store = Store::open(&root)?;
+    let plan = &loaded.plan;
     println!(
         "{} ({} case{}), store {}",
-        file.name,
-        cases.len(),
-        if cases.len() == 1 { "" } else { "s" },
+        loaded.file.name,
+        plan.cases.len(),
+        if plan.cases.len() == 1 { "" } else { "s" },
         root.display()
     );
-    for case in &cases {
-        let cells: Vec<String> = case
-            .stages
-            .iter()
-            .map(|k| {
-                let key = k.key();
-                let state = if store.contains(&k.stage, &key) {
-                    "fresh"
-                } else {
-                    "stale"
-                };
-                format!("{} {} {}", k.stage, state, &key[..12])
-            })
-            .collect();
-        println!("  case {:>3}  {}", case.index, case.label);
-        println!("            {}", cells.join("  |  "));
+    let mut stale = 0;
+    for case in selected(plan, &args.cases)? {
+        println!("case {:>3}  {}", case.index, case.label);
+        for k in &case.stages {
+            let line = describe(&store, k);
+            stale += usize::from(!line.starts_with("fresh"));
+            println!("  {:<8} {}  {line}", k.stage, &k.key()[..12]);
+        }
     }
+    let line = describe(&store, &plan.analyze);
+    stale += usize::from(!line.starts_with("fresh"));
+    println!(
+        "analysis   {:<8} {}  {line}",
+        "analyze",
+        &plan.analyze.key()[..12]
+    );
+    println!("{stale} stage(s) to compute");
     Ok(ExitCode::SUCCESS)
 }
 
-fn verify(root: &std::path::Path) -> anyhow::Result<ExitCode> {
-    let store = agglo::store::Store::open(root)?;
+/// `fresh`, or `stale: ` and why: the differences from the closest artefact of the stage in the store.
+fn describe(store: &Store, k: &KeyInputs) -> String {
+    if store.contains(&k.stage, &k.key()) {
+        return "fresh".into();
+    }
+    let known = store.manifests(&k.stage);
+    let best = known
+        .iter()
+        .map(|m| agglo::pipeline::differences(&m.key_inputs, k))
+        .min_by_key(Vec::len);
+    match best {
+        None => format!("stale: no {} artefact in the store yet", k.stage),
+        Some(d) if d.is_empty() => "stale: an equal artefact exists under another key".into(),
+        Some(d) => format!("stale: {}", d.join("; ")),
+    }
+}
+
+fn verify(root: &Path) -> anyhow::Result<ExitCode> {
+    let store = Store::open(root)?;
     let n = store.list()?.len();
     let problems = store.verify()?;
     for p in &problems {
@@ -294,50 +410,230 @@ fn verify(root: &std::path::Path) -> anyhow::Result<ExitCode> {
     })
 }
 
-fn run_pipeline(pipeline: &std::path::Path, store: Option<PathBuf>) -> anyhow::Result<ExitCode> {
-    use agglo::stages;
-    let file = load_pipeline(pipeline)?;
-    let cases = agglo::pipeline::plan(&file)?;
-    let root = store_root(store, &file);
-    let store = agglo::store::Store::open(&root)?;
-    let mut built_any = 0;
-    for case in &cases {
-        eprintln!("case {} of {}: {}", case.index + 1, cases.len(), case.label);
-        let report = |stage: &str, o: &stages::Outcome| {
-            let what = if o.built {
-                format!("computed in {:.1} s", o.artefact.manifest.elapsed_s)
-            } else {
-                "in the store".to_owned()
-            };
-            eprintln!("  {stage:<8} {}  {what}", &o.artefact.manifest.key[..12]);
-        };
-        let mut quiet = |_: u64, _: u64| {};
-        let p = stages::pack(&store, &case.stages[0], &case.params.pack, &mut quiet)?;
-        report("pack", &p);
-        let w = stages::wet(&store, &case.stages[1], &case.params.wet, &p.artefact)?;
-        report("wet", &w);
-        let e = stages::extract(
-            &store,
-            &case.stages[2],
-            &case.params.extract,
-            &w.artefact,
-            &mut quiet,
-        )?;
-        report("extract", &e);
-        let i = stages::impact(
-            &store,
-            &case.stages[3],
-            &case.params.impact,
-            &e.artefact,
-            &mut quiet,
-        )?;
-        report("impact", &i);
-        built_any += [&p, &w, &e, &i].iter().filter(|o| o.built).count();
+fn gc(pipelines: &[PathBuf], root: &Path, dry_run: bool) -> anyhow::Result<ExitCode> {
+    let store = Store::open(root)?;
+    let mut keep = std::collections::BTreeSet::new();
+    for p in pipelines {
+        keep.extend(load_pipeline(p)?.plan.keys());
     }
-    if built_any == 0 {
-        eprintln!("nothing to recompute: every stage of every case is in the store");
+    if pipelines.is_empty() {
+        keep.extend(store.list()?);
+    }
+    let r = store.gc(&keep, dry_run)?;
+    let verb = if dry_run { "would remove" } else { "removed" };
+    for a in &r.removed {
+        println!("{verb} {a}");
+    }
+    println!(
+        "{verb} {} artefact(s) and {} abandoned build folder(s), {:.1} MB; kept {}",
+        r.removed.len(),
+        r.removed_tmp,
+        r.bytes as f64 / 1e6,
+        keep.len()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs the stages of a pipeline: all of them (`only` = None) or one; `runs` is where the results are
+/// linked for people (the whole pipeline and analyze).
+fn execute(args: &PipelineArgs, only: Option<&str>, runs: Option<&Path>) -> anyhow::Result<ExitCode> {
+    let loaded = load_pipeline(&args.pipeline)?;
+    let Loaded { file, plan, .. } = &loaded;
+    let uses = |stage: &str| plan.cases.iter().any(|c| c.key(stage).is_some());
+    if let Some(stage) = only
+        && stage != "analyze"
+        && !uses(stage)
+    {
+        let why = if stage == "import" {
+            "it has no agglomerate_csv"
+        } else {
+            "its agglomerate comes from agglomerate_csv"
+        };
+        return Err(UsageError(format!(
+            "{}: this pipeline has no {stage} stage ({why})",
+            args.pipeline.display()
+        ))
+        .into());
+    }
+    let root = store_root(args.store.clone(), file);
+    let store = Store::open(&root)?;
+    let cases = selected(plan, &args.cases)?;
+    let ui = Ui::new();
+    let mut computed = 0;
+    let mut impacts: Vec<Option<Artefact>> = vec![None; plan.cases.len()];
+    for case in &cases {
+        eprintln!(
+            "case {} of {}: {}",
+            case.index,
+            plan.cases.len(),
+            case.label
+        );
+        let case_of = format!("case {}/{}", case.index, plan.cases.len());
+        let mut prev: Option<Artefact> = None;
+        for (idx, k) in case.stages.iter().enumerate() {
+            let stage = k.stage.as_str();
+            let key = k.key();
+            let wanted = only.is_none_or(|s| s == stage);
+            if !wanted {
+                // Only the artefact just before the wanted stage is needed.
+                prev = store.load(stage, &key)?;
+                continue;
+            }
+            if idx > 0 && prev.is_none() {
+                let before = &case.stages[idx - 1].stage;
+                return Err(UsageError(format!(
+                    "case {}: {stage} needs the {before} artefact {}, which is not in the store {}; \
+                     run `agglo {before} {}` (or `agglo run`) first",
+                    case.index,
+                    &case.stages[idx - 1].key()[..12],
+                    root.display(),
+                    args.pipeline.display()
+                ))
+                .into());
+            }
+            let mut bar = ui.stage(&case_of, stage, &key);
+            let o = match run_stage(&store, case, k, prev.as_ref(), &mut |t| bar.tick(t)) {
+                Ok(o) => o,
+                Err(e) => {
+                    bar.abandon();
+                    return Err(e);
+                }
+            };
+            bar.finish(&o);
+            computed += usize::from(o.built);
+            prev = Some(o.artefact);
+        }
+        if case.key("impact").is_some() {
+            impacts[case.index] = prev.filter(|a| a.manifest.key_inputs.stage == "impact");
+        }
+    }
+    let whole = args.cases.is_empty();
+    if whole && only.is_none_or(|s| s == "analyze") {
+        // The impacts not run now (analyze alone) come from the store.
+        for (slot, case) in impacts.iter_mut().zip(&plan.cases) {
+            if slot.is_none() {
+                let key = case.key("impact").expect("every case impacts");
+                *slot = store.load("impact", &key)?;
+                if slot.is_none() {
+                    return Err(UsageError(format!(
+                        "analyze needs the impact of case {} ({}), which is not in the store; run \
+                         `agglo impact {}` (or `agglo run`) first",
+                        case.index,
+                        &key[..12],
+                        args.pipeline.display()
+                    ))
+                    .into());
+                }
+            }
+        }
+        let impacts: Vec<Artefact> = impacts.into_iter().flatten().collect();
+        let mut bar = ui.stage("all cases", "analyze", &plan.analyze.key());
+        let o = agglo::stages::analyze(&store, &plan.analyze, &file.stages.analyze, &impacts)?;
+        bar.tick(&agglo::scene::Tick::default());
+        bar.finish(&o);
+        computed += usize::from(o.built);
+        if let Some(runs) = runs {
+            let dir = expose(runs, &loaded, &store, &o.artefact)?;
+            eprintln!("results: {}", dir.display());
+        }
+    }
+    if computed == 0 {
+        eprintln!("nothing to recompute: every stage asked for is in the store");
     } else {
-        eprintln!("{built_any} stage(s) computed");
+        eprintln!("{computed} stage(s) computed");
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Runs (or finds) one stage of a case, given the artefact of the stage before it.
+fn run_stage(
+    store: &Store,
+    case: &Case,
+    k: &KeyInputs,
+    prev: Option<&Artefact>,
+    progress: agglo::scene::Progress,
+) -> anyhow::Result<agglo::stages::Outcome> {
+    use agglo::stages;
+    let p = &case.params;
+    let input = || prev.ok_or_else(|| anyhow::anyhow!("{} has no input artefact", k.stage));
+    Ok(match k.stage.as_str() {
+        "pack" => stages::pack(store, k, &p.pack, progress)?,
+        "wet" => stages::wet(store, k, &p.wet, input()?)?,
+        "extract" => stages::extract(store, k, &p.extract, input()?, progress)?,
+        "import" => {
+            let Source::Csv { path, .. } = &case.source else {
+                anyhow::bail!("an import stage without a CSV source");
+            };
+            stages::import(store, k, path, p)?
+        }
+        "impact" => stages::impact(store, k, &p.impact, input()?, progress)?,
+        other => anyhow::bail!("no stage `{other}`"),
+    })
+}
+
+/// Writes `runs/<name>/` for people: the pipeline file as run, `cases.csv` (case, label, stage keys),
+/// `case-NNN/<stage>` links into the store, `analysis` linking the analyze artefact and `impacts.csv`
+/// its table. Built beside and renamed into place, so the folder is always a whole one.
+fn expose(runs: &Path, loaded: &Loaded, store: &Store, analysis: &Artefact) -> anyhow::Result<PathBuf> {
+    let name = &loaded.file.name;
+    if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
+        return Err(UsageError(format!(
+            "name = {name:?}: a pipeline's name must be a plain folder name"
+        ))
+        .into());
+    }
+    std::fs::create_dir_all(runs).with_context(|| format!("creating {}", runs.display()))?;
+    let dest = runs.join(name);
+    let tmp = runs.join(format!(".{name}.tmp-{}", std::process::id()));
+    if tmp.exists() {
+        std::fs::remove_dir_all(&tmp)?;
+    }
+    std::fs::create_dir_all(&tmp)?;
+    let link = |target: &Path, at: &Path| -> anyhow::Result<()> {
+        let target = std::fs::canonicalize(target)?;
+        let from = std::fs::canonicalize(at.parent().expect("a parent"))?;
+        let rel = pathdiff::diff_paths(&target, &from).unwrap_or(target);
+        std::os::unix::fs::symlink(&rel, at)
+            .with_context(|| format!("linking {} → {}", at.display(), rel.display()))
+    };
+    std::fs::write(tmp.join("pipeline.toml"), &loaded.text)?;
+    let mut table = csv::Writer::from_path(tmp.join("cases.csv"))?;
+    let stages: Vec<String> = loaded.plan.cases[0]
+        .stages
+        .iter()
+        .map(|k| k.stage.clone())
+        .collect();
+    let mut header = vec!["case".to_owned(), "label".to_owned()];
+    header.extend(stages.iter().map(|s| format!("{s}_key")));
+    table.write_record(&header)?;
+    for case in &loaded.plan.cases {
+        let cdir = tmp.join(format!("case-{:03}", case.index));
+        std::fs::create_dir_all(&cdir)?;
+        let mut row = vec![case.index.to_string(), case.label.clone()];
+        for k in &case.stages {
+            let key = k.key();
+            let target = store.artefact_dir(&k.stage, &key);
+            if target.exists() {
+                link(&target, &cdir.join(&k.stage))?;
+            }
+            row.push(key);
+        }
+        table.write_record(&row)?;
+    }
+    table.flush()?;
+    link(&analysis.dir, &tmp.join("analysis"))?;
+    link(
+        &analysis.file(agglo::stages::IMPACTS),
+        &tmp.join(agglo::stages::IMPACTS),
+    )?;
+    // Swap: the old folder is moved aside first, so `dest` is never half written.
+    let old = runs.join(format!(".{name}.old-{}", std::process::id()));
+    if dest.exists() {
+        std::fs::rename(&dest, &old)?;
+    }
+    std::fs::rename(&tmp, &dest)?;
+    if old.exists() {
+        std::fs::remove_dir_all(&old)?;
+    }
+    Ok(dest)
 }

@@ -130,17 +130,31 @@ fn status_says_which_stages_are_in_the_store() {
     );
     // Commit the pack artefact of the plan: both cases share it.
     let text = std::fs::read_to_string("tests/data/tiny.toml").unwrap();
-    let cases = agglo::pipeline::plan(&agglo::pipeline::parse(&text, "tiny").unwrap()).unwrap();
+    let plan = agglo::pipeline::plan(
+        &agglo::pipeline::parse(&text, "tiny").unwrap(),
+        std::path::Path::new("tests/data"),
+    )
+    .unwrap();
     let store = agglo::store::Store::open(&store_dir).unwrap();
     store
-        .get_or_build(&cases[0].stages[0], 1, |out| {
+        .get_or_build(&plan.cases[0].stages[0], 1, |out| {
             std::fs::write(out.join("state.json"), "{}")?;
             Ok(serde_json::Value::Null)
         })
         .unwrap();
     let after = run_status();
-    assert_eq!(after.matches("pack fresh").count(), 2, "{after}");
-    assert_eq!(after.matches("impact stale").count(), 2, "{after}");
+    let lines = |stage: &str, state: &str| {
+        after
+            .lines()
+            .filter(|l| l.trim_start().starts_with(stage) && l.contains(state))
+            .count()
+    };
+    assert_eq!(lines("pack", "fresh"), 2, "{after}");
+    assert_eq!(
+        lines("impact", "stale: no impact artefact in the store yet"),
+        2,
+        "{after}"
+    );
 }
 
 #[test]

@@ -46,7 +46,7 @@ fn the_probe_keeps_the_nearest_particles_and_their_pairs() {
     let (state, lo, hi) = cuboid();
     let bridge = WetParams::default().bridge_params(0.6e-3, 600e-6).unwrap();
     let wetted = wet(&state, &WorldParams::default(), bridge).unwrap();
-    let (kept, radius) = probe(&wetted.state, lo, hi, 100).unwrap();
+    let (kept, radius) = probe(&wetted.state, lo, hi, 100, 2.0).unwrap();
     assert_eq!(kept.particles.len(), 100);
     assert!(kept.pairs.iter().all(|p| p.i < p.j && (p.j as usize) < 100));
     assert!(
@@ -58,7 +58,7 @@ fn the_probe_keeps_the_nearest_particles_and_their_pairs() {
         let r = p.x_m.iter().map(|c| c * c).sum::<f64>().sqrt();
         assert!(r <= radius * (1.0 + 1e-12));
     }
-    let err = probe(&wetted.state, lo, hi, 790).unwrap_err();
+    let err = probe(&wetted.state, lo, hi, 790, 2.0).unwrap_err();
     assert!(matches!(err, ExtractError::CuboidTooSmall { .. }));
     assert!(err.to_string().contains("raise pack.n_particles"), "{err}");
 }
@@ -89,7 +89,7 @@ fn extracted(n: usize) -> (agglo::scene::extract::Extracted, WorldParams) {
         n_particles: n,
         ..ExtractParams::default()
     };
-    let e = extract(&wetted.state, lo, hi, &world, &params, &mut |_, _| {}).unwrap();
+    let e = extract(&wetted.state, lo, hi, &world, &params, &mut |_| {}).unwrap();
     (e, world)
 }
 
@@ -119,7 +119,7 @@ fn impact_raises_the_tensile_stress_and_full_drop_agrees_with_ballistic() {
                     &p,
                     0.6e-3,
                     &mut |_, _| seen += 1,
-                    &mut |_, _| {},
+                    &mut |_| {},
                 )
                 .unwrap();
                 assert_eq!(seen, r.samples.len());

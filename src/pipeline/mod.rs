@@ -1,14 +1,15 @@
 //! Pipelines: a study described in TOML (shared parameters per stage and a sweep), expanded into cases,
-//! and each case into the chain of stage keys pack → wet → extract → impact. This module is the one place
-//! that knows the stage order (CONVENTIONS.md 2). Planning is pure: it reads no store and runs nothing, so
-//! what a run would recompute is known before any work starts.
+//! and each case into the chain of stage keys pack → wet → extract → impact (or import → impact when the
+//! agglomerate comes from a CSV file), plus one analyze key over all impacts. This module is the one
+//! place that knows the stage order (CONVENTIONS.md 2). Planning reads no store and runs nothing (it
+//! reads and hashes an agglomerate CSV), so what a run would recompute is known before any work starts.
 //!
 //! A sweep overrides parameters by dotted path (`impact.v0_m_s`, `pack.contact.friction_coefficient`),
 //! either as a `grid` (every combination, keys in sorted order) or as a list of `cases`. Unknown keys,
 //! in the file or in a sweep, are errors that name the key.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -20,8 +21,14 @@ use crate::scene::wet::WetParams;
 use crate::store::{KeyInputs, NUMERICS_VERSION};
 
 /// Version of each stage's code; bumped by hand when a stage's output changes.
-pub const STAGE_VERSIONS: [(&str, u32); 4] =
-    [("pack", 1), ("wet", 1), ("extract", 1), ("impact", 1)];
+pub const STAGE_VERSIONS: [(&str, u32); 6] = [
+    ("pack", 2),
+    ("wet", 1),
+    ("extract", 1),
+    ("import", 1),
+    ("impact", 1),
+    ("analyze", 1),
+];
 
 fn stage_version(stage: &str) -> u32 {
     STAGE_VERSIONS
@@ -42,6 +49,70 @@ pub struct StageParams {
     pub extract: ExtractParams,
     /// Impact stage.
     pub impact: ImpactParams,
+    /// Analyze stage (one for the whole pipeline: it cannot be swept).
+    pub analyze: crate::analysis::AnalyzeParams,
+}
+
+impl StageParams {
+    /// Checks every stage's parameters by the rules the stages themselves apply (the engine's included:
+    /// contact law, liquid, time-step limits), on two-particle worlds of the smallest spheres, so that a
+    /// bad value is refused before any stage runs.
+    pub fn check(&self, source: &Source) -> Result<(), String> {
+        use crate::engine::{ParticleSpec, Plane, World, WorldParams};
+        use nalgebra::Vector3;
+        fn text(e: impl std::fmt::Display) -> String {
+            e.to_string()
+        }
+        let pair = |d: f64| {
+            [
+                ParticleSpec::at_rest(Vector3::zeros(), d),
+                ParticleSpec::at_rest(Vector3::new(2.0 * d, 0.0, 0.0), d),
+            ]
+        };
+        let floor = [Plane::floor(-10.0 * self.pack.d_min_m)];
+        let d_min = self.pack.d_min_m;
+        if matches!(source, Source::Pack) {
+            self.pack.validate().map_err(text)?;
+            // The compaction starts from shrunken spheres: the lightest masses of the stage.
+            let shrink =
+                (self.pack.initial_packing_fraction / self.pack.guess_packing_fraction).cbrt();
+            World::new(&self.pack.world_params(), &pair(d_min * shrink), &floor)
+                .map_err(|e| format!("pack: {e}"))?;
+        } else {
+            crate::physics::params::require_positive(
+                "pack.density_kg_m3",
+                self.pack.density_kg_m3,
+                "the paper uses 2600",
+            )
+            .map_err(text)?;
+            self.pack.contact.validate().map_err(text)?;
+        }
+        let bridge = self
+            .wet
+            .bridge_params(self.pack.expected_mean_diameter_m(), d_min)
+            .map_err(text)?;
+        let wet = WorldParams {
+            bridges: Some(bridge),
+            ..self.pack.world_params()
+        };
+        if matches!(source, Source::Pack) {
+            self.extract.validate().map_err(text)?;
+            let relax = WorldParams {
+                time_step_s: self.extract.time_step_s,
+                background_damping_per_s: 0.0,
+                ..wet.clone()
+            };
+            World::new(&relax, &pair(d_min), &[]).map_err(|e| format!("extract: {e}"))?;
+        }
+        self.impact.validate().map_err(text)?;
+        let impact = WorldParams {
+            time_step_s: self.impact.time_step_s,
+            background_damping_per_s: 0.0,
+            ..wet
+        };
+        World::new(&impact, &pair(d_min), &floor).map_err(|e| format!("impact: {e}"))?;
+        Ok(())
+    }
 }
 
 /// A sweep: a grid over parameters, or a list of cases; each entry maps a dotted path to a value.
@@ -66,6 +137,11 @@ pub struct PipelineFile {
     /// The artefact store (default `data/store`).
     #[serde(default)]
     pub store: Option<PathBuf>,
+    /// An agglomerate CSV (`id,x,y,z,d`, metres; relative to the pipeline file) to impact instead of
+    /// pack → wet → extract: it is wetted with the `wet` parameters and impacted as it is. The `pack`
+    /// table still gives the material (density, contact law, `d_min` of the bridge volume).
+    #[serde(default)]
+    pub agglomerate_csv: Option<PathBuf>,
     /// Shared stage parameters.
     #[serde(flatten)]
     pub stages: StageParams,
@@ -104,6 +180,46 @@ pub enum PipelineError {
     /// Both a grid and a list of cases.
     #[error("a sweep takes either `grid` or `cases`, not both")]
     GridAndCases,
+    /// The agglomerate CSV cannot be read.
+    #[error("agglomerate_csv = {path}: {message}")]
+    Csv {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A stage's parameters are out of range (found before any work starts).
+    #[error("case {case} ({label}): {message}")]
+    Invalid {
+        /// Case number.
+        case: usize,
+        /// The case's label.
+        label: String,
+        /// What is wrong and how to fix it.
+        message: String,
+    },
+}
+
+/// A pipeline expanded: its cases and the analysis over all their impacts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Plan {
+    /// The cases, in sweep order.
+    pub cases: Vec<Case>,
+    /// Key inputs of the analyze stage (its inputs: every case's impact key).
+    pub analyze: KeyInputs,
+}
+
+impl Plan {
+    /// Every `(stage, key)` of the plan (for `gc`).
+    pub fn keys(&self) -> std::collections::BTreeSet<(String, String)> {
+        let mut out: std::collections::BTreeSet<_> = self
+            .cases
+            .iter()
+            .flat_map(|c| c.stages.iter().map(|k| (k.stage.clone(), k.key())))
+            .collect();
+        out.insert((self.analyze.stage.clone(), self.analyze.key()));
+        out
+    }
 }
 
 /// One case of a pipeline: its overrides, parameters and stage keys.
@@ -117,6 +233,8 @@ pub struct Case {
     pub params: StageParams,
     /// Key inputs of each stage, in stage order.
     pub stages: Vec<KeyInputs>,
+    /// Where the agglomerate comes from.
+    pub source: Source,
 }
 
 impl Case {
@@ -187,36 +305,150 @@ fn label(overrides: &BTreeMap<String, toml::Value>) -> String {
         .join(", ")
 }
 
-/// The key inputs of the stage chain for `params`.
-pub fn stage_chain(params: &StageParams) -> Vec<KeyInputs> {
-    fn json<T: Serialize>(v: &T) -> serde_json::Value {
-        serde_json::to_value(v).expect("parameters serialise")
+/// Where a case's agglomerate comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Source {
+    /// Pack, wet and extract.
+    Pack,
+    /// An agglomerate CSV, identified by the blake3 hash of its contents (not its path).
+    Csv {
+        /// The file (for reading; not part of any key).
+        path: PathBuf,
+        /// blake3 of the file's bytes.
+        blake3: String,
+    },
+}
+
+fn json<T: Serialize>(v: &T) -> serde_json::Value {
+    serde_json::to_value(v).expect("parameters serialise")
+}
+
+fn key_inputs(stage: &str, params: serde_json::Value, inputs: &[(&str, String)]) -> KeyInputs {
+    KeyInputs {
+        stage: stage.to_owned(),
+        stage_version: stage_version(stage),
+        numerics_version: NUMERICS_VERSION,
+        params,
+        inputs: inputs
+            .iter()
+            .map(|(r, k)| ((*r).to_owned(), k.clone()))
+            .collect(),
     }
+}
+
+/// The key inputs of the stage chain for `params`.
+pub fn stage_chain(params: &StageParams, source: &Source) -> Vec<KeyInputs> {
     let mut out: Vec<KeyInputs> = Vec::new();
-    let stages: [(&str, serde_json::Value, &str); 4] = [
-        ("pack", json(&params.pack), ""),
-        ("wet", json(&params.wet), "packing"),
-        ("extract", json(&params.extract), "wetted"),
-        ("impact", json(&params.impact), "agglomerate"),
-    ];
-    for (stage, p, role) in stages {
-        let mut inputs = BTreeMap::new();
-        if let Some(prev) = out.last() {
-            inputs.insert(role.to_owned(), prev.key());
+    match source {
+        Source::Pack => {
+            out.push(key_inputs("pack", json(&params.pack), &[]));
+            for (stage, p, role) in [
+                ("wet", json(&params.wet), "packing"),
+                ("extract", json(&params.extract), "wetted"),
+            ] {
+                let prev = out.last().expect("pack first").key();
+                out.push(key_inputs(stage, p, &[(role, prev)]));
+            }
         }
-        out.push(KeyInputs {
-            stage: stage.to_owned(),
-            stage_version: stage_version(stage),
-            numerics_version: NUMERICS_VERSION,
-            params: p,
-            inputs,
-        });
+        Source::Csv { blake3, .. } => {
+            let p = serde_json::json!({
+                "csv_blake3": blake3,
+                "density_kg_m3": params.pack.density_kg_m3,
+                "contact": params.pack.contact,
+                "d_min_m": params.pack.d_min_m,
+                "wet": params.wet,
+            });
+            out.push(key_inputs("import", p, &[]));
+        }
+    }
+    let prev = out.last().expect("a source stage").key();
+    out.push(key_inputs(
+        "impact",
+        json(&params.impact),
+        &[("agglomerate", prev)],
+    ));
+    out
+}
+
+/// The source of `file`'s agglomerates; `base` is the pipeline file's folder (CSV paths are relative to
+/// it). Reads and hashes the CSV.
+pub fn source(file: &PipelineFile, base: &Path) -> Result<Source, PipelineError> {
+    let Some(rel) = &file.agglomerate_csv else {
+        return Ok(Source::Pack);
+    };
+    let path = base.join(rel);
+    let bytes = std::fs::read(&path).map_err(|e| PipelineError::Csv {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    crate::io::csv::parse_agglomerate(bytes.as_slice(), &path).map_err(|e| PipelineError::Csv {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    Ok(Source::Csv {
+        path,
+        blake3: blake3::hash(&bytes).to_hex().to_string(),
+    })
+}
+
+fn flatten(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, serde_json::Value>) {
+    match v {
+        serde_json::Value::Object(m) if !m.is_empty() => {
+            for (k, x) in m {
+                let p = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                flatten(&p, x, out);
+            }
+        }
+        _ => {
+            out.insert(prefix.to_owned(), v.clone());
+        }
+    }
+}
+
+/// What differs from `old` to `new` (same stage), for people: `wet.viscosity_pa_s 1 → 0.5`, a stage or
+/// numerics version, or an input that changed (with the input's stage: that one is stale too).
+pub fn differences(old: &KeyInputs, new: &KeyInputs) -> Vec<String> {
+    let mut out = Vec::new();
+    if old.stage_version != new.stage_version {
+        out.push(format!(
+            "{} code version {} → {}",
+            new.stage, old.stage_version, new.stage_version
+        ));
+    }
+    if old.numerics_version != new.numerics_version {
+        out.push(format!(
+            "numerics version {} → {}",
+            old.numerics_version, new.numerics_version
+        ));
+    }
+    let (mut a, mut b) = (BTreeMap::new(), BTreeMap::new());
+    flatten(&new.stage, &old.params, &mut a);
+    flatten(&new.stage, &new.params, &mut b);
+    let none = serde_json::Value::Null;
+    let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+    for k in keys {
+        let (x, y) = (a.get(k).unwrap_or(&none), b.get(k).unwrap_or(&none));
+        if x != y {
+            out.push(format!("{k} {x} → {y}"));
+        }
+    }
+    for (role, key) in &new.inputs {
+        match old.inputs.get(role) {
+            Some(k) if k == key => {}
+            _ => out.push(format!("input `{role}` changed (now {})", &key[..12])),
+        }
     }
     out
 }
 
-/// Expands a pipeline into its cases, each with its stage keys.
-pub fn plan(file: &PipelineFile) -> Result<Vec<Case>, PipelineError> {
+/// Expands a pipeline into its cases, each with its stage keys, and the analysis over them; `base` is the
+/// pipeline file's folder. Every case's parameters are checked here, before any work starts.
+pub fn plan(file: &PipelineFile, base: &Path) -> Result<Plan, PipelineError> {
+    let source = source(file, base)?;
     let sweep = &file.sweep;
     if !sweep.grid.is_empty() && !sweep.cases.is_empty() {
         return Err(PipelineError::GridAndCases);
@@ -224,6 +456,13 @@ pub fn plan(file: &PipelineFile) -> Result<Vec<Case>, PipelineError> {
     let mut overrides: Vec<BTreeMap<String, toml::Value>> = vec![BTreeMap::new()];
     if !sweep.cases.is_empty() {
         overrides = sweep.cases.clone();
+    }
+    let swept = sweep.grid.keys().chain(sweep.cases.iter().flat_map(|c| c.keys()));
+    if let Some(k) = swept.into_iter().find(|k| k.starts_with("analyze.")) {
+        return Err(PipelineError::UnknownSweepKey {
+            key: k.clone(),
+            hint: "the analysis is one for the whole pipeline; set it in [analyze]".into(),
+        });
     }
     for (key, values) in &sweep.grid {
         let mut next = Vec::new();
@@ -252,19 +491,46 @@ pub fn plan(file: &PipelineFile) -> Result<Vec<Case>, PipelineError> {
                 case: index,
                 message: format!("{} ({})", e, label(&o)),
             })?;
+        let label = label(&o);
+        params.check(&source).map_err(|e| PipelineError::Invalid {
+            case: index,
+            label: label.clone(),
+            message: e,
+        })?;
         cases.push(Case {
             index,
-            label: label(&o),
-            stages: stage_chain(&params),
+            stages: stage_chain(&params, &source),
+            label,
             params,
+            source: source.clone(),
         });
     }
-    Ok(cases)
+    let impacts: Vec<(String, String)> = cases
+        .iter()
+        .map(|c| {
+            (
+                format!("case-{:03}", c.index),
+                c.key("impact").expect("every chain ends in impact"),
+            )
+        })
+        .collect();
+    let analyze = KeyInputs {
+        stage: "analyze".into(),
+        stage_version: stage_version("analyze"),
+        numerics_version: NUMERICS_VERSION,
+        params: json(&file.stages.analyze),
+        inputs: impacts.into_iter().collect(),
+    };
+    Ok(Plan { cases, analyze })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn plan_of(file: &PipelineFile) -> Result<Vec<Case>, PipelineError> {
+        plan(file, Path::new(".")).map(|p| p.cases)
+    }
 
     const QUICK: &str = r#"
 name = "tiny"
@@ -279,7 +545,7 @@ n_particles = 100
 
     #[test]
     fn a_grid_expands_to_every_combination() {
-        let cases = plan(&parse(QUICK, "tiny.toml").unwrap()).unwrap();
+        let cases = plan_of(&parse(QUICK, "tiny.toml").unwrap()).unwrap();
         assert_eq!(cases.len(), 6);
         assert_eq!(cases[0].params.pack.n_particles, 500);
         assert_eq!(cases[0].params.impact.v0_m_s, 0.5);
@@ -303,8 +569,8 @@ n_particles = 100
 
     #[test]
     fn changing_the_impact_velocity_changes_only_the_impact_key() {
-        let a = plan(&parse(QUICK, "a").unwrap()).unwrap();
-        let b = plan(&parse(&QUICK.replace("[0.5, 1.0, 2.0]", "[0.5, 1.5, 2.0]"), "b").unwrap())
+        let a = plan_of(&parse(QUICK, "a").unwrap()).unwrap();
+        let b = plan_of(&parse(&QUICK.replace("[0.5, 1.0, 2.0]", "[0.5, 1.5, 2.0]"), "b").unwrap())
             .unwrap();
         // Case 2 is v0 = 1.0 → 1.5 (with σ_c = 4 kPa).
         for stage in ["pack", "wet", "extract"] {
@@ -315,9 +581,9 @@ n_particles = 100
 
     #[test]
     fn changing_the_viscosity_reruns_wet_and_after_but_not_pack() {
-        let a = plan(&parse(QUICK, "a").unwrap()).unwrap();
+        let a = plan_of(&parse(QUICK, "a").unwrap()).unwrap();
         let text = QUICK.replace("[extract]", "[wet]\nviscosity_pa_s = 0.5\n[extract]");
-        let b = plan(&parse(&text, "b").unwrap()).unwrap();
+        let b = plan_of(&parse(&text, "b").unwrap()).unwrap();
         assert_eq!(a[0].key("pack"), b[0].key("pack"));
         for stage in ["wet", "extract", "impact"] {
             assert_ne!(a[0].key(stage), b[0].key(stage), "{stage}");
@@ -339,7 +605,7 @@ n_particles = 100
             "x.toml",
         )
         .unwrap();
-        let e = plan(&f).unwrap_err().to_string();
+        let e = plan_of(&f).unwrap_err().to_string();
         assert!(e.contains("impact.speed") && e.contains("v0_m_s"), "{e}");
     }
 
@@ -350,7 +616,7 @@ n_particles = 100
             "x.toml",
         )
         .unwrap();
-        let e = plan(&f).unwrap_err().to_string();
+        let e = plan_of(&f).unwrap_err().to_string();
         assert!(e.contains("sweep case 0"), "{e}");
     }
 }

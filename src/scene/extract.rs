@@ -9,10 +9,11 @@ use std::collections::BTreeMap;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use super::Progress;
+use super::{Progress, Tick};
 use crate::engine::{EngineError, PairRecord, State, World, WorldParams};
 use crate::measure::stress::{StressParams, sample};
 use crate::physics::ParamError;
+use crate::physics::params::{require_non_negative, require_positive};
 
 /// Parameters of the extract stage.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -20,6 +21,9 @@ use crate::physics::ParamError;
 pub struct ExtractParams {
     /// Particles kept by the probe. Paper: 31,470.
     pub n_particles: usize,
+    /// The probe must stay this many largest diameters away from the cuboid's walls (their layering
+    /// reaches a few diameters into a packing). The paper gives no value.
+    pub wall_margin_per_d_max: f64,
     /// Time step of the relaxation [s]. Paper: 2e-8.
     pub time_step_s: f64,
     /// Steps between relaxation checks.
@@ -36,12 +40,39 @@ impl Default for ExtractParams {
     fn default() -> Self {
         Self {
             n_particles: 2000,
+            wall_margin_per_d_max: 2.0,
             time_step_s: 2e-8,
             check_every_steps: 2000,
             max_steps: 500_000,
             kinetic_tolerance: 1e-6,
             stress_tolerance: 0.01,
         }
+    }
+}
+
+impl ExtractParams {
+    /// Checks the values that the engine does not check itself.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        if self.n_particles < 4 {
+            return Err(ParamError::new(
+                "extract.n_particles",
+                self.n_particles,
+                "must be at least 4",
+                "the paper keeps 31470",
+            ));
+        }
+        require_non_negative("extract.wall_margin_per_d_max", self.wall_margin_per_d_max, "use 2")?;
+        require_positive("extract.kinetic_tolerance", self.kinetic_tolerance, "use 1e-6")?;
+        require_positive("extract.stress_tolerance", self.stress_tolerance, "use 0.01")?;
+        if self.check_every_steps == 0 || self.max_steps == 0 {
+            return Err(ParamError::new(
+                "extract.check_every_steps",
+                self.check_every_steps,
+                "steps must be > 0 (and extract.max_steps too)",
+                "use 2000",
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -56,9 +87,9 @@ pub enum ExtractError {
     Engine(#[from] EngineError),
     /// The probe reaches the cuboid's boundary layer.
     #[error(
-        "extract.n_particles = {n}: the probe (radius {probe_m:.3e} m) reaches within two largest \
-         diameters of the cuboid's walls (half side {half_side_m:.3e} m); raise pack.n_particles to at \
-         least {suggest} or lower extract.n_particles"
+        "extract.n_particles = {n}: the probe (radius {probe_m:.3e} m) reaches within \
+         extract.wall_margin_per_d_max = {margin} largest diameters of the cuboid's walls (half side \
+         {half_side_m:.3e} m); raise pack.n_particles to at least {suggest} or lower extract.n_particles"
     )]
     CuboidTooSmall {
         /// Requested particles.
@@ -69,6 +100,8 @@ pub enum ExtractError {
         half_side_m: f64,
         /// A cuboid size that would do.
         suggest: usize,
+        /// The margin asked for.
+        margin: f64,
     },
     /// Not at rest within the step budget.
     #[error(
@@ -100,8 +133,15 @@ pub struct Extracted {
     pub steps: u64,
 }
 
-/// Keeps the `n` particles of `cuboid` nearest to the centre of the box `[lo, hi]³` and their pairs.
-pub fn probe(cuboid: &State, lo_m: f64, hi_m: f64, n: usize) -> Result<(State, f64), ExtractError> {
+/// Keeps the `n` particles of `cuboid` nearest to the centre of the box `[lo, hi]³` and their pairs; the
+/// probe must stay `margin` largest diameters away from the walls.
+pub fn probe(
+    cuboid: &State,
+    lo_m: f64,
+    hi_m: f64,
+    n: usize,
+    margin: f64,
+) -> Result<(State, f64), ExtractError> {
     let total = cuboid.particles.len();
     if n < 4 || n > total {
         return Err(ParamError::new(
@@ -123,13 +163,14 @@ pub fn probe(cuboid: &State, lo_m: f64, hi_m: f64, n: usize) -> Result<(State, f
     let probe_m = order[n - 1].0;
     let d_max = cuboid.particles.iter().map(|p| p.d_m).fold(0.0, f64::max);
     let half = 0.5 * (hi_m - lo_m);
-    if probe_m + 2.0 * d_max > half {
-        let needed = total as f64 * ((probe_m + 2.0 * d_max) / half).powi(3) * 1.2;
+    if probe_m + margin * d_max > half {
+        let needed = total as f64 * ((probe_m + margin * d_max) / half).powi(3) * 1.2;
         return Err(ExtractError::CuboidTooSmall {
             n,
             probe_m,
             half_side_m: half,
             suggest: needed.ceil() as usize,
+            margin,
         });
     }
     let mut kept: Vec<usize> = order[..n].iter().map(|&(_, k)| k).collect();
@@ -166,7 +207,14 @@ pub fn extract(
     params: &ExtractParams,
     progress: Progress,
 ) -> Result<Extracted, ExtractError> {
-    let (state, probe_m) = probe(cuboid, lo_m, hi_m, params.n_particles)?;
+    params.validate()?;
+    let (state, probe_m) = probe(
+        cuboid,
+        lo_m,
+        hi_m,
+        params.n_particles,
+        params.wall_margin_per_d_max,
+    )?;
     let wp = WorldParams {
         time_step_s: params.time_step_s,
         gravity_m_s2: [0.0; 3],
@@ -180,10 +228,17 @@ pub fn extract(
     let mut ratio = f64::NAN;
     while w.steps() < params.max_steps {
         w.run(params.check_every_steps);
-        progress(w.steps(), params.max_steps);
         let sigma = sample(&w, &stress).map_or(0.0, |s| s.sigma_t_pa());
         let cap = w.capillary_energy_j().abs();
         ratio = w.particles.translational_kinetic_energy_j() / cap.max(f64::MIN_POSITIVE);
+        progress(&Tick {
+            steps: w.steps(),
+            fraction: None,
+            detail: format!(
+                "kinetic/capillary {ratio:.1e} → {:.0e}, σ_t {sigma:.3e} Pa",
+                params.kinetic_tolerance
+            ),
+        });
         let steady = (sigma - last_sigma).abs() <= params.stress_tolerance * sigma.abs();
         calm = if ratio <= params.kinetic_tolerance && steady {
             calm + 1

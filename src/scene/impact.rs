@@ -15,7 +15,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use super::Progress;
+use super::{Progress, Tick};
 use crate::engine::{EngineError, Plane, State, World, WorldParams};
 use crate::measure::stress::{StressParams, sample};
 use crate::physics::ParamError;
@@ -176,6 +176,30 @@ fn take_sample(w: &World, params: &ImpactParams, t_contact: f64, mean_d: f64) ->
     }
 }
 
+impl ImpactParams {
+    /// Checks the values that the engine does not check itself.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        require_positive("impact.v0_m_s", self.v0_m_s, "the paper spans 0.3 to 5 m/s")?;
+        require_positive("impact.gravity_m_s2", self.gravity_m_s2, "use 9.81")?;
+        require_positive("impact.duration_d_p", self.duration_d_p, "use 1")?;
+        require_positive("impact.d_min_m", self.d_min_m, "use 600e-6 (the pack's d_min)")?;
+        crate::physics::params::require_non_negative(
+            "impact.clearance_per_d_min",
+            self.clearance_per_d_min,
+            "use 0.01",
+        )?;
+        if self.sample_every_steps == 0 || self.max_steps == 0 {
+            return Err(ParamError::new(
+                "impact.sample_every_steps",
+                self.sample_every_steps,
+                "steps must be > 0 (and impact.max_steps too)",
+                "use 100",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Runs the impact (see the module doc). `mean_d_m` is the sample's `<d>`; `sink` sees every sample.
 pub fn impact(
     agglomerate: &State,
@@ -185,13 +209,8 @@ pub fn impact(
     sink: &mut dyn FnMut(&World, &Sample),
     progress: Progress,
 ) -> Result<ImpactRun, ImpactError> {
-    let v0 = require_positive(
-        "impact.v0_m_s",
-        params.v0_m_s,
-        "the paper spans 0.3 to 5 m/s",
-    )?;
-    let g = require_positive("impact.gravity_m_s2", params.gravity_m_s2, "use 9.81")?;
-    require_positive("impact.duration_d_p", params.duration_d_p, "use 1")?;
+    params.validate()?;
+    let (v0, g) = (params.v0_m_s, params.gravity_m_s2);
     let mut specs = agglomerate.specs();
     let n = specs.len() as f64;
     let com = specs.iter().map(|s| s.pos_m).sum::<Vector3<f64>>() / n;
@@ -252,7 +271,12 @@ pub fn impact(
             }
             if w.steps() >= last_report + 1000 {
                 last_report = w.steps();
-                progress(((w.time_s() - t0) / end_t * 1000.0) as u64, 1000);
+                let f = (w.time_s() - t0) / end_t;
+                progress(&Tick {
+                    steps: w.steps(),
+                    fraction: Some(f),
+                    detail: format!("D_p {:.3} of {}", f * params.duration_d_p, params.duration_d_p),
+                });
             }
         }
     }

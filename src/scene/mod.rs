@@ -7,5 +7,17 @@ pub mod impact;
 pub mod pack;
 pub mod wet;
 
-/// Progress of a long computation: steps done and the most it may take.
-pub type Progress<'a> = &'a mut dyn FnMut(u64, u64);
+/// How far a long computation has got.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Tick {
+    /// Steps done.
+    pub steps: u64,
+    /// Fraction done, when the end is known in advance (an impact); `None` for runs that go on until
+    /// a criterion is met (packing, relaxation).
+    pub fraction: Option<f64>,
+    /// What the criterion stands at, for people (`P 9.1e4 Pa → 1e5 Pa`).
+    pub detail: String,
+}
+
+/// Receives a [`Tick`] now and then from a long computation.
+pub type Progress<'a> = &'a mut dyn FnMut(&Tick);

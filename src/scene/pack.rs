@@ -14,10 +14,10 @@
 //! Growing in a fixed box is isotropic by construction and needs only local particle motion, unlike
 //! pushing walls through a loose gas, whose impacts alone exceed a confining pressure of 1 kPa.
 //!
-//! The size is driven by alternating intervals: one growing (gradually), one settling, at the end of which
-//! the pressure is measured at rest. Until the first jam the growth rate doubles each interval; then the
-//! size is bisected between the last sizes seen below and above the target, the bracket reopening when
-//! the packing creeps out of it. The stage is not wired into a command yet (issue 4).
+//! The size is driven by alternating intervals: one growing (gradually), one settling, over which the
+//! pressure is measured at rest. Until the first jam the growth rate doubles each interval and growth
+//! stops as soon as the walls feel the target; then a servo on the strain with the stiffness of an
+//! affine packing (see the loop) corrects the size each interval and follows the packing's creep.
 //!
 //! Reports the packing fraction φ (solid volume over box volume) and the coordination number Z (contacts
 //! per particle, all particles; and excluding rattlers with fewer than two contacts).
@@ -27,7 +27,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::Progress;
+use super::{Progress, Tick};
 use crate::engine::{EngineError, ParticleSpec, Plane, State, World, WorldParams};
 use crate::physics::ContactParams;
 use crate::physics::params::{ParamError, require_positive};
@@ -84,7 +84,7 @@ pub struct PackParams {
     pub background_damping_per_s: f64,
     /// Relative pressure tolerance of the equilibrium.
     pub pressure_tolerance: f64,
-    /// Kinetic-energy tolerance of the equilibrium, in units of `P × V_box`.
+    /// Kinetic-energy tolerance of the equilibrium, in units of the elastic energy stored in the contacts.
     pub kinetic_tolerance: f64,
     /// Steps between equilibrium checks.
     pub check_every_steps: u64,
@@ -111,7 +111,7 @@ impl Default for PackParams {
             time_step_s: 5e-8,
             background_damping_per_s: 5e4,
             pressure_tolerance: 0.05,
-            kinetic_tolerance: 1e-5,
+            kinetic_tolerance: 1e-2,
             check_every_steps: 2000,
             max_steps: 5_000_000,
             seed: 1,
@@ -180,7 +180,18 @@ impl PackParams {
         Ok(())
     }
 
-    fn world_params(&self) -> WorldParams {
+    /// The number mean of the size distribution (closed form), for checks before a sample exists.
+    pub fn expected_mean_diameter_m(&self) -> f64 {
+        let (d0, d1) = (self.d_min_m, self.d_min_m * self.d_max_over_d_min);
+        match self.size_distribution {
+            SizeDistribution::UniformNumber => 0.5 * (d0 + d1),
+            // n ∝ d⁻³: <d> = ∫d⁻² / ∫d⁻³ = 2 d0 d1 / (d0 + d1).
+            SizeDistribution::UniformVolumeFraction => 2.0 * d0 * d1 / (d0 + d1),
+        }
+    }
+
+    /// The engine parameters of the compaction.
+    pub fn world_params(&self) -> WorldParams {
         let mut contact = self.contact;
         if let Some(mu) = self.friction_during_compaction {
             contact.friction_coefficient = mu;
@@ -346,6 +357,15 @@ fn walls(lo: f64, hi: f64) -> Vec<Plane> {
     w
 }
 
+/// Time constant of the pressure servo, in steps (for an affine packing; softer ones respond slower).
+/// It must be well above the time the walls take to feel a change of size (a few hundred steps).
+const SERVO_TIME_STEPS: f64 = 500.0;
+/// Integral time of the pressure servo, in steps.
+const SERVO_INTEGRAL_STEPS: f64 = 4000.0;
+/// Steps over which the wall pressure is smoothed for the servo (single impacts of the gas on a wall
+/// exceed the target for a step).
+const SMOOTHING_STEPS: f64 = 200.0;
+
 /// Packs a cuboid (see the module doc). Deterministic for a given `params` (any thread count).
 pub fn pack(params: &PackParams, progress: Progress) -> Result<Packing, PackError> {
     params.validate()?;
@@ -370,72 +390,64 @@ pub fn pack(params: &PackParams, progress: Progress) -> Result<Packing, PackErro
     let target = params.confining_pressure_pa;
     let area = side * side;
     let centre = Vector3::repeat(0.5 * side);
-    let mut pressure = 0.0;
-    // The scale at which the pressure was last seen below (lo) and above (hi) the target.
-    let (mut s_lo, mut s_hi) = (scale, f64::INFINITY);
+    let wall_pressure = |world: &World| {
+        (0..6)
+            .map(|k| world.force_on_plane_n(k).dot(&-world.planes()[k].normal))
+            .sum::<f64>()
+            / (6.0 * area)
+    };
+    // The servo's strain scale: the strain that carries an affine isotropic packing from jamming to the
+    // target, P = Z φ k_n ε / (π <d>) at Z = 4. Real packings are softer (non-affine relaxation), which
+    // only makes the servo slower, never unstable.
+    let eps_star = std::f64::consts::PI * mean_d * target
+        / (4.0 * params.guess_packing_fraction * params.contact.normal_stiffness_n_per_m);
+    let servo_gain = eps_star / SERVO_TIME_STEPS;
+    let mut smoothed = 0.0;
+    // The servo's integral of the relative pressure error [steps]: the packing creeps (it keeps
+    // compacting at constant size), which a proportional servo alone would follow with a lag.
+    let mut integral = 0.0;
+    let mut jammed = false;
     let mut calm_checks = 0;
-    let mut hold = false;
+    let mut pressure = 0.0;
     let steps = params.check_every_steps;
-    // Before the first jam the packing is a loose gas: the growth rate doubles each interval while the
-    // walls feel less than a tenth of the target, up to `GAS_GROWTH_FACTOR` × the set rate.
-    const GAS_GROWTH_FACTOR: f64 = 8.0;
-    let mut gas_growth = params.growth_per_step;
-    // The narrowest bracket worth bisecting: the packing creeps, so the size that gave the target
-    // pressure moves; a collapsed bracket is reopened by this much on the side the pressure asks for.
-    const BRACKET_REOPEN: f64 = 2e-4;
     while world.steps() < params.max_steps {
-        // Next scale: grow freely until the packing jams, then bisect between the last scales seen
-        // below and above the target (the packing rearranges, so the bracket is reopened when a
-        // measurement falls outside it).
-        let next = if hold {
-            scale
-        } else if s_hi.is_finite() {
-            (s_lo * s_hi).sqrt()
-        } else {
-            scale * (1.0 + gas_growth).powf(steps as f64)
-        };
-        // Change size gradually over one interval, then let the packing settle for one and measure it
-        // at rest (a pressure read while growing is a dynamic one).
-        let per_step = (next / scale).powf(1.0 / steps as f64);
-        for _ in 0..steps {
-            world.grow_radii(per_step);
-            world.step();
-        }
-        scale = next;
         let mut force_sum = 0.0;
         for _ in 0..steps {
+            // Growth rate: the set rate through the loose gas; while the walls felt at least a fifth of
+            // the target over the last interval, a proportional-integral servo on the smoothed
+            // pressure, never faster than the set rate (no integration while saturated).
+            let rate = if jammed {
+                let error = 1.0 - smoothed / target;
+                let rate = servo_gain * scale * (error + integral / SERVO_INTEGRAL_STEPS);
+                if rate.abs() < params.growth_per_step {
+                    // Bounded: the integral term only removes the proportional servo's lag behind the
+                    // creep (a tenth of the target); a larger one drives the packing into flow.
+                    let bound = 0.1 * SERVO_INTEGRAL_STEPS;
+                    integral = (integral + error).clamp(-bound, bound);
+                }
+                rate.clamp(-params.growth_per_step, params.growth_per_step)
+            } else {
+                integral = 0.0;
+                params.growth_per_step
+            };
+            world.grow_radii(1.0 + rate);
+            scale *= 1.0 + rate;
             world.step();
-            force_sum += (0..6)
-                .map(|k| world.force_on_plane_n(k).dot(&-world.planes()[k].normal))
-                .sum::<f64>();
+            let p = wall_pressure(&world);
+            smoothed += (p - smoothed) / SMOOTHING_STEPS;
+            force_sum += p;
         }
-        pressure = force_sum / (6.0 * area * steps as f64);
+        pressure = force_sum / steps as f64;
+        jammed = pressure >= 0.2 * target;
         let kinetic = world.particles.kinetic_energy_j();
-        progress(world.steps(), params.max_steps);
-        let low = pressure < target * (1.0 - params.pressure_tolerance);
-        let high = pressure > target * (1.0 + params.pressure_tolerance);
-        if !s_hi.is_finite() && pressure < 0.1 * target {
-            gas_growth = (2.0 * gas_growth).min(GAS_GROWTH_FACTOR * params.growth_per_step);
-        }
-        let collapsed = s_hi.is_finite() && s_hi <= s_lo * (1.0 + 1e-3 * BRACKET_REOPEN);
-        if low {
-            s_lo = scale;
-            if collapsed || s_hi <= s_lo {
-                s_hi = s_lo * (1.0 + BRACKET_REOPEN);
-            }
-        } else if high {
-            s_hi = scale;
-            if collapsed || s_lo >= s_hi {
-                s_lo = s_hi / (1.0 + BRACKET_REOPEN);
-            }
-        }
-        hold = !low && !high;
-        let calm = kinetic <= params.kinetic_tolerance * target * side.powi(3);
-        calm_checks = if !low && !high && calm {
-            calm_checks + 1
-        } else {
-            0
-        };
+        progress(&Tick {
+            steps: world.steps(),
+            fraction: None,
+            detail: format!("P {pressure:.3e} Pa → {target:.1e} Pa"),
+        });
+        let on_target = (pressure - target).abs() <= params.pressure_tolerance * target;
+        let calm = kinetic <= params.kinetic_tolerance * world.elastic_energy_j();
+        calm_checks = if on_target && calm { calm_checks + 1 } else { 0 };
         if calm_checks >= 2 {
             // Back to the true diameters: scale everything by 1/scale about the box centre.
             world.scale_sizes(1.0 / scale, centre, 1.0 / scale);
@@ -504,7 +516,7 @@ mod tests {
             .num_threads(2)
             .build()
             .unwrap()
-            .install(|| pack(&p, &mut |_, _| {}))
+            .install(|| pack(&p, &mut |_| {}))
             .unwrap();
         let target = p.confining_pressure_pa;
         assert!(

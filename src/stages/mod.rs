@@ -15,6 +15,8 @@ use crate::store::{Artefact, KeyInputs, Store};
 pub const STATE: &str = "state.json";
 /// File name of the impact time series.
 pub const TIMESERIES: &str = "timeseries.csv";
+/// File name of the analyze stage's table (one row per impact).
+pub const IMPACTS: &str = "impacts.csv";
 
 /// A stage's artefact and whether this call computed it.
 #[derive(Clone, Debug)]
@@ -168,7 +170,11 @@ pub fn impact(
             w.serialize(s)?;
         }
         w.flush()?;
+        let bridges = world.bridges.as_ref();
         Ok(json!({
+            "n_particles": state.particles.len(),
+            "density_kg_m3": world.density_kg_m3,
+            "viscosity_pa_s": bridges.map_or(0.0, |b| b.viscosity_pa_s),
             "v0_m_s": params.v0_m_s,
             "v_i_m_s": r.v_i_m_s,
             "sigma_t_peak_pa": r.sigma_t_peak_pa,
@@ -179,6 +185,96 @@ pub fn impact(
             "mean_diameter_m": mean_d,
             "surface_tension_n_per_m": number(agglomerate, "surface_tension_n_per_m")?,
         }))
+    })?;
+    Ok(Outcome { artefact, built })
+}
+
+/// Import: an agglomerate from a CSV file (`id,x,y,z,d`), wetted like a packing; it is impacted as it is.
+/// `csv` is the file the plan hashed; the hash is checked again, so the artefact is of those bytes.
+pub fn import(
+    store: &Store,
+    key: &KeyInputs,
+    csv: &std::path::Path,
+    params: &crate::pipeline::StageParams,
+) -> anyhow::Result<Outcome> {
+    let (artefact, built) = store.get_or_build(key, threads(), |dir| {
+        let bytes = std::fs::read(csv).with_context(|| format!("reading {}", csv.display()))?;
+        let hash = blake3::hash(&bytes).to_hex().to_string();
+        if key.params.get("csv_blake3").and_then(Value::as_str) != Some(hash.as_str()) {
+            return Err(anyhow!(
+                "{} changed since the pipeline was planned; run again",
+                csv.display()
+            ));
+        }
+        let a = crate::io::csv::parse_agglomerate(bytes.as_slice(), csv)?;
+        let n = a.particles.len();
+        let mean_d = a.particles.iter().map(|p| p.diameter_m).sum::<f64>() / n as f64;
+        let state = crate::engine::State {
+            particles: a
+                .ids
+                .iter()
+                .zip(&a.particles)
+                .map(|(&id, p)| crate::engine::ParticleRecord {
+                    id,
+                    x_m: p.pos_m.into(),
+                    d_m: p.diameter_m,
+                    v_m_s: p.vel_m_s.into(),
+                    w_rad_s: p.omega_rad_s.into(),
+                })
+                .collect(),
+            pairs: Vec::new(),
+        };
+        let bridge = params.wet.bridge_params(mean_d, params.pack.d_min_m)?;
+        let world = WorldParams {
+            contact: params.pack.contact,
+            density_kg_m3: params.pack.density_kg_m3,
+            ..WorldParams::default()
+        };
+        let w = scene::wet::wet(&state, &world, bridge)?;
+        write_state(&dir.join(STATE), &w.state)?;
+        Ok(json!({
+            "n_particles": n,
+            "bridges": w.bridges,
+            "bridges_per_particle": w.bridges_per_particle,
+            "surface_tension_n_per_m": bridge.surface_tension_n_per_m,
+            "mean_diameter_m": mean_d,
+            "d_min_m": params.pack.d_min_m,
+            "world": WorldParams {
+                bridges: Some(bridge),
+                ..world
+            },
+        }))
+    })?;
+    Ok(Outcome { artefact, built })
+}
+
+/// Analyze: the table of every impact of a pipeline (`impacts` in case order).
+pub fn analyze(
+    store: &Store,
+    key: &KeyInputs,
+    params: &crate::analysis::AnalyzeParams,
+    impacts: &[Artefact],
+) -> anyhow::Result<Outcome> {
+    let (artefact, built) = store.get_or_build(key, threads(), |dir| {
+        let mut w = csv::Writer::from_path(dir.join(IMPACTS))?;
+        for (case, a) in impacts.iter().enumerate() {
+            let input = crate::analysis::ImpactInput {
+                case,
+                impact_key: a.manifest.key.clone(),
+                n_particles: number(a, "n_particles")? as u64,
+                mean_diameter_m: number(a, "mean_diameter_m")?,
+                density_kg_m3: number(a, "density_kg_m3")?,
+                surface_tension_n_per_m: number(a, "surface_tension_n_per_m")?,
+                viscosity_pa_s: number(a, "viscosity_pa_s")?,
+                v0_m_s: number(a, "v0_m_s")?,
+                v_i_m_s: number(a, "v_i_m_s")?,
+                sigma_t_peak_pa: number(a, "sigma_t_peak_pa")?,
+                t_peak_s: number(a, "t_peak_s")?,
+            };
+            w.serialize(crate::analysis::row(&input, params))?;
+        }
+        w.flush()?;
+        Ok(json!({ "impacts": impacts.len() }))
     })?;
     Ok(Outcome { artefact, built })
 }

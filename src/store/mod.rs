@@ -394,6 +394,25 @@ impl Store {
         Ok(out)
     }
 
+    /// The manifests of every committed artefact of `stage` (read, not checked; unreadable ones are
+    /// skipped), newest first.
+    pub fn manifests(&self, stage: &str) -> Vec<Manifest> {
+        let dir = self.root.join("objects").join(stage);
+        let Ok(entries) = fs::read_dir(&dir) else {
+            return Vec::new();
+        };
+        let mut out: Vec<Manifest> = entries
+            .flatten()
+            .filter_map(|e| read_manifest(&e.path()).ok())
+            .collect();
+        out.sort_by(|a, b| {
+            b.created_unix_s
+                .cmp(&a.created_unix_s)
+                .then(a.key.cmp(&b.key))
+        });
+        out
+    }
+
     /// Rechecks every artefact against its manifest: the key recomputed from the key inputs, every file's
     /// size and hash, no file missing or added. Returns the problems found (empty: all good).
     pub fn verify(&self) -> Result<Vec<Problem>, StoreError> {
@@ -408,8 +427,13 @@ impl Store {
         Ok(problems)
     }
 
-    /// Removes every artefact not in `keep` (as `(stage, key)`) and every abandoned build folder.
-    pub fn gc(&self, keep: &BTreeSet<(String, String)>) -> Result<GcReport, StoreError> {
+    /// Removes every artefact not in `keep` (as `(stage, key)`) and every abandoned build folder; with
+    /// `dry_run`, only reports what it would remove.
+    pub fn gc(
+        &self,
+        keep: &BTreeSet<(String, String)>,
+        dry_run: bool,
+    ) -> Result<GcReport, StoreError> {
         let mut report = GcReport::default();
         for (stage, key) in self.list()? {
             if keep.contains(&(stage.clone(), key.clone())) {
@@ -418,7 +442,9 @@ impl Store {
             let _lock = self.lock(&stage, &key)?;
             let dir = self.artefact_dir(&stage, &key);
             report.bytes += dir_size(&dir);
-            fs::remove_dir_all(&dir).map_err(io(&dir))?;
+            if !dry_run {
+                fs::remove_dir_all(&dir).map_err(io(&dir))?;
+            }
             report.removed.push(format!("{stage}/{key}"));
         }
         let tmp = self.root.join("tmp");
@@ -436,7 +462,9 @@ impl Store {
             if file.try_lock().is_ok() {
                 let p = entry.path();
                 report.bytes += dir_size(&p);
-                fs::remove_dir_all(&p).map_err(io(&p))?;
+                if !dry_run {
+                    fs::remove_dir_all(&p).map_err(io(&p))?;
+                }
                 report.removed_tmp += 1;
             }
         }
@@ -595,7 +623,7 @@ mod tests {
         )
         .unwrap();
         let keep = BTreeSet::from([("pack".to_string(), inputs(1.0).key())]);
-        let r = store.gc(&keep).unwrap();
+        let r = store.gc(&keep, false).unwrap();
         assert_eq!(r.removed, vec![format!("pack/{}", inputs(2.0).key())]);
         assert_eq!(r.removed_tmp, 1);
         assert!(store.contains("pack", &inputs(1.0).key()));
