@@ -35,7 +35,8 @@ struct PipelineArgs {
     /// The artefact store (default: the pipeline's `store`, else data/store).
     #[arg(long, value_name = "DIR")]
     store: Option<PathBuf>,
-    /// Only these cases (repeatable; numbers as `agglo status` shows them).
+    /// Only these cases (repeatable; numbers as `agglo status` shows them). The analysis and
+    /// data/runs/ need every case, so they are skipped.
     #[arg(long = "case", value_name = "N")]
     cases: Vec<usize>,
 }
@@ -71,9 +72,15 @@ enum Command {
         runs: PathBuf,
     },
     /// For each case of a pipeline and each stage: in the store (fresh) or not (stale), and why.
+    ///
+    /// "Why" compares with what the last run of the pipeline made for that case (data/runs/<name>/),
+    /// else with the closest artefact of the stage in the store.
     Status {
         #[command(flatten)]
         args: PipelineArgs,
+        /// Where the per-pipeline result folders are.
+        #[arg(long, value_name = "DIR", default_value = "data/runs")]
+        runs: PathBuf,
     },
     /// Pack stage only: the dry cuboid of each case.
     Pack {
@@ -170,7 +177,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     pool.install(|| match cli.command {
         Command::Validate { json, only, list } => validate(json, &only, list),
         Command::CsvInfo { file } => csv_info(&file),
-        Command::Status { args } => status(&args),
+        Command::Status { args, runs } => status(&args, &runs),
         Command::Verify { store } => verify(&store),
         Command::Gc {
             pipelines,
@@ -340,8 +347,31 @@ fn selected<'a>(plan: &'a Plan, wanted: &[usize]) -> anyhow::Result<Vec<&'a Case
         .collect())
 }
 
-fn status(args: &PipelineArgs) -> anyhow::Result<ExitCode> {
+/// The keys the last run recorded in `runs/<name>/cases.csv`, by (case, stage); empty if none.
+fn last_run(runs: &Path, name: &str) -> std::collections::BTreeMap<(usize, String), String> {
+    let mut out = std::collections::BTreeMap::new();
+    let Ok(mut r) = csv::Reader::from_path(runs.join(name).join("cases.csv")) else {
+        return out;
+    };
+    let Ok(header) = r.headers().cloned() else {
+        return out;
+    };
+    for row in r.records().flatten() {
+        let Some(case) = row.get(0).and_then(|c| c.parse().ok()) else {
+            continue;
+        };
+        for (col, value) in header.iter().zip(row.iter()) {
+            if let Some(stage) = col.strip_suffix("_key") {
+                out.insert((case, stage.to_owned()), value.to_owned());
+            }
+        }
+    }
+    out
+}
+
+fn status(args: &PipelineArgs, runs: &Path) -> anyhow::Result<ExitCode> {
     let loaded = load_pipeline(&args.pipeline)?;
+    let last = last_run(runs, &loaded.file.name);
     let root = store_root(args.store.clone(), &loaded.file);
     let store = Store::open(&root)?;
     let plan = &loaded.plan;
@@ -352,30 +382,41 @@ fn status(args: &PipelineArgs) -> anyhow::Result<ExitCode> {
         if plan.cases.len() == 1 { "" } else { "s" },
         root.display()
     );
-    let mut stale = 0;
+    // Distinct stale artefacts (cases share their pack, wet and extract).
+    let mut stale = std::collections::BTreeSet::new();
     for case in selected(plan, &args.cases)? {
         println!("case {:>3}  {}", case.index, case.label);
         for k in &case.stages {
-            let line = describe(&store, k);
-            stale += usize::from(!line.starts_with("fresh"));
+            let before = last.get(&(case.index, k.stage.clone()));
+            let line = describe(&store, k, before.map(String::as_str));
+            if !line.starts_with("fresh") {
+                stale.insert(k.key());
+            }
             println!("  {:<8} {}  {line}", k.stage, &k.key()[..12]);
         }
     }
-    let line = describe(&store, &plan.analyze);
-    stale += usize::from(!line.starts_with("fresh"));
+    let line = describe(&store, &plan.analyze, None);
+    if !line.starts_with("fresh") {
+        stale.insert(plan.analyze.key());
+    }
     println!(
         "analysis   {:<8} {}  {line}",
         "analyze",
         &plan.analyze.key()[..12]
     );
-    println!("{stale} stage(s) to compute");
+    println!("{} stage(s) to compute", stale.len());
     Ok(ExitCode::SUCCESS)
 }
 
-/// `fresh`, or `stale: ` and why: the differences from the closest artefact of the stage in the store.
-fn describe(store: &Store, k: &KeyInputs) -> String {
+/// `fresh`, or `stale: ` and why: the differences from the artefact `before` (what the last run made
+/// for this case and stage) if it is in the store, else from the closest artefact of the stage.
+fn describe(store: &Store, k: &KeyInputs, before: Option<&str>) -> String {
     if store.contains(&k.stage, &k.key()) {
         return "fresh".into();
+    }
+    if let Some(Ok(Some(a))) = before.map(|key| store.load(&k.stage, key)) {
+        let d = agglo::pipeline::differences(&a.manifest.key_inputs, k);
+        return format!("stale: {} (since the last run)", d.join("; "));
     }
     let known = store.manifests(&k.stage);
     let best = known
@@ -436,7 +477,11 @@ fn gc(pipelines: &[PathBuf], root: &Path, dry_run: bool) -> anyhow::Result<ExitC
 
 /// Runs the stages of a pipeline: all of them (`only` = None) or one; `runs` is where the results are
 /// linked for people (the whole pipeline and analyze).
-fn execute(args: &PipelineArgs, only: Option<&str>, runs: Option<&Path>) -> anyhow::Result<ExitCode> {
+fn execute(
+    args: &PipelineArgs,
+    only: Option<&str>,
+    runs: Option<&Path>,
+) -> anyhow::Result<ExitCode> {
     let loaded = load_pipeline(&args.pipeline)?;
     let Loaded { file, plan, .. } = &loaded;
     let uses = |stage: &str| plan.cases.iter().any(|c| c.key(stage).is_some());
@@ -574,7 +619,12 @@ fn run_stage(
 /// Writes `runs/<name>/` for people: the pipeline file as run, `cases.csv` (case, label, stage keys),
 /// `case-NNN/<stage>` links into the store, `analysis` linking the analyze artefact and `impacts.csv`
 /// its table. Built beside and renamed into place, so the folder is always a whole one.
-fn expose(runs: &Path, loaded: &Loaded, store: &Store, analysis: &Artefact) -> anyhow::Result<PathBuf> {
+fn expose(
+    runs: &Path,
+    loaded: &Loaded,
+    store: &Store,
+    analysis: &Artefact,
+) -> anyhow::Result<PathBuf> {
     let name = &loaded.file.name;
     if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
         return Err(UsageError(format!(

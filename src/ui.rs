@@ -55,8 +55,10 @@ fn spinner_style() -> ProgressStyle {
 }
 
 fn bar_style() -> ProgressStyle {
-    ProgressStyle::with_template("{prefix} [{elapsed_precise}] {wide_bar} {percent}% ETA {eta} {msg}")
-        .expect("a valid template")
+    ProgressStyle::with_template(
+        "{prefix} [{elapsed_precise}] {wide_bar} {percent}% ETA {eta} {msg}",
+    )
+    .expect("a valid template")
 }
 
 /// Progress of one stage of one case.

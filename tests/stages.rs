@@ -113,15 +113,8 @@ fn impact_raises_the_tensile_stress_and_full_drop_agrees_with_ballistic() {
                     ..ImpactParams::default()
                 };
                 let mut seen = 0;
-                let r = impact(
-                    &agg,
-                    &world,
-                    &p,
-                    0.6e-3,
-                    &mut |_, _| seen += 1,
-                    &mut |_| {},
-                )
-                .unwrap();
+                let r =
+                    impact(&agg, &world, &p, 0.6e-3, &mut |_, _| seen += 1, &mut |_| {}).unwrap();
                 assert_eq!(seen, r.samples.len());
                 eprintln!(
                     "{approach:?}: peak {:e} at {:e} s",

@@ -457,7 +457,10 @@ pub fn plan(file: &PipelineFile, base: &Path) -> Result<Plan, PipelineError> {
     if !sweep.cases.is_empty() {
         overrides = sweep.cases.clone();
     }
-    let swept = sweep.grid.keys().chain(sweep.cases.iter().flat_map(|c| c.keys()));
+    let swept = sweep
+        .grid
+        .keys()
+        .chain(sweep.cases.iter().flat_map(|c| c.keys()));
     if let Some(k) = swept.into_iter().find(|k| k.starts_with("analyze.")) {
         return Err(PipelineError::UnknownSweepKey {
             key: k.clone(),

@@ -30,7 +30,12 @@ pub struct ExtractParams {
     pub check_every_steps: u64,
     /// Give up (with an error) after this many steps.
     pub max_steps: u64,
-    /// At rest when the translational kinetic energy is below this fraction of the capillary energy.
+    /// At rest when the translational kinetic energy is below this fraction of the capillary energy (and
+    /// σ_t is steady). The free agglomerate keeps a slow, weakly damped motion (a particle held only by
+    /// bridges it does not touch slides around its neighbours without any tangential force in the
+    /// model): a 2,000-particle agglomerate at σ_c = 4 kPa goes from 2e-4 to 5e-5 over 100,000 steps.
+    /// 1e-4 of the capillary energy is orders of magnitude below the kinetic energy of any impact of
+    /// the study.
     pub kinetic_tolerance: f64,
     /// Steady when σ_t changes by less than this fraction between two checks.
     pub stress_tolerance: f64,
@@ -44,7 +49,7 @@ impl Default for ExtractParams {
             time_step_s: 2e-8,
             check_every_steps: 2000,
             max_steps: 500_000,
-            kinetic_tolerance: 1e-6,
+            kinetic_tolerance: 1e-4,
             stress_tolerance: 0.01,
         }
     }
@@ -61,9 +66,21 @@ impl ExtractParams {
                 "the paper keeps 31470",
             ));
         }
-        require_non_negative("extract.wall_margin_per_d_max", self.wall_margin_per_d_max, "use 2")?;
-        require_positive("extract.kinetic_tolerance", self.kinetic_tolerance, "use 1e-6")?;
-        require_positive("extract.stress_tolerance", self.stress_tolerance, "use 0.01")?;
+        require_non_negative(
+            "extract.wall_margin_per_d_max",
+            self.wall_margin_per_d_max,
+            "use 2",
+        )?;
+        require_positive(
+            "extract.kinetic_tolerance",
+            self.kinetic_tolerance,
+            "use 1e-4",
+        )?;
+        require_positive(
+            "extract.stress_tolerance",
+            self.stress_tolerance,
+            "use 0.01",
+        )?;
         if self.check_every_steps == 0 || self.max_steps == 0 {
             return Err(ParamError::new(
                 "extract.check_every_steps",

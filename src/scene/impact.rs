@@ -182,7 +182,11 @@ impl ImpactParams {
         require_positive("impact.v0_m_s", self.v0_m_s, "the paper spans 0.3 to 5 m/s")?;
         require_positive("impact.gravity_m_s2", self.gravity_m_s2, "use 9.81")?;
         require_positive("impact.duration_d_p", self.duration_d_p, "use 1")?;
-        require_positive("impact.d_min_m", self.d_min_m, "use 600e-6 (the pack's d_min)")?;
+        require_positive(
+            "impact.d_min_m",
+            self.d_min_m,
+            "use 600e-6 (the pack's d_min)",
+        )?;
         crate::physics::params::require_non_negative(
             "impact.clearance_per_d_min",
             self.clearance_per_d_min,
@@ -275,7 +279,11 @@ pub fn impact(
                 progress(&Tick {
                     steps: w.steps(),
                     fraction: Some(f),
-                    detail: format!("D_p {:.3} of {}", f * params.duration_d_p, params.duration_d_p),
+                    detail: format!(
+                        "D_p {:.3} of {}",
+                        f * params.duration_d_p,
+                        params.duration_d_p
+                    ),
                 });
             }
         }
