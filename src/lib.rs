@@ -18,6 +18,7 @@ pub mod io;
 pub mod measure;
 pub mod physics;
 pub mod pipeline;
+pub mod record;
 pub mod scene;
 pub mod stages;
 pub mod store;

@@ -112,10 +112,26 @@ fn impact_raises_the_tensile_stress_and_full_drop_agrees_with_ballistic() {
                     sample_every_steps: 1,
                     ..ImpactParams::default()
                 };
-                let mut seen = 0;
-                let r =
-                    impact(&agg, &world, &p, 0.6e-3, &mut |_, _| seen += 1, &mut |_| {}).unwrap();
-                assert_eq!(seen, r.samples.len());
+                let mut seen = 0usize;
+                let r = impact(
+                    &agg,
+                    &world,
+                    &p,
+                    0.6e-3,
+                    &mut |_, _| {
+                        seen += 1;
+                        Ok(())
+                    },
+                    &mut |_| {},
+                )
+                .unwrap();
+                // A frame at first contact and every `frame_every_steps` after it.
+                let after_contact = ((r.steps as f64) - r.contact_time_s / p.time_step_s).round();
+                let expected = (after_contact / p.frame_every_steps as f64).ceil() as usize;
+                assert!(
+                    seen.abs_diff(expected) <= 1,
+                    "{seen} frames, {expected} expected"
+                );
                 eprintln!(
                     "{approach:?}: peak {:e} at {:e} s",
                     r.sigma_t_peak_pa, r.t_peak_s

@@ -7,10 +7,10 @@
 //! `h = R/2 − clearance`, and the clock offset `(v_i − v0)/g`. [`Approach::FullDrop`] simulates the fall.
 //!
 //! Time `t = 0` is the first particle–plane contact; the run ends at `D_p = v0 t/<d>` = `duration_d_p`.
-//! Every `sample_every_steps` a [`Sample`] of the time series is taken and handed, with the world, to the
-//! sink (recordings) as it is taken, its time counted from the start of the run (the contact time is
-//! known only later: [`ImpactRun::contact_time_s`]); the returned series has `t = 0` at contact. The
-//! computation itself does no I/O.
+//! Every `sample_every_steps` a [`Sample`] of the time series is taken; the returned series has `t = 0`
+//! at contact. From first contact on, every [`ImpactParams::frame_every_steps`] the world is handed with
+//! its sample to the frame sink (the recordings); a sink's error stops the run. The computation itself
+//! does no I/O.
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -44,6 +44,11 @@ pub struct ImpactParams {
     pub duration_d_p: f64,
     /// Steps between samples of the time series.
     pub sample_every_steps: u64,
+    /// Steps between the full frames (particles, bridges, contacts) handed to the recording sinks, from
+    /// first contact on; 0 records none. 150 steps (3 µs at the paper's Δt) give 267 frames over the
+    /// default impact (v0 = 1 m/s to D_p = 1 with <d> = 0.8 mm), a smooth scrub in a viewer, and keep
+    /// the cost of writing them near a tenth of the impact's (examples/bench_recording.rs).
+    pub frame_every_steps: u64,
     /// Time step [s]. Paper: 2e-8.
     pub time_step_s: f64,
     /// Gravity [m/s²], downward. Paper: 9.81.
@@ -65,6 +70,7 @@ impl Default for ImpactParams {
             approach: Approach::Ballistic,
             duration_d_p: 1.0,
             sample_every_steps: 100,
+            frame_every_steps: 150,
             time_step_s: 2e-8,
             gravity_m_s2: 9.81,
             clearance_per_d_min: 0.01,
@@ -76,7 +82,7 @@ impl Default for ImpactParams {
 }
 
 /// One row of the impact time series.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Sample {
     /// Time since the first plane contact [s] (negative before).
     pub t_s: f64,
@@ -141,6 +147,9 @@ pub enum ImpactError {
         "impact.max_steps = {0} reached before D_p = impact.duration_d_p; raise impact.max_steps"
     )]
     TooLong(u64),
+    /// A recording sink failed.
+    #[error("recording a frame")]
+    Sink(#[source] SinkError),
 }
 
 fn take_sample(w: &World, params: &ImpactParams, t_contact: f64, mean_d: f64) -> Sample {
@@ -176,6 +185,9 @@ fn take_sample(w: &World, params: &ImpactParams, t_contact: f64, mean_d: f64) ->
     }
 }
 
+/// What a recording sink returns when it fails (an I/O error, typically); the impact stops with it.
+pub type SinkError = Box<dyn std::error::Error + Send + Sync>;
+
 impl ImpactParams {
     /// Checks the values that the engine does not check itself.
     pub fn validate(&self) -> Result<(), ParamError> {
@@ -204,13 +216,13 @@ impl ImpactParams {
     }
 }
 
-/// Runs the impact (see the module doc). `mean_d_m` is the sample's `<d>`; `sink` sees every sample.
+/// Runs the impact (see the module doc). `mean_d_m` is the sample's `<d>`; `frames` receives the frames.
 pub fn impact(
     agglomerate: &State,
     world: &WorldParams,
     params: &ImpactParams,
     mean_d_m: f64,
-    sink: &mut dyn FnMut(&World, &Sample),
+    frames: &mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>,
     progress: Progress,
 ) -> Result<ImpactRun, ImpactError> {
     params.validate()?;
@@ -250,26 +262,31 @@ pub fn impact(
     let v_i = (v0 * v0 + 2.0 * g * drop).sqrt();
 
     let mut raw: Vec<Sample> = Vec::new();
-    let mut t_contact: Option<f64> = None;
+    let mut t_contact: Option<(f64, u64)> = None;
     let end_t = params.duration_d_p * mean_d_m / v0;
+    let frame_every = (params.frame_every_steps > 0).then_some(params.frame_every_steps);
     let mut last_report = 0;
     loop {
         if w.steps() >= params.max_steps {
             return Err(ImpactError::TooLong(params.max_steps));
         }
         if w.steps() % params.sample_every_steps == 0 {
-            let s = take_sample(&w, params, 0.0, mean_d_m);
-            sink(&w, &s);
-            raw.push(s);
+            raw.push(take_sample(&w, params, 0.0, mean_d_m));
+        }
+        if let (Some((t0, s0)), Some(every)) = (t_contact, frame_every)
+            && (w.steps() - s0) % every == 0
+        {
+            let s = take_sample(&w, params, t0, mean_d_m);
+            frames(&w, &s).map_err(ImpactError::Sink)?;
         }
         w.step();
         if t_contact.is_none() {
             let p = &w.particles;
             if (0..p.len()).any(|k| p.pos_m[k].z < p.radius_m[k]) {
-                t_contact = Some(w.time_s());
+                t_contact = Some((w.time_s(), w.steps()));
             }
         }
-        if let Some(t0) = t_contact {
+        if let Some((t0, _)) = t_contact {
             if w.time_s() - t0 >= end_t {
                 break;
             }
@@ -288,7 +305,7 @@ pub fn impact(
             }
         }
     }
-    let t0 = t_contact.unwrap_or(0.0);
+    let t0 = t_contact.map_or(0.0, |(t, _)| t);
     let mut samples = Vec::with_capacity(raw.len());
     for mut s in raw {
         s.t_s -= t0;

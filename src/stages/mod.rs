@@ -15,6 +15,8 @@ use crate::store::{Artefact, KeyInputs, Store};
 pub const STATE: &str = "state.json";
 /// File name of the impact time series.
 pub const TIMESERIES: &str = "timeseries.csv";
+/// File name of the impact recording (MCAP), with feature `mcap`.
+pub const RECORDING_MCAP: &str = "impact.mcap";
 /// File name of the analyze stage's table (one row per impact).
 pub const IMPACTS: &str = "impacts.csv";
 
@@ -164,7 +166,27 @@ pub fn impact(
         let world = world_of(agglomerate)?;
         let mean_d = number(agglomerate, "mean_diameter_m")?;
         let state = read_state(&agglomerate.file(STATE))?;
-        let r = scene::impact::impact(&state, &world, params, mean_d, &mut |_, _| {}, progress)?;
+        #[cfg(feature = "mcap")]
+        let mut mcap = match params.frame_every_steps {
+            0 => None,
+            _ => Some(crate::record::mcap::McapRecorder::create(
+                &dir.join(RECORDING_MCAP),
+            )?),
+        };
+        let mut frames = |_w: &crate::engine::World,
+                          _s: &scene::impact::Sample|
+         -> Result<(), scene::impact::SinkError> {
+            #[cfg(feature = "mcap")]
+            if let Some(m) = mcap.as_mut() {
+                m.frame(&crate::record::Frame::of(_w, _w.steps(), _s))?;
+            }
+            Ok(())
+        };
+        let r = scene::impact::impact(&state, &world, params, mean_d, &mut frames, progress)?;
+        #[cfg(feature = "mcap")]
+        let recording = mcap.map(|m| m.finish()).transpose()?;
+        #[cfg(not(feature = "mcap"))]
+        let recording: Option<()> = None;
         let mut w = csv::Writer::from_path(dir.join(TIMESERIES))?;
         for s in &r.samples {
             w.serialize(s)?;
@@ -182,6 +204,7 @@ pub fn impact(
             "skipped_s": r.skipped_s,
             "steps": r.steps,
             "samples": r.samples.len(),
+            "recording_mcap": recording,
             "mean_diameter_m": mean_d,
             "surface_tension_n_per_m": number(agglomerate, "surface_tension_n_per_m")?,
         }))

@@ -1,0 +1,142 @@
+//! Recordings of an impact: full frames handed by the impact loop to sinks (CONVENTIONS.md 1: the step
+//! does no I/O; `scene::impact` calls a sink every `impact.frame_every_steps` from first contact on).
+//!
+//! [`Frame`] is the borrowed world turned into plain columns (positions, radii, velocities as `f32`, which
+//! is plenty for viewing: 1e-7 relative on a centimetre), every liquid bridge and every compressive
+//! contact as a pair record with its total normal force, the plane contacts, and the sample's scalars.
+//! Writers turn frames into files: [`mcap`] (feature `mcap`). Building a frame is pure and tested here.
+
+#[cfg(feature = "mcap")]
+pub mod mcap;
+
+use serde::Serialize;
+
+use crate::engine::World;
+use crate::scene::impact::Sample;
+
+/// A pair in a frame: particles `i < j` and the total normal force of the pair (contact, damping,
+/// cohesion, lubrication) [N], positive in tension.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PairForce {
+    /// First particle (index in the frame's columns).
+    pub i: u32,
+    /// Second particle.
+    pub j: u32,
+    /// Total normal force, positive when the pair pulls its particles together [N].
+    pub tension_n: f32,
+}
+
+/// A particle touching the plane and the force the plane exerts on it [N].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PlaneContact {
+    /// Particle index.
+    pub particle: u32,
+    /// Force on the particle [N].
+    pub force_n: [f32; 3],
+}
+
+/// One frame of an impact.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Frame {
+    /// Steps since the start of the impact run.
+    pub step: u64,
+    /// Time since first contact [s].
+    pub t_s: f64,
+    /// `D_p = v0 t/<d>`.
+    pub d_p: f64,
+    /// Particle centres [m].
+    pub pos_m: Vec<[f32; 3]>,
+    /// Particle radii [m].
+    pub radius_m: Vec<f32>,
+    /// Particle velocities [m/s].
+    pub vel_m_s: Vec<[f32; 3]>,
+    /// Every liquid bridge (the tensile ones have `tension_n > 0`).
+    pub bridges: Vec<PairForce>,
+    /// Every pair in contact whose total normal force pushes (`tension_n < 0`), bridged or not.
+    pub compressive_contacts: Vec<PairForce>,
+    /// Particles touching the plane.
+    pub plane_contacts: Vec<PlaneContact>,
+    /// The time-series sample taken at this frame.
+    pub sample: Sample,
+}
+
+impl Frame {
+    /// The frame of `world` at `sample`.
+    pub fn of(world: &World, step: u64, sample: &Sample) -> Frame {
+        let p = &world.particles;
+        let f32x3 = |v: &nalgebra::Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
+        let mut bridges = Vec::new();
+        let mut compressive_contacts = Vec::new();
+        for pair in world.pairs() {
+            let tension_n = -(world.pair_force_on_i_n(pair).dot(&pair.normal)) as f32;
+            let record = PairForce {
+                i: pair.i,
+                j: pair.j,
+                tension_n,
+            };
+            if pair.has_bridge() {
+                bridges.push(record);
+            }
+            if pair.in_contact && tension_n < 0.0 {
+                compressive_contacts.push(record);
+            }
+        }
+        let plane_contacts = (0..world.planes().len())
+            .flat_map(|plane| (0..p.len()).map(move |k| (plane, k)))
+            .filter_map(|(plane, k)| {
+                let f = world.plane_force_on_particle_n(plane, k);
+                (f != nalgebra::Vector3::zeros()).then(|| PlaneContact {
+                    particle: k as u32,
+                    force_n: f32x3(&f),
+                })
+            })
+            .collect();
+        Frame {
+            step,
+            t_s: sample.t_s,
+            d_p: sample.d_p,
+            pos_m: p.pos_m.iter().map(f32x3).collect(),
+            radius_m: p.radius_m.iter().map(|&r| r as f32).collect(),
+            vel_m_s: p.vel_m_s.iter().map(f32x3).collect(),
+            bridges,
+            compressive_contacts,
+            plane_contacts,
+            sample: *sample,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::{ParticleSpec, Plane, WorldParams};
+    use crate::physics::BridgeParams;
+    use nalgebra::Vector3;
+
+    #[test]
+    fn a_stretched_bridge_is_tensile_and_a_resting_sphere_pushes_the_plane() {
+        // Two 1 mm spheres with a gap of 10 µm and a bridge; the lower one rests in the plane.
+        let d = 1e-3;
+        let specs = [
+            ParticleSpec::at_rest(Vector3::new(0.0, 0.0, 0.5 * d - 1e-7), d),
+            ParticleSpec::at_rest(Vector3::new(0.0, 0.0, 1.5 * d + 1e-5), d),
+        ];
+        let params = WorldParams {
+            bridges: Some(BridgeParams::default()),
+            gravity_m_s2: [0.0, 0.0, -9.81],
+            time_step_s: 1e-8,
+            ..WorldParams::default()
+        };
+        let mut w = World::new(&params, &specs, &[Plane::floor(0.0)]).unwrap();
+        w.wet();
+        w.step();
+        let f = Frame::of(&w, 1, &Sample::default());
+        assert_eq!(f.pos_m.len(), 2);
+        assert_eq!(f.bridges.len(), 1);
+        assert!(f.bridges[0].tension_n > 0.0, "{:?}", f.bridges);
+        assert!(f.compressive_contacts.is_empty());
+        assert_eq!(f.plane_contacts.len(), 1);
+        assert_eq!(f.plane_contacts[0].particle, 0);
+        assert!(f.plane_contacts[0].force_n[2] > 0.0);
+    }
+}
