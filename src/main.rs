@@ -503,6 +503,11 @@ fn execute(
     let root = store_root(args.store.clone(), file);
     let store = Store::open(&root)?;
     let cases = selected(plan, &args.cases)?;
+    // Before any work: every artefact of the plan already in the store is rechecked, so a damaged one
+    // stops the run here, naming its file, rather than after hours of other stages.
+    for (stage, key) in plan.keys() {
+        store.load(&stage, &key)?;
+    }
     let ui = Ui::new();
     let mut computed = 0;
     let mut impacts: Vec<Option<Artefact>> = vec![None; plan.cases.len()];
@@ -572,9 +577,8 @@ fn execute(
             }
         }
         let impacts: Vec<Artefact> = impacts.into_iter().flatten().collect();
-        let mut bar = ui.stage("all cases", "analyze", &plan.analyze.key());
+        let bar = ui.stage("all cases", "analyze", &plan.analyze.key());
         let o = agglo::stages::analyze(&store, &plan.analyze, &file.stages.analyze, &impacts)?;
-        bar.tick(&agglo::scene::Tick::default());
         bar.finish(&o);
         computed += usize::from(o.built);
         if let Some(runs) = runs {

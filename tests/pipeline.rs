@@ -391,7 +391,7 @@ fn two_runs_at_once_on_one_store_compute_each_stage_once() {
 }
 
 #[test]
-fn a_tampered_artefact_stops_the_run_and_is_named() {
+fn a_tampered_artefact_stops_the_run_before_any_work_and_is_named() {
     let s = Scratch::new();
     let p = s.pipeline("micro.toml", |t| t);
     ok(&s.run("run", &p));
@@ -409,6 +409,11 @@ fn a_tampered_artefact_stops_the_run_and_is_named() {
     let e = stderr(&out);
     assert!(
         e.contains("corrupt artefact") && e.contains("state.json"),
+        "{e}"
+    );
+    // Found before any work: no stage line was printed.
+    assert!(
+        !e.contains("in the store") && computed(&e).is_empty(),
         "{e}"
     );
     let v = agglo()
