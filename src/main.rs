@@ -148,6 +148,14 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(code) => code,
         Err(err) => {
+            // Output piped into `head` and closed: not an error of ours.
+            let closed = err.chain().any(|c| {
+                c.downcast_ref::<std::io::Error>()
+                    .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+            });
+            if closed {
+                return ExitCode::SUCCESS;
+            }
             eprintln!("error: {err}");
             for cause in err.chain().skip(1) {
                 eprintln!("  caused by: {cause}");
@@ -195,9 +203,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
 }
 
 fn validate(json: bool, only: &[String], list: bool) -> anyhow::Result<ExitCode> {
+    let mut out = std::io::stdout().lock();
     if list {
         for c in CASES {
-            println!("{:<12} {}", c.name, c.summary);
+            writeln!(out, "{:<12} {}", c.name, c.summary)?;
         }
         return Ok(ExitCode::SUCCESS);
     }
@@ -229,23 +238,23 @@ fn validate(json: bool, only: &[String], list: bool) -> anyhow::Result<ExitCode>
         let start = std::time::Instant::now();
         let rs = (case.run)();
         if !json {
-            print_table(&rs);
+            print_table(&mut out, &rs)?;
             eprintln!("      ({:.1} s)", start.elapsed().as_secs_f64());
         }
         results.extend(rs);
     }
     let failed = results.iter().filter(|r| !r.passed).count();
     if json {
-        let mut out = std::io::stdout().lock();
         serde_json::to_writer_pretty(&mut out, &results)?;
         writeln!(out)?;
     } else {
-        println!(
+        writeln!(
+            out,
             "{} passed, {} failed (agglo {} validate)",
             results.len() - failed,
             failed,
             env!("CARGO_PKG_VERSION")
-        );
+        )?;
     }
     Ok(if failed == 0 {
         ExitCode::SUCCESS
@@ -254,7 +263,7 @@ fn validate(json: bool, only: &[String], list: bool) -> anyhow::Result<ExitCode>
     })
 }
 
-fn print_table(results: &[CaseResult]) {
+fn print_table(out: &mut impl Write, results: &[CaseResult]) -> std::io::Result<()> {
     for r in results {
         let tol = match r.tolerance_kind {
             Tolerance::Relative => {
@@ -267,7 +276,8 @@ fn print_table(results: &[CaseResult]) {
                 format!("shortfall {:.2e}, tol {:.0e}", r.deviation(), r.tolerance)
             }
         };
-        println!(
+        writeln!(
+            out,
             "  {}  {:<40} measured {:>12.6e}  expected {:>12.6e} {:<6} {}",
             if r.passed { "PASS" } else { "FAIL" },
             r.name,
@@ -275,12 +285,14 @@ fn print_table(results: &[CaseResult]) {
             r.expected,
             r.unit,
             tol
-        );
-        println!("        {}", r.description);
+        )?;
+        writeln!(out, "        {}", r.description)?;
     }
+    Ok(())
 }
 
 fn csv_info(file: &std::path::Path) -> anyhow::Result<ExitCode> {
+    let mut out = std::io::stdout().lock();
     let a = agglo::io::csv::read_agglomerate(file)?;
     let d: Vec<f64> = a.particles.iter().map(|p| p.diameter_m).collect();
     let n = d.len();
@@ -298,14 +310,21 @@ fn csv_info(file: &std::path::Path) -> anyhow::Result<ExitCode> {
         .iter()
         .map(|p| (p.pos_m - centre).norm() + 0.5 * p.diameter_m)
         .fold(0.0, f64::max);
-    println!("{}", file.display());
-    println!("  particles          {n}");
-    println!("  diameter [m]       min {d_min:.4e}  mean {d_mean:.4e}  max {d_max:.4e}");
-    println!(
+    writeln!(out, "{}", file.display())?;
+    writeln!(out, "  particles          {n}")?;
+    writeln!(
+        out,
+        "  diameter [m]       min {d_min:.4e}  mean {d_mean:.4e}  max {d_max:.4e}"
+    )?;
+    writeln!(
+        out,
         "  centroid [m]       ({:.4e}, {:.4e}, {:.4e})",
         centre.x, centre.y, centre.z
-    );
-    println!("  enclosing radius   {radius:.4e} m (about the centroid)");
+    )?;
+    writeln!(
+        out,
+        "  enclosing radius   {radius:.4e} m (about the centroid)"
+    )?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -370,41 +389,44 @@ fn last_run(runs: &Path, name: &str) -> std::collections::BTreeMap<(usize, Strin
 }
 
 fn status(args: &PipelineArgs, runs: &Path) -> anyhow::Result<ExitCode> {
+    let mut out = std::io::stdout().lock();
     let loaded = load_pipeline(&args.pipeline)?;
     let last = last_run(runs, &loaded.file.name);
     let root = store_root(args.store.clone(), &loaded.file);
     let store = Store::open(&root)?;
     let plan = &loaded.plan;
-    println!(
+    writeln!(
+        out,
         "{} ({} case{}), store {}",
         loaded.file.name,
         plan.cases.len(),
         if plan.cases.len() == 1 { "" } else { "s" },
         root.display()
-    );
+    )?;
     // Distinct stale artefacts (cases share their pack, wet and extract).
     let mut stale = std::collections::BTreeSet::new();
     for case in selected(plan, &args.cases)? {
-        println!("case {:>3}  {}", case.index, case.label);
+        writeln!(out, "case {:>3}  {}", case.index, case.label)?;
         for k in &case.stages {
             let before = last.get(&(case.index, k.stage.clone()));
             let line = describe(&store, k, before.map(String::as_str));
             if !line.starts_with("fresh") {
                 stale.insert(k.key());
             }
-            println!("  {:<8} {}  {line}", k.stage, &k.key()[..12]);
+            writeln!(out, "  {:<8} {}  {line}", k.stage, &k.key()[..12])?;
         }
     }
     let line = describe(&store, &plan.analyze, None);
     if !line.starts_with("fresh") {
         stale.insert(plan.analyze.key());
     }
-    println!(
+    writeln!(
+        out,
         "analysis   {:<8} {}  {line}",
         "analyze",
         &plan.analyze.key()[..12]
-    );
-    println!("{} stage(s) to compute", stale.len());
+    )?;
+    writeln!(out, "{} stage(s) to compute", stale.len())?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -431,19 +453,21 @@ fn describe(store: &Store, k: &KeyInputs, before: Option<&str>) -> String {
 }
 
 fn verify(root: &Path) -> anyhow::Result<ExitCode> {
+    let mut out = std::io::stdout().lock();
     let store = Store::open(root)?;
     let n = store.list()?.len();
     let problems = store.verify()?;
     for p in &problems {
-        println!("DAMAGED  {}: {}", p.path.display(), p.reason);
+        writeln!(out, "DAMAGED  {}: {}", p.path.display(), p.reason)?;
     }
-    println!(
+    writeln!(
+        out,
         "{} artefact{} checked, {} problem{}",
         n,
         if n == 1 { "" } else { "s" },
         problems.len(),
         if problems.len() == 1 { "" } else { "s" }
-    );
+    )?;
     Ok(if problems.is_empty() {
         ExitCode::SUCCESS
     } else {
@@ -452,6 +476,7 @@ fn verify(root: &Path) -> anyhow::Result<ExitCode> {
 }
 
 fn gc(pipelines: &[PathBuf], root: &Path, dry_run: bool) -> anyhow::Result<ExitCode> {
+    let mut out = std::io::stdout().lock();
     let store = Store::open(root)?;
     let mut keep = std::collections::BTreeSet::new();
     for p in pipelines {
@@ -463,15 +488,16 @@ fn gc(pipelines: &[PathBuf], root: &Path, dry_run: bool) -> anyhow::Result<ExitC
     let r = store.gc(&keep, dry_run)?;
     let verb = if dry_run { "would remove" } else { "removed" };
     for a in &r.removed {
-        println!("{verb} {a}");
+        writeln!(out, "{verb} {a}")?;
     }
-    println!(
+    writeln!(
+        out,
         "{verb} {} artefact(s) and {} abandoned build folder(s), {:.1} MB; kept {}",
         r.removed.len(),
         r.removed_tmp,
         r.bytes as f64 / 1e6,
         keep.len()
-    );
+    )?;
     Ok(ExitCode::SUCCESS)
 }
 

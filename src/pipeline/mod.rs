@@ -436,11 +436,20 @@ pub fn differences(old: &KeyInputs, new: &KeyInputs) -> Vec<String> {
             out.push(format!("{k} {x} → {y}"));
         }
     }
-    for (role, key) in &new.inputs {
-        match old.inputs.get(role) {
-            Some(k) if k == key => {}
-            _ => out.push(format!("input `{role}` changed (now {})", &key[..12])),
-        }
+    let changed: Vec<String> = new
+        .inputs
+        .iter()
+        .filter(|(role, key)| old.inputs.get(*role) != Some(key))
+        .map(|(role, key)| format!("input `{role}` changed (now {})", &key[..12]))
+        .collect();
+    if changed.len() > 3 {
+        out.push(format!(
+            "{} of its {} inputs changed",
+            changed.len(),
+            new.inputs.len()
+        ));
+    } else {
+        out.extend(changed);
     }
     out
 }
