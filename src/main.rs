@@ -405,18 +405,19 @@ fn status(args: &PipelineArgs, runs: &Path) -> anyhow::Result<ExitCode> {
     )?;
     // Distinct stale artefacts (cases share their pack, wet and extract).
     let mut stale = std::collections::BTreeSet::new();
+    let mut manifests = std::collections::BTreeMap::new();
     for case in selected(plan, &args.cases)? {
         writeln!(out, "case {:>3}  {}", case.index, case.label)?;
         for k in &case.stages {
             let before = last.get(&(case.index, k.stage.clone()));
-            let line = describe(&store, k, before.map(String::as_str));
+            let line = describe(&store, &mut manifests, k, before.map(String::as_str));
             if !line.starts_with("fresh") {
                 stale.insert(k.key());
             }
             writeln!(out, "  {:<8} {}  {line}", k.stage, &k.key()[..12])?;
         }
     }
-    let line = describe(&store, &plan.analyze, None);
+    let line = describe(&store, &mut manifests, &plan.analyze, None);
     if !line.starts_with("fresh") {
         stale.insert(plan.analyze.key());
     }
@@ -432,15 +433,24 @@ fn status(args: &PipelineArgs, runs: &Path) -> anyhow::Result<ExitCode> {
 
 /// `fresh`, or `stale: ` and why: the differences from the artefact `before` (what the last run made
 /// for this case and stage) if it is in the store, else from the closest artefact of the stage.
-fn describe(store: &Store, k: &KeyInputs, before: Option<&str>) -> String {
+fn describe(
+    store: &Store,
+    manifests: &mut std::collections::BTreeMap<String, Vec<agglo::store::Manifest>>,
+    k: &KeyInputs,
+    before: Option<&str>,
+) -> String {
     if store.contains(&k.stage, &k.key()) {
         return "fresh".into();
     }
-    if let Some(Ok(Some(a))) = before.map(|key| store.load(&k.stage, key)) {
-        let d = agglo::pipeline::differences(&a.manifest.key_inputs, k);
+    // The stage's manifests, read once per stage (not per case), and not rehashed: only their key
+    // inputs are compared.
+    let known = manifests
+        .entry(k.stage.clone())
+        .or_insert_with(|| store.manifests(&k.stage));
+    if let Some(m) = before.and_then(|key| known.iter().find(|m| m.key == key)) {
+        let d = agglo::pipeline::differences(&m.key_inputs, k);
         return format!("stale: {} (since the last run)", d.join("; "));
     }
-    let known = store.manifests(&k.stage);
     let best = known
         .iter()
         .map(|m| agglo::pipeline::differences(&m.key_inputs, k))
@@ -530,9 +540,13 @@ fn execute(
     let store = Store::open(&root)?;
     let cases = selected(plan, &args.cases)?;
     // Before any work: every artefact of the plan already in the store is rechecked, so a damaged one
-    // stops the run here, naming its file, rather than after hours of other stages.
+    // stops the run here, naming its file, rather than after hours of other stages. What is checked
+    // (or built) here is kept: a cuboid shared by every case is hashed once, not once per case.
+    let mut known: std::collections::BTreeMap<(String, String), Artefact> = Default::default();
     for (stage, key) in plan.keys() {
-        store.load(&stage, &key)?;
+        if let Some(a) = store.load(&stage, &key)? {
+            known.insert((stage, key), a);
+        }
     }
     let ui = Ui::new();
     let mut computed = 0;
@@ -550,9 +564,10 @@ fn execute(
             let stage = k.stage.as_str();
             let key = k.key();
             let wanted = only.is_none_or(|s| s == stage);
+            let id = (stage.to_owned(), key.clone());
             if !wanted {
                 // Only the artefact just before the wanted stage is needed.
-                prev = store.load(stage, &key)?;
+                prev = known.get(&id).cloned();
                 continue;
             }
             if idx > 0 && prev.is_none() {
@@ -568,15 +583,22 @@ fn execute(
                 .into());
             }
             let mut bar = ui.stage(&case_of, stage, &key);
-            let o = match run_stage(&store, case, k, prev.as_ref(), &mut |t| bar.tick(t)) {
-                Ok(o) => o,
-                Err(e) => {
-                    bar.abandon();
-                    return Err(e);
-                }
+            let o = match known.get(&id) {
+                Some(a) => agglo::stages::Outcome {
+                    artefact: a.clone(),
+                    built: false,
+                },
+                None => match run_stage(&store, case, k, prev.as_ref(), &mut |t| bar.tick(t)) {
+                    Ok(o) => o,
+                    Err(e) => {
+                        bar.abandon();
+                        return Err(e);
+                    }
+                },
             };
             bar.finish(&o);
             computed += usize::from(o.built);
+            known.insert(id, o.artefact.clone());
             prev = Some(o.artefact);
         }
         if case.key("impact").is_some() {
@@ -589,7 +611,7 @@ fn execute(
         for (slot, case) in impacts.iter_mut().zip(&plan.cases) {
             if slot.is_none() {
                 let key = case.key("impact").expect("every case impacts");
-                *slot = store.load("impact", &key)?;
+                *slot = known.get(&("impact".to_owned(), key.clone())).cloned();
                 if slot.is_none() {
                     return Err(UsageError(format!(
                         "analyze needs the impact of case {} ({}), which is not in the store; run \
