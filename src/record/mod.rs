@@ -8,6 +8,8 @@
 
 #[cfg(feature = "mcap")]
 pub mod mcap;
+#[cfg(feature = "rerun")]
+pub mod rrd;
 
 use serde::Serialize;
 

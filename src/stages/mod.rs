@@ -173,18 +173,36 @@ pub fn impact(
                 &dir.join(RECORDING_MCAP),
             )?),
         };
+        #[cfg(feature = "rerun")]
+        let mut rrd = match params.frame_every_steps {
+            0 => None,
+            _ => Some(
+                crate::record::rrd::RrdRecorder::create(&dir.join("impact.rrd"))
+                    .map_err(|e| anyhow!("{e}"))?,
+            ),
+        };
         let mut frames = |_w: &crate::engine::World,
                           _s: &scene::impact::Sample|
          -> Result<(), scene::impact::SinkError> {
+            #[cfg(any(feature = "mcap", feature = "rerun"))]
+            let frame = crate::record::Frame::of(_w, _w.steps(), _s);
             #[cfg(feature = "mcap")]
             if let Some(m) = mcap.as_mut() {
-                m.frame(&crate::record::Frame::of(_w, _w.steps(), _s))?;
+                m.frame(&frame)?;
+            }
+            #[cfg(feature = "rerun")]
+            if let Some(r) = rrd.as_mut() {
+                r.frame(&frame)?;
             }
             Ok(())
         };
         let r = scene::impact::impact(&state, &world, params, mean_d, &mut frames, progress)?;
         #[cfg(feature = "mcap")]
         let recording = mcap.map(|m| m.finish()).transpose()?;
+        #[cfg(feature = "rerun")]
+        if let Some(r) = rrd {
+            r.finish().map_err(|e| anyhow!("{e}"))?;
+        }
         #[cfg(not(feature = "mcap"))]
         let recording: Option<()> = None;
         let mut w = csv::Writer::from_path(dir.join(TIMESERIES))?;
