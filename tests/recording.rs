@@ -175,3 +175,76 @@ fn the_python_reader_parses_every_message_and_they_agree_with_each_other() {
     }
     assert!(list.iter().any(|f| f["tensile"].as_u64() > Some(0)));
 }
+
+/// The `rerun` command of the pinned Python wheel `rerun-sdk` (the SDK's version), installed once into
+/// a virtual environment under the cargo target folder, with its analytics off.
+#[cfg(feature = "rerun")]
+fn rerun_cli() -> PathBuf {
+    const PY_RERUN: &str = "rerun-sdk==0.36.3";
+    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("py-{PY_RERUN}"));
+    let cli = venv.join("bin/rerun");
+    if !cli.exists() {
+        assert!(
+            Command::new("python3")
+                .args(["-m", "venv"])
+                .arg(&venv)
+                .status()
+                .unwrap()
+                .success()
+        );
+        assert!(
+            Command::new(venv.join("bin/python"))
+                .args(["-m", "pip", "install", "--quiet", PY_RERUN])
+                .status()
+                .unwrap()
+                .success(),
+            "pip install {PY_RERUN} failed (is PyPI reachable?)"
+        );
+        let _ = Command::new(&cli).args(["analytics", "disable"]).output();
+    }
+    cli
+}
+
+#[cfg(feature = "rerun")]
+#[test]
+fn the_rerun_cli_reads_every_entity_with_one_row_per_frame() {
+    let (_dir, impact) = recorded_impact();
+    let frames = manifest(&impact)["summary"]["recording_mcap"]["frames"]
+        .as_u64()
+        .unwrap();
+    let out = succeeded(
+        Command::new(rerun_cli())
+            .args(["rrd", "print"])
+            .arg(impact.join("impact.rrd"))
+            .output()
+            .unwrap(),
+    );
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    // "Chunk(...) with 27 rows (1.6 KiB) - /world/particles - data columns: [...]": rows per entity.
+    let mut rows = std::collections::BTreeMap::<String, u64>::new();
+    for line in text.lines().filter(|l| l.starts_with("Chunk(")) {
+        let n: u64 = line
+            .split(" with ")
+            .nth(1)
+            .unwrap()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        let entity = line.split(" - ").nth(1).unwrap().to_owned();
+        *rows.entry(entity).or_default() += n;
+    }
+    for entity in [
+        "/world/particles",
+        "/world/bridges/tensile",
+        "/world/contacts/compressive",
+        "/stress/sigma_t_pa",
+        "/energy/kinetic_j",
+        "/bridges/count",
+    ] {
+        assert_eq!(rows.get(entity), Some(&frames), "{entity}: {text}");
+    }
+    assert!(rows.contains_key("/world/plane"), "{text}");
+}
