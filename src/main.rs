@@ -669,7 +669,7 @@ fn run_stage(
 }
 
 /// Writes `runs/<name>/` for people: the pipeline file as run, `cases.csv` (case, label, stage keys),
-/// `case-NNN/<stage>` links into the store, `case-NNN.mcap` links to the impact recordings, `analysis` linking the analyze artefact and `impacts.csv`
+/// `case-NNN/<stage>` links into the store, `case-NNN.mcap` and `case-NNN.rrd` links to the impact recordings, `analysis` linking the analyze artefact and `impacts.csv`
 /// its table. Built beside and renamed into place, so the folder is always a whole one.
 fn expose(
     runs: &Path,
@@ -718,12 +718,19 @@ fn expose(
             if target.exists() {
                 link(&target, &cdir.join(&k.stage))?;
             }
-            let recording = target.join(agglo::stages::RECORDING_MCAP);
-            if k.stage == "impact" && recording.exists() {
-                link(
-                    &recording,
-                    &tmp.join(format!("case-{:03}.mcap", case.index)),
-                )?;
+            if k.stage == "impact" {
+                for (file, ext) in [
+                    (agglo::stages::RECORDING_MCAP, "mcap"),
+                    (agglo::stages::RECORDING_RRD, "rrd"),
+                ] {
+                    let recording = target.join(file);
+                    if recording.exists() {
+                        link(
+                            &recording,
+                            &tmp.join(format!("case-{:03}.{ext}", case.index)),
+                        )?;
+                    }
+                }
             }
             row.push(key);
         }

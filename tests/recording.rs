@@ -77,9 +77,39 @@ fn the_rust_reader_finds_every_channel_and_one_frame_every_interval() {
 
     // The raw frames: one at first contact (t = 0), then one every `frame_every_steps` until the end,
     // each with the agglomerate's 40 particles and as many bridges as the sample taken with it.
+    let raw = raw_frames(&bytes);
+    let first = raw[0].step;
+    assert_eq!(raw.len() as u64, (steps - 1 - first) / every + 1);
+    assert_eq!(raw[0].t_s, 0.0);
+    for (k, f) in raw.iter().enumerate() {
+        assert_eq!(f.step, first + k as u64 * every);
+        assert_eq!(f.t_s, f.sample["t_s"].as_f64().unwrap());
+        assert_eq!(f.n, 40);
+        assert_eq!(
+            u64::from(f.bridges),
+            f.sample["n_bridges"].as_u64().unwrap()
+        );
+    }
+}
+
+/// One raw frame of an MCAP recording (`/agglo/frame`, layout AGF1) with the `/agglo/stress` sample
+/// logged with it.
+struct RawFrame {
+    step: u64,
+    t_s: f64,
+    d_p: f64,
+    n: u32,
+    bridges: u32,
+    tensile: u32,
+    compressive: u32,
+    sample: serde_json::Value,
+}
+
+/// The raw frames of an MCAP file, read with the Rust `mcap` reader; checks each frame's length.
+fn raw_frames(bytes: &[u8]) -> Vec<RawFrame> {
     let mut raw = Vec::new();
     let mut samples = Vec::new();
-    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+    for msg in mcap::MessageStream::new(bytes).unwrap() {
         let msg = msg.unwrap();
         match msg.channel.topic.as_str() {
             "/agglo/frame" => raw.push(msg.data.into_owned()),
@@ -89,27 +119,36 @@ fn the_rust_reader_finds_every_channel_and_one_frame_every_interval() {
             _ => {}
         }
     }
+    assert_eq!(raw.len(), samples.len());
     let u64_at = |b: &[u8], at: usize| u64::from_le_bytes(b[at..at + 8].try_into().unwrap());
     let f64_at = |b: &[u8], at: usize| f64::from_le_bytes(b[at..at + 8].try_into().unwrap());
     let u32_at = |b: &[u8], at: usize| u32::from_le_bytes(b[at..at + 4].try_into().unwrap());
-    let first = u64_at(&raw[0], 4);
-    assert_eq!(raw.len() as u64, (steps - 1 - first) / every + 1);
-    assert_eq!(f64_at(&raw[0], 12), 0.0);
-    for (k, (b, sample)) in raw.iter().zip(&samples).enumerate() {
-        assert_eq!(&b[..4], b"AGF1");
-        assert_eq!(u64_at(b, 4), first + k as u64 * every);
-        assert_eq!(f64_at(b, 12), sample["t_s"].as_f64().unwrap());
-        assert_eq!(u32_at(b, 28), 40);
-        assert_eq!(
-            u64::from(u32_at(b, 32)),
-            sample["n_bridges"].as_u64().unwrap()
-        );
-        let (n, nb, nc, np) = (40, u32_at(b, 32), u32_at(b, 36), u32_at(b, 40));
-        assert_eq!(
-            b.len(),
-            44 + 28 * n + 12 * (nb + nc) as usize + 16 * np as usize
-        );
-    }
+    let f32_at = |b: &[u8], at: usize| f32::from_le_bytes(b[at..at + 4].try_into().unwrap());
+    raw.iter()
+        .zip(samples)
+        .map(|(b, sample)| {
+            assert_eq!(&b[..4], b"AGF1");
+            let (n, nb, nc, np) = (u32_at(b, 28), u32_at(b, 32), u32_at(b, 36), u32_at(b, 40));
+            assert_eq!(
+                b.len(),
+                44 + 28 * n as usize + 12 * (nb + nc) as usize + 16 * np as usize
+            );
+            let bridges_at = 44 + 28 * n as usize;
+            let tensile = (0..nb as usize)
+                .filter(|k| f32_at(b, bridges_at + 12 * k + 8) > 0.0)
+                .count() as u32;
+            RawFrame {
+                step: u64_at(b, 4),
+                t_s: f64_at(b, 12),
+                d_p: f64_at(b, 20),
+                n,
+                bridges: nb,
+                tensile,
+                compressive: nc,
+                sample,
+            }
+        })
+        .collect()
 }
 
 /// A Python with the pinned `mcap` package, in a virtual environment the test creates once.
@@ -176,75 +215,135 @@ fn the_python_reader_parses_every_message_and_they_agree_with_each_other() {
     assert!(list.iter().any(|f| f["tensile"].as_u64() > Some(0)));
 }
 
-/// The `rerun` command of the pinned Python wheel `rerun-sdk` (the SDK's version), installed once into
-/// a virtual environment under the cargo target folder, with its analytics off.
+/// The Python of a virtual environment (under the cargo target folder) with the pinned Python wheel
+/// `rerun-sdk` (the Rust SDK's version; it brings pyarrow and the `rerun` command), installed once, its
+/// analytics off.
 #[cfg(feature = "rerun")]
-fn rerun_cli() -> PathBuf {
+fn python_with_rerun() -> PathBuf {
     const PY_RERUN: &str = "rerun-sdk==0.36.3";
     let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("py-{PY_RERUN}"));
-    let cli = venv.join("bin/rerun");
-    if !cli.exists() {
+    let python = venv.join("bin/python");
+    if !venv.join("bin/rerun").exists() {
         assert!(
             Command::new("python3")
                 .args(["-m", "venv"])
                 .arg(&venv)
                 .status()
-                .unwrap()
-                .success()
+                .expect("python3 (3.9 or newer) must be installed")
+                .success(),
+            "could not create a virtual environment in {}",
+            venv.display()
         );
         assert!(
-            Command::new(venv.join("bin/python"))
+            Command::new(&python)
                 .args(["-m", "pip", "install", "--quiet", PY_RERUN])
                 .status()
                 .unwrap()
                 .success(),
             "pip install {PY_RERUN} failed (is PyPI reachable?)"
         );
-        let _ = Command::new(&cli).args(["analytics", "disable"]).output();
+        let _ = Command::new(venv.join("bin/rerun"))
+            .args(["analytics", "disable"])
+            .output();
     }
-    cli
+    python
+}
+
+/// What tests/readers/read_rrd.py found in `path`.
+#[cfg(feature = "rerun")]
+fn read_rrd(path: &Path) -> serde_json::Value {
+    let out = succeeded(
+        Command::new(python_with_rerun())
+            .arg("tests/readers/read_rrd.py")
+            .arg(path)
+            .output()
+            .unwrap(),
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
 }
 
 #[cfg(feature = "rerun")]
 #[test]
-fn the_rerun_cli_reads_every_entity_with_one_row_per_frame() {
+fn the_python_rerun_reader_finds_every_entity_and_the_frames_of_the_mcap_file() {
     let (_dir, impact) = recorded_impact();
-    let frames = manifest(&impact)["summary"]["recording_mcap"]["frames"]
-        .as_u64()
-        .unwrap();
-    let out = succeeded(
-        Command::new(rerun_cli())
-            .args(["rrd", "print"])
-            .arg(impact.join("impact.rrd"))
-            .output()
-            .unwrap(),
+    let summary = &manifest(&impact)["summary"];
+    let raw = raw_frames(&std::fs::read(impact.join("impact.mcap")).unwrap());
+    let v = read_rrd(&impact.join("impact.rrd"));
+    assert_eq!(v["kind"], "recording");
+    assert_eq!(v["application_id"], "agglo");
+
+    // Every entity, with the rows the writer counted: one per frame, or one static row.
+    let entities = v["entities"].as_object().unwrap();
+    let logged = summary["recording_rrd"]["messages"].as_object().unwrap();
+    assert_eq!(
+        summary["recording_rrd"]["frames"].as_u64(),
+        Some(raw.len() as u64)
     );
-    let text =
-        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
-    // "Chunk(...) with 27 rows (1.6 KiB) - /world/particles - data columns: [...]": rows per entity.
-    let mut rows = std::collections::BTreeMap::<String, u64>::new();
-    for line in text.lines().filter(|l| l.starts_with("Chunk(")) {
-        let n: u64 = line
-            .split(" with ")
-            .nth(1)
-            .unwrap()
-            .split(' ')
-            .next()
-            .unwrap()
-            .parse()
-            .unwrap();
-        let entity = line.split(" - ").nth(1).unwrap().to_owned();
-        *rows.entry(entity).or_default() += n;
-    }
     for entity in [
-        "/world/particles",
-        "/world/bridges/tensile",
-        "/world/contacts/compressive",
-        "/stress/sigma_t_pa",
-        "/energy/kinetic_j",
-        "/bridges/count",
+        "world/particles",
+        "world/bridges/tensile",
+        "world/contacts/compressive",
+        "stress/sigma_xx_pa",
+        "stress/sigma_yy_pa",
+        "stress/sigma_t_pa",
+        "energy/kinetic_j",
+        "bridges/count",
+        "bridges/tensile",
     ] {
-        assert_eq!(rows.get(entity), Some(&frames), "{entity}: {text}");
+        let e = &entities[&format!("/{entity}")];
+        assert_eq!(e["rows"].as_u64(), Some(raw.len() as u64), "{entity}");
+        assert_eq!(logged[entity].as_u64(), Some(raw.len() as u64), "{entity}");
+        for timeline in ["t", "D_p×1e4", "frame"] {
+            assert!(
+                e["timelines"]
+                    .as_array()
+                    .unwrap()
+                    .contains(&timeline.into()),
+                "{entity}: {e}"
+            );
+        }
     }
-    assert!(rows.contains_key("/world/plane"), "{text}");
+    for entity in ["world", "world/plane"] {
+        assert_eq!(entities[&format!("/{entity}")]["static"], true, "{entity}");
+        assert_eq!(logged[entity].as_u64(), Some(1), "{entity}");
+    }
+
+    // Frame by frame, the same frames as the MCAP file: times, particles, tensile bridges (one strip
+    // each), compressive contacts, and the stress sample to the bit.
+    let frames = v["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), raw.len());
+    for (k, (f, r)) in frames.iter().zip(&raw).enumerate() {
+        assert_eq!(f["frame"].as_u64(), Some(k as u64), "{f}");
+        assert_eq!(
+            f["t_ns"].as_i64(),
+            Some((r.t_s * 1e9).round() as i64),
+            "{f}"
+        );
+        assert_eq!(
+            f["d_p_e4"].as_i64(),
+            Some((r.d_p * 1e4).round() as i64),
+            "{f}"
+        );
+        assert_eq!(f["particles"].as_u64(), Some(u64::from(r.n)), "{f}");
+        assert_eq!(f["tensile"].as_u64(), Some(u64::from(r.tensile)), "{f}");
+        assert_eq!(
+            f["compressive"].as_u64(),
+            Some(u64::from(r.compressive)),
+            "{f}"
+        );
+        assert_eq!(f["sigma_t_pa"], r.sample["sigma_t_pa"], "{f}");
+        assert_eq!(f["bridges"].as_f64(), Some(f64::from(r.bridges)), "{f}");
+        let tensile = r.sample["n_tensile_bridges"].as_u64().unwrap();
+        assert_eq!(f["tensile_scalar"].as_f64(), Some(tensile as f64), "{f}");
+    }
+    assert!(raw.iter().any(|r| r.tensile > 0));
+    assert!(raw.iter().any(|r| r.compressive > 0));
+}
+
+#[cfg(feature = "rerun")]
+#[test]
+fn the_blueprint_in_viz_is_a_rerun_blueprint_for_agglo() {
+    let v = read_rrd(Path::new("viz/agglo.rbl"));
+    assert_eq!(v["kind"], "blueprint", "{v}");
+    assert_eq!(v["application_id"], "agglo", "{v}");
 }

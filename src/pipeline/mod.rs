@@ -26,7 +26,7 @@ pub const STAGE_VERSIONS: [(&str, u32); 6] = [
     ("wet", 1),
     ("extract", 1),
     ("import", 1),
-    ("impact", 2),
+    ("impact", 3),
     ("analyze", 1),
 ];
 

@@ -19,7 +19,7 @@ use std::path::Path;
 use base64::Engine;
 use serde_json::{Value, json};
 
-use super::{Frame, PairForce};
+use super::{Frame, PairForce, RecordingSummary};
 
 /// Tensile bridges are drawn in this many classes of force (fractions of the frame's largest).
 pub const FORCE_CLASSES: usize = 4;
@@ -88,17 +88,6 @@ pub fn encode_frame(f: &Frame) -> Vec<u8> {
         }
     }
     b
-}
-
-/// What a finished recording holds.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct RecordingSummary {
-    /// Frames written.
-    pub frames: u64,
-    /// Messages per topic.
-    pub messages: BTreeMap<String, u64>,
-    /// File size [bytes].
-    pub bytes: u64,
 }
 
 /// Writes frames to an MCAP file.
@@ -199,7 +188,7 @@ impl McapRecorder {
 
     /// Writes one frame to every channel.
     pub fn frame(&mut self, f: &Frame) -> std::io::Result<()> {
-        let ns = (f.t_s.max(0.0) * 1e9).round() as u64;
+        let ns = f.t_ns();
         let stamp = json!({ "sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000 });
         let pose = json!({
             "position": { "x": 0.0, "y": 0.0, "z": 0.0 },

@@ -4,17 +4,31 @@
 //! [`Frame`] is the borrowed world turned into plain columns (positions, radii, velocities as `f32`, which
 //! is plenty for viewing: 1e-7 relative on a centimetre), every liquid bridge and every compressive
 //! contact as a pair record with its total normal force, the plane contacts, and the sample's scalars.
-//! Writers turn frames into files: [`mcap`] (feature `mcap`). Building a frame is pure and tested here.
+//! Writers turn frames into files: [`mcap`] (feature `mcap`) and [`rrd`] (Rerun, feature `rerun`).
+//! Building a frame is pure and tested here.
 
 #[cfg(feature = "mcap")]
 pub mod mcap;
 #[cfg(feature = "rerun")]
 pub mod rrd;
 
+use std::collections::BTreeMap;
+
 use serde::Serialize;
 
 use crate::engine::World;
 use crate::scene::impact::Sample;
+
+/// What a finished recording holds.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RecordingSummary {
+    /// Frames written.
+    pub frames: u64,
+    /// Messages per topic (MCAP) or rows per entity (Rerun).
+    pub messages: BTreeMap<String, u64>,
+    /// File size [bytes].
+    pub bytes: u64,
+}
 
 /// A pair in a frame: particles `i < j` and the total normal force of the pair (contact, damping,
 /// cohesion, lubrication) [N], positive in tension.
@@ -63,6 +77,12 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// The frame's time since first contact in whole nanoseconds (rounded), the time stamp of both
+    /// writers.
+    pub fn t_ns(&self) -> u64 {
+        (self.t_s.max(0.0) * 1e9).round() as u64
+    }
+
     /// The frame of `world` at `sample`.
     pub fn of(world: &World, step: u64, sample: &Sample) -> Frame {
         let p = &world.particles;

@@ -1,21 +1,37 @@
 //! Impact frames as a Rerun recording (.rrd, feature `rerun`; rerun 0.36.3 SDK, written offline to a
-//! file). WORK IN PROGRESS on branch `wip-rerun`: not yet wired into the impact stage or tested.
+//! file, beside the MCAP recording of the same frames).
 //!
 //! Entities: `world/particles` (Points3D, radii, coloured by speed), `world/bridges/tensile`
 //! (LineStrips3D, one strip per pulling bridge, radius ∝ force, colour by force: the network of the
 //! paper's Fig. 2c,d), `world/contacts/compressive` (LineStrips3D, grey, toggled apart), `world/plane`
 //! (static Boxes3D), and the time series under `stress/` (σ_xx, σ_yy, σ_t), `energy/kinetic_j` and
-//! `bridges/count`. Timelines: `t` (seconds since first contact) and `frame`.
+//! `bridges/count`, `bridges/tensile`. Timelines: `t` (seconds since first contact), `D_p×1e4` (the
+//! travelled distance `D_p = v0 t/<d>` times 10⁴, a sequence because Rerun timelines are integers;
+//! 1e-4 resolves every frame) and `frame`. `viz/agglo.rbl` lays it out (viz/blueprint.py).
 
-use std::path::Path;
+use std::collections::BTreeMap;
+use std::io;
+use std::path::{Path, PathBuf};
 
-use super::Frame;
-use crate::scene::impact::SinkError;
+use super::{Frame, RecordingSummary};
+
+/// The recording's application id; `viz/agglo.rbl` is a blueprint for it.
+pub const APPLICATION_ID: &str = "agglo";
+/// Name of the D_p timeline; its integer value is `D_p × D_P_SCALE`.
+pub const D_P_TIMELINE: &str = "D_p×1e4";
+/// Scale of the D_p timeline.
+pub const D_P_SCALE: f64 = 1e4;
 
 /// Writes frames to a .rrd file.
 pub struct RrdRecorder {
     rec: rerun::RecordingStream,
+    path: PathBuf,
+    rows: BTreeMap<String, u64>,
     frames: u64,
+}
+
+fn io_err(e: impl std::error::Error + Send + Sync + 'static) -> io::Error {
+    io::Error::other(e)
 }
 
 /// Force → colour: pale yellow (weak) to dark red (the frame's strongest).
@@ -30,20 +46,43 @@ fn force_colour(x: f32) -> rerun::Color {
 
 impl RrdRecorder {
     /// Creates `path`.
-    pub fn create(path: &Path) -> Result<RrdRecorder, SinkError> {
-        let rec = rerun::RecordingStreamBuilder::new("agglo").save(path)?;
-        rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
-        Ok(RrdRecorder { rec, frames: 0 })
+    pub fn create(path: &Path) -> io::Result<RrdRecorder> {
+        let rec = rerun::RecordingStreamBuilder::new(APPLICATION_ID)
+            .save(path)
+            .map_err(io_err)?;
+        let mut r = RrdRecorder {
+            rec,
+            path: path.to_path_buf(),
+            rows: BTreeMap::new(),
+            frames: 0,
+        };
+        r.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        Ok(r)
+    }
+
+    fn log(&mut self, entity: &str, what: &impl rerun::AsComponents) -> io::Result<()> {
+        self.rec.log(entity, what).map_err(io_err)?;
+        *self.rows.entry(entity.to_owned()).or_default() += 1;
+        Ok(())
+    }
+
+    fn log_static(&mut self, entity: &str, what: &impl rerun::AsComponents) -> io::Result<()> {
+        self.rec.log_static(entity, what).map_err(io_err)?;
+        *self.rows.entry(entity.to_owned()).or_default() += 1;
+        Ok(())
     }
 
     /// Logs one frame.
-    pub fn frame(&mut self, f: &Frame) -> Result<(), SinkError> {
-        self.rec.set_duration_secs("t", f.t_s);
+    pub fn frame(&mut self, f: &Frame) -> io::Result<()> {
+        self.rec
+            .set_time("t", std::time::Duration::from_nanos(f.t_ns()));
         self.rec.set_time_sequence("frame", self.frames as i64);
+        self.rec
+            .set_time_sequence(D_P_TIMELINE, (f.d_p * D_P_SCALE).round() as i64);
         let mean_r = f.radius_m.iter().sum::<f32>() / f.radius_m.len().max(1) as f32;
         if self.frames == 0 {
             let side = 60.0 * mean_r;
-            self.rec.log_static(
+            self.log_static(
                 "world/plane",
                 &rerun::Boxes3D::from_centers_and_half_sizes(
                     [[0.0, 0.0, -0.05 * mean_r]],
@@ -61,7 +100,7 @@ impl RrdRecorder {
             let s = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() / v_max;
             rerun::Color::from_rgb((80.0 + 150.0 * s) as u8, 120, (230.0 - 150.0 * s) as u8)
         });
-        self.rec.log(
+        self.log(
             "world/particles",
             &rerun::Points3D::new(f.pos_m.iter().copied())
                 .with_radii(f.radius_m.iter().copied())
@@ -73,13 +112,13 @@ impl RrdRecorder {
             .map(|b| b.tension_n)
             .fold(f32::MIN_POSITIVE, f32::max);
         let strip = |i: u32, j: u32| vec![f.pos_m[i as usize], f.pos_m[j as usize]];
-        self.rec.log(
+        self.log(
             "world/bridges/tensile",
             &rerun::LineStrips3D::new(tensile.iter().map(|b| strip(b.i, b.j)))
                 .with_radii(tensile.iter().map(|b| 0.3 * mean_r * b.tension_n / f_max))
                 .with_colors(tensile.iter().map(|b| force_colour(b.tension_n / f_max))),
         )?;
-        self.rec.log(
+        self.log(
             "world/contacts/compressive",
             &rerun::LineStrips3D::new(f.compressive_contacts.iter().map(|c| strip(c.i, c.j)))
                 .with_radii([0.05 * mean_r])
@@ -94,15 +133,21 @@ impl RrdRecorder {
             ("bridges/count", s.n_bridges as f64),
             ("bridges/tensile", s.n_tensile_bridges as f64),
         ] {
-            self.rec.log(path, &rerun::Scalars::new([value]))?;
+            self.log(path, &rerun::Scalars::new([value]))?;
         }
         self.frames += 1;
         Ok(())
     }
 
-    /// Flushes and closes the file; returns the frames written.
-    pub fn finish(self) -> Result<u64, SinkError> {
-        self.rec.flush_blocking()?;
-        Ok(self.frames)
+    /// Flushes and closes the file; returns the frames, the rows logged per entity and the file size.
+    pub fn finish(self) -> io::Result<RecordingSummary> {
+        self.rec.flush_blocking().map_err(io_err)?;
+        // Dropping the stream ends its file sink's thread, which closes the file.
+        drop(self.rec);
+        Ok(RecordingSummary {
+            frames: self.frames,
+            messages: self.rows,
+            bytes: std::fs::metadata(&self.path)?.len(),
+        })
     }
 }

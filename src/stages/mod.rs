@@ -17,6 +17,8 @@ pub const STATE: &str = "state.json";
 pub const TIMESERIES: &str = "timeseries.csv";
 /// File name of the impact recording (MCAP), with feature `mcap`.
 pub const RECORDING_MCAP: &str = "impact.mcap";
+/// The impact recording as a Rerun file (feature `rerun`), frames as in [`RECORDING_MCAP`].
+pub const RECORDING_RRD: &str = "impact.rrd";
 /// File name of the analyze stage's table (one row per impact).
 pub const IMPACTS: &str = "impacts.csv";
 
@@ -176,10 +178,9 @@ pub fn impact(
         #[cfg(feature = "rerun")]
         let mut rrd = match params.frame_every_steps {
             0 => None,
-            _ => Some(
-                crate::record::rrd::RrdRecorder::create(&dir.join("impact.rrd"))
-                    .map_err(|e| anyhow!("{e}"))?,
-            ),
+            _ => Some(crate::record::rrd::RrdRecorder::create(
+                &dir.join(RECORDING_RRD),
+            )?),
         };
         let mut frames = |_w: &crate::engine::World,
                           _s: &scene::impact::Sample|
@@ -199,12 +200,12 @@ pub fn impact(
         let r = scene::impact::impact(&state, &world, params, mean_d, &mut frames, progress)?;
         #[cfg(feature = "mcap")]
         let recording = mcap.map(|m| m.finish()).transpose()?;
-        #[cfg(feature = "rerun")]
-        if let Some(r) = rrd {
-            r.finish().map_err(|e| anyhow!("{e}"))?;
-        }
         #[cfg(not(feature = "mcap"))]
         let recording: Option<()> = None;
+        #[cfg(feature = "rerun")]
+        let recording_rrd = rrd.map(|r| r.finish()).transpose()?;
+        #[cfg(not(feature = "rerun"))]
+        let recording_rrd: Option<()> = None;
         let mut w = csv::Writer::from_path(dir.join(TIMESERIES))?;
         for s in &r.samples {
             w.serialize(s)?;
@@ -223,6 +224,7 @@ pub fn impact(
             "steps": r.steps,
             "samples": r.samples.len(),
             "recording_mcap": recording,
+            "recording_rrd": recording_rrd,
             "mean_diameter_m": mean_d,
             "surface_tension_n_per_m": number(agglomerate, "surface_tension_n_per_m")?,
         }))

@@ -1,0 +1,62 @@
+"""Reads an agglo impact recording (.rrd), or a blueprint (.rbl), with the official Python reader of the
+pinned rerun-sdk (`rerun.experimental.RrdReader`) and prints what it found as JSON: the store's kind
+and application id, per entity the rows logged, whether it is static and its timelines, and per frame
+(sequence timeline `frame`) the other timelines, the sizes of the logged batches and some scalars.
+Used by tests/recording.rs."""
+
+import json
+import sys
+
+import pyarrow.compute as pc
+from rerun.experimental import RrdReader
+
+# Batch sizes reported per frame: entity -> (column, key in the output).
+SIZES = {
+    "/world/particles": ("Points3D:positions", "particles"),
+    "/world/bridges/tensile": ("LineStrips3D:strips", "tensile"),
+    "/world/contacts/compressive": ("LineStrips3D:strips", "compressive"),
+}
+# Scalars reported per frame: entity -> key in the output.
+SCALARS = {
+    "/stress/sigma_t_pa": "sigma_t_pa",
+    "/bridges/tensile": "tensile_scalar",
+    "/bridges/count": "bridges",
+}
+
+
+def main(path):
+    reader = RrdReader(path)
+    recordings, blueprints = reader.recordings(), reader.blueprints()
+    assert len(recordings) + len(blueprints) == 1, (recordings, blueprints)
+    (store,) = recordings or blueprints
+    out = {"kind": "recording" if recordings else "blueprint", "application_id": store.application_id}
+    entities, frames = {}, {}
+    for chunk in reader.stream(store=store):
+        e = entities.setdefault(
+            chunk.entity_path, {"rows": 0, "static": chunk.is_static, "timelines": []}
+        )
+        e["rows"] += chunk.num_rows
+        e["timelines"] = sorted(set(e["timelines"]) | set(chunk.timeline_names))
+        if chunk.is_static or "frame" not in chunk.timeline_names:
+            continue
+        rb = chunk.to_record_batch()
+        cols = {name: rb.column(name) for name in rb.schema.names}
+        for row in range(rb.num_rows):
+            k = cols["frame"][row].as_py()
+            f = frames.setdefault(k, {"frame": k})
+            f["t_ns"] = cols["t"].cast("int64")[row].as_py()
+            f["d_p_e4"] = cols["D_p×1e4"][row].as_py()
+            if chunk.entity_path in SIZES:
+                column, key = SIZES[chunk.entity_path]
+                # Each row holds one batch: a list of points, or of strips.
+                f[key] = pc.list_value_length(cols[column])[row].as_py()
+            if chunk.entity_path in SCALARS:
+                (value,) = cols["Scalars:scalars"][row].as_py()
+                f[SCALARS[chunk.entity_path]] = value
+    out["entities"] = entities
+    out["frames"] = [frames[k] for k in sorted(frames)]
+    json.dump(out, sys.stdout)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])
