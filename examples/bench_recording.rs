@@ -1,8 +1,11 @@
 //! Benchmark: what recording an impact costs. A wet 2,000-particle FCC ball hits the plane at 1 m/s
 //! (σ_c ≈ 46 kPa, η = 1 Pa s, D_p up to 0.5), first with no frames, then with a frame every
 //! `impact.frame_every_steps` (default) written to an MCAP file, then to both an MCAP and a Rerun file
-//! (what the impact stage writes); prints the wall times (the best of `REPEATS` runs each), the
-//! overheads, and the bytes per frame of each format. Runs on a 2-thread pool, like `agglo --threads 2`.
+//! (what the impact stage writes). The three are run in turn `REPEATS` times (so a slow spell of the
+//! machine hits all of them) and the fastest of each counts. Prints the wall times, the overheads, the
+//! time spent inside each writer's `frame` call (the Rerun SDK encodes and writes on its own thread as
+//! well, which only the wall time sees), and the bytes per frame of each format. Runs on a 2-thread
+//! pool, like `agglo --threads 2`.
 //!
 //! `cargo run --release --example bench_recording [N_PARTICLES]`
 
@@ -16,7 +19,40 @@ use agglo::scene::impact::{ImpactParams, impact};
 use agglo::validate::scenes::{fcc_ball, wet_params};
 
 /// Runs of each configuration; the fastest counts (the others were slowed by the machine).
-const REPEATS: usize = 2;
+const REPEATS: usize = 3;
+
+/// One run's figures.
+#[derive(Clone, Copy, Default)]
+struct Run {
+    secs: f64,
+    frames: u64,
+    mcap_bytes: u64,
+    rrd_bytes: u64,
+    /// CPU time of the process over the run, all threads [s] (Linux; 0 elsewhere).
+    cpu_secs: f64,
+    /// Time inside `Frame::of` and the MCAP writer's `frame` [s].
+    mcap_secs: f64,
+    /// Time inside the Rerun writer's `frame` [s].
+    rrd_secs: f64,
+}
+
+/// CPU time of this process so far, user + system, all threads [s], from /proc/self/stat (Linux);
+/// 0 where there is none.
+fn cpu_secs() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // Fields after the command name (which is in parentheses): utime and stime are the 12th and 13th.
+    let after = &stat[stat.rfind(')').map_or(0, |k| k + 2)..];
+    let ticks: Vec<f64> = after
+        .split(' ')
+        .skip(11)
+        .take(2)
+        .filter_map(|t| t.parse().ok())
+        .collect();
+    // USER_HZ is 100 on every Linux this runs on.
+    ticks.iter().sum::<f64>() / 100.0
+}
 
 /// What one configuration writes.
 #[derive(Clone, Copy, PartialEq)]
@@ -48,8 +84,7 @@ fn main() -> anyhow::Result<()> {
     let wetted = agglo::scene::wet::wet(&state, &world, world.bridges.unwrap())?;
     let dir = tempfile::tempdir()?;
     let every = ImpactParams::default().frame_every_steps;
-    // (seconds, frames, MCAP bytes, RRD bytes)
-    let run = |writers: Writers, rep: usize| -> anyhow::Result<(f64, u64, u64, u64)> {
+    let run = |writers: Writers, rep: usize| -> anyhow::Result<Run> {
         let p = ImpactParams {
             v0_m_s: 1.0,
             duration_d_p: 0.5,
@@ -59,6 +94,8 @@ fn main() -> anyhow::Result<()> {
         let mcap_path = dir.path().join(format!("bench-{rep}.mcap"));
         let rrd_path = dir.path().join(format!("bench-{rep}.rrd"));
         let start = Instant::now();
+        let cpu_start = cpu_secs();
+        let (mut mcap_secs, mut rrd_secs) = (0.0, 0.0);
         let mut mcap = (writers != Writers::None)
             .then(|| McapRecorder::create(&mcap_path))
             .transpose()?;
@@ -72,13 +109,17 @@ fn main() -> anyhow::Result<()> {
             d,
             &mut |w, s| {
                 if mcap.is_some() || rrd.is_some() {
+                    let t0 = Instant::now();
                     let frame = Frame::of(w, w.steps(), s);
                     if let Some(m) = mcap.as_mut() {
                         m.frame(&frame)?;
                     }
+                    let t1 = Instant::now();
                     if let Some(r) = rrd.as_mut() {
                         r.frame(&frame)?;
                     }
+                    mcap_secs += (t1 - t0).as_secs_f64();
+                    rrd_secs += t1.elapsed().as_secs_f64();
                 }
                 Ok(())
             },
@@ -87,6 +128,7 @@ fn main() -> anyhow::Result<()> {
         let summary = mcap.map(|m| m.finish()).transpose()?;
         let rrd_summary = rrd.map(|r| r.finish()).transpose()?;
         let secs = start.elapsed().as_secs_f64();
+        let cpu = cpu_secs() - cpu_start;
         let (frames, mcap_bytes) = summary.map_or((0, 0), |s| (s.frames, s.bytes));
         let rrd_bytes = match rrd_summary {
             Some(s) => {
@@ -100,25 +142,32 @@ fn main() -> anyhow::Result<()> {
             None => 0,
         };
         eprintln!(
-            "frames {frames:>4}: {secs:.2} s, {} steps, MCAP {mcap_bytes} bytes, RRD {rrd_bytes} bytes",
+            "frames {frames:>4}: {secs:.2} s (CPU {cpu:.2} s), {} steps, MCAP {mcap_bytes} bytes, RRD {rrd_bytes} bytes",
             r.steps
         );
-        Ok((secs, frames, mcap_bytes, rrd_bytes))
+        Ok(Run {
+            secs,
+            cpu_secs: cpu,
+            frames,
+            mcap_bytes,
+            rrd_bytes,
+            mcap_secs,
+            rrd_secs,
+        })
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build()?;
-    let best = |writers: Writers| -> anyhow::Result<(f64, u64, u64, u64)> {
-        let mut best: Option<(f64, u64, u64, u64)> = None;
-        for rep in 0..REPEATS {
+    let configs = [Writers::None, Writers::Mcap, Writers::McapAndRerun];
+    let mut best = [Run::default(); 3];
+    for rep in 0..REPEATS {
+        for (k, &writers) in configs.iter().enumerate() {
             let r = pool.install(|| run(writers, rep))?;
-            if best.is_none_or(|b| r.0 < b.0) {
-                best = Some(r);
+            if rep == 0 || r.secs < best[k].secs {
+                best[k] = r;
             }
         }
-        Ok(best.expect("REPEATS > 0"))
-    };
-    let (bare, _, _, _) = best(Writers::None)?;
-    let (mcap_only, frames, mcap_bytes, _) = best(Writers::Mcap)?;
-    let (both, _, _, rrd_bytes) = best(Writers::McapAndRerun)?;
+    }
+    let [bare_run, mcap_only, both] = best;
+    let (bare, frames) = (bare_run.secs, both.frames);
     let overhead = |secs: f64| {
         format!(
             "{secs:.2} s, overhead {:.1} % ({:.1} ms per frame)",
@@ -137,9 +186,28 @@ fn main() -> anyhow::Result<()> {
     println!("bridges                {}", wetted.bridges);
     println!("frames                 {frames} (one every {every} steps)");
     println!("impact, no frames      {bare:.2} s (best of {REPEATS})");
-    println!("impact, MCAP           {}", overhead(mcap_only));
-    println!("impact, MCAP + Rerun   {}", overhead(both));
-    println!("MCAP file              {}", per_frame(mcap_bytes));
-    println!("Rerun file             {}", per_frame(rrd_bytes));
+    println!("impact, MCAP           {}", overhead(mcap_only.secs));
+    println!("impact, MCAP + Rerun   {}", overhead(both.secs));
+    let ms = |secs: f64| 1e3 * secs / frames as f64;
+    let cpu = |r: Run| {
+        format!(
+            "{:.2} s, {:+.1} %",
+            r.cpu_secs,
+            100.0 * (r.cpu_secs - bare_run.cpu_secs) / bare_run.cpu_secs
+        )
+    };
+    println!(
+        "CPU time (same runs)   no frames {:.2} s; MCAP {}; MCAP + Rerun {}",
+        bare_run.cpu_secs,
+        cpu(mcap_only),
+        cpu(both)
+    );
+    println!(
+        "inside the writers     MCAP {:.1} ms per frame (frame built, encoded, compressed), Rerun {:.1} ms per frame (logged; encoded on its own thread)",
+        ms(both.mcap_secs),
+        ms(both.rrd_secs)
+    );
+    println!("MCAP file              {}", per_frame(both.mcap_bytes));
+    println!("Rerun file             {}", per_frame(both.rrd_bytes));
     Ok(())
 }
