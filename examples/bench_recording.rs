@@ -100,7 +100,7 @@ fn main() -> anyhow::Result<()> {
             .then(|| McapRecorder::create(&mcap_path))
             .transpose()?;
         let mut rrd = (writers == Writers::McapAndRerun)
-            .then(|| RrdRecorder::create(&rrd_path))
+            .then(|| RrdRecorder::create(&rrd_path, p.colour_particles_by, p.v0_m_s))
             .transpose()?;
         let r = impact(
             &wetted.state,

@@ -101,6 +101,8 @@ struct RawFrame {
     n: u32,
     bridges: u32,
     tensile: u32,
+    /// Sum of the tensile bridges' forces, in file order, as f64 [N].
+    tension_sum_n: f64,
     compressive: u32,
     sample: serde_json::Value,
 }
@@ -134,16 +136,18 @@ fn raw_frames(bytes: &[u8]) -> Vec<RawFrame> {
                 44 + 28 * n as usize + 12 * (nb + nc) as usize + 16 * np as usize
             );
             let bridges_at = 44 + 28 * n as usize;
-            let tensile = (0..nb as usize)
-                .filter(|k| f32_at(b, bridges_at + 12 * k + 8) > 0.0)
-                .count() as u32;
+            let pulling: Vec<f32> = (0..nb as usize)
+                .map(|k| f32_at(b, bridges_at + 12 * k + 8))
+                .filter(|&f| f > 0.0)
+                .collect();
             RawFrame {
                 step: u64_at(b, 4),
                 t_s: f64_at(b, 12),
                 d_p: f64_at(b, 20),
                 n,
                 bridges: nb,
-                tensile,
+                tensile: pulling.len() as u32,
+                tension_sum_n: pulling.iter().fold(0.0, |sum, &f| sum + f64::from(f)),
                 compressive: nc,
                 sample,
             }
@@ -151,16 +155,23 @@ fn raw_frames(bytes: &[u8]) -> Vec<RawFrame> {
         .collect()
 }
 
-/// A Python with the pinned `mcap` package, in a virtual environment the test creates once.
-fn python_with_mcap() -> PathBuf {
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("py-{PY_MCAP}"));
+/// The Python of a virtual environment with the pinned `package` (and what it depends on), under the
+/// cargo target folder: created once and marked ready only after the install succeeded, so an
+/// interrupted install is redone. `then` runs once after the install, with the venv's `bin/` first.
+/// Tests of this binary that want one wait for each other.
+fn python_with(package: &str, then: &[&str]) -> PathBuf {
+    static INSTALLING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _one_at_a_time = INSTALLING.lock().unwrap_or_else(|e| e.into_inner());
+    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("py-{package}"));
     let python = venv.join("bin/python");
-    if !python.exists() {
+    let ready = venv.join("agglo-ready");
+    if !ready.exists() {
+        let _ = std::fs::remove_dir_all(&venv);
         let ok = Command::new("python3")
             .args(["-m", "venv"])
             .arg(&venv)
             .status()
-            .expect("python3 (3.8 or newer) must be installed")
+            .expect("python3 (3.9 or newer) must be installed")
             .success();
         assert!(
             ok,
@@ -168,13 +179,24 @@ fn python_with_mcap() -> PathBuf {
             venv.display()
         );
         let ok = Command::new(&python)
-            .args(["-m", "pip", "install", "--quiet", PY_MCAP])
+            .args(["-m", "pip", "install", "--quiet", package])
             .status()
             .unwrap()
             .success();
-        assert!(ok, "pip install {PY_MCAP} failed (is PyPI reachable?)");
+        assert!(ok, "pip install {package} failed (is PyPI reachable?)");
+        if let [program, args @ ..] = then {
+            let _ = Command::new(venv.join("bin").join(program))
+                .args(args)
+                .output();
+        }
+        std::fs::write(&ready, package).unwrap();
     }
     python
+}
+
+/// A Python with the pinned `mcap` package.
+fn python_with_mcap() -> PathBuf {
+    python_with(PY_MCAP, &[])
 }
 
 #[test]
@@ -215,38 +237,11 @@ fn the_python_reader_parses_every_message_and_they_agree_with_each_other() {
     assert!(list.iter().any(|f| f["tensile"].as_u64() > Some(0)));
 }
 
-/// The Python of a virtual environment (under the cargo target folder) with the pinned Python wheel
-/// `rerun-sdk` (the Rust SDK's version; it brings pyarrow and the `rerun` command), installed once, its
-/// analytics off.
+/// A Python with the pinned Python wheel `rerun-sdk` (the Rust SDK's version; it brings pyarrow and the
+/// `rerun` command), its analytics off.
 #[cfg(feature = "rerun")]
 fn python_with_rerun() -> PathBuf {
-    const PY_RERUN: &str = "rerun-sdk==0.36.3";
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("py-{PY_RERUN}"));
-    let python = venv.join("bin/python");
-    if !venv.join("bin/rerun").exists() {
-        assert!(
-            Command::new("python3")
-                .args(["-m", "venv"])
-                .arg(&venv)
-                .status()
-                .expect("python3 (3.9 or newer) must be installed")
-                .success(),
-            "could not create a virtual environment in {}",
-            venv.display()
-        );
-        assert!(
-            Command::new(&python)
-                .args(["-m", "pip", "install", "--quiet", PY_RERUN])
-                .status()
-                .unwrap()
-                .success(),
-            "pip install {PY_RERUN} failed (is PyPI reachable?)"
-        );
-        let _ = Command::new(venv.join("bin/rerun"))
-            .args(["analytics", "disable"])
-            .output();
-    }
-    python
+    python_with("rerun-sdk==0.36.3", &["rerun", "analytics", "disable"])
 }
 
 /// What tests/readers/read_rrd.py found in `path`.
@@ -327,6 +322,12 @@ fn the_python_rerun_reader_finds_every_entity_and_the_frames_of_the_mcap_file() 
         assert_eq!(f["particles"].as_u64(), Some(u64::from(r.n)), "{f}");
         assert_eq!(f["tensile"].as_u64(), Some(u64::from(r.tensile)), "{f}");
         assert_eq!(
+            f["tension_count"].as_u64(),
+            Some(u64::from(r.tensile)),
+            "{f}"
+        );
+        assert_eq!(f["tension_sum_n"].as_f64(), Some(r.tension_sum_n), "{f}");
+        assert_eq!(
             f["compressive"].as_u64(),
             Some(u64::from(r.compressive)),
             "{f}"
@@ -342,8 +343,31 @@ fn the_python_rerun_reader_finds_every_entity_and_the_frames_of_the_mcap_file() 
 
 #[cfg(feature = "rerun")]
 #[test]
-fn the_blueprint_in_viz_is_a_rerun_blueprint_for_agglo() {
-    let v = read_rrd(Path::new("viz/agglo.rbl"));
-    assert_eq!(v["kind"], "blueprint", "{v}");
-    assert_eq!(v["application_id"], "agglo", "{v}");
+fn the_blueprints_in_viz_are_rerun_blueprints_for_agglo_and_their_script_makes_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let made = dir.path().join("network.rbl");
+    succeeded(
+        Command::new(python_with_rerun())
+            .arg("viz/blueprint.py")
+            .arg(&made)
+            .arg("--network")
+            .output()
+            .unwrap(),
+    );
+    for path in [
+        Path::new("viz/agglo.rbl"),
+        Path::new("viz/agglo_network.rbl"),
+        &made,
+    ] {
+        let v = read_rrd(path);
+        assert_eq!(v["kind"], "blueprint", "{}: {v}", path.display());
+        assert_eq!(v["application_id"], "agglo", "{}: {v}", path.display());
+        let entities = v["entities"].as_object().unwrap();
+        // The layout's views (`/view/<id>`): the 3-D scene and three time-series plots.
+        let views = entities
+            .keys()
+            .filter(|e| e.starts_with("/view/") && e.matches('/').count() == 2)
+            .count();
+        assert_eq!(views, 4, "{}: {v}", path.display());
+    }
 }

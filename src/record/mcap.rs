@@ -213,7 +213,7 @@ impl McapRecorder {
         });
         self.write("/agglo/particles", ns, &cloud)?;
 
-        let mean_r = f.radius_m.iter().sum::<f32>() / f.radius_m.len().max(1) as f32;
+        let mean_r = f.mean_radius_m();
         // The line lists are written as text directly: building a JSON value per point would cost more
         // than the rest of the frame.
         let color = |rgba: [f32; 4]| {
@@ -279,9 +279,10 @@ impl McapRecorder {
             entity("tensile", &lines, "").as_bytes(),
         )?;
         if self.frames == 0 {
-            let side = 60.0 * mean_r;
+            let ([cx, cy], half) = f.plane_patch_m();
+            let side = 2.0 * half;
             let plate = format!(
-                r#"{{"pose":{{"position":{{"x":0,"y":0,"z":{}}},"orientation":{{"x":0,"y":0,"z":0,"w":1}}}},"size":{{"x":{side},"y":{side},"z":{}}},"color":{}}}"#,
+                r#"{{"pose":{{"position":{{"x":{cx},"y":{cy},"z":{}}},"orientation":{{"x":0,"y":0,"z":0,"w":1}}}},"size":{{"x":{side},"y":{side},"z":{}}},"color":{}}}"#,
                 -0.05 * mean_r,
                 0.1 * mean_r,
                 color([0.5, 0.5, 0.5, 0.5])

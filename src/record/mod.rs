@@ -83,6 +83,27 @@ impl Frame {
         (self.t_s.max(0.0) * 1e9).round() as u64
     }
 
+    /// The mean particle radius [m] (0 for no particles).
+    pub fn mean_radius_m(&self) -> f32 {
+        self.radius_m.iter().sum::<f32>() / self.radius_m.len().max(1) as f32
+    }
+
+    /// The square patch of the plane z = 0 that both writers draw: centred under the particles'
+    /// centroid, reaching 1.5 times as far as the farthest particle (plus its radius) horizontally.
+    /// Returns the centre `(x, y)` and the half side [m].
+    pub fn plane_patch_m(&self) -> ([f32; 2], f32) {
+        let n = self.pos_m.len().max(1) as f32;
+        let cx = self.pos_m.iter().map(|p| p[0]).sum::<f32>() / n;
+        let cy = self.pos_m.iter().map(|p| p[1]).sum::<f32>() / n;
+        let reach = self
+            .pos_m
+            .iter()
+            .zip(&self.radius_m)
+            .map(|(p, r)| (p[0] - cx).hypot(p[1] - cy) + r)
+            .fold(0.0, f32::max);
+        ([cx, cy], 1.5 * reach)
+    }
+
     /// The frame of `world` at `sample`.
     pub fn of(world: &World, step: u64, sample: &Sample) -> Frame {
         let p = &world.particles;
@@ -154,6 +175,10 @@ mod tests {
         w.step();
         let f = Frame::of(&w, 1, &Sample::default());
         assert_eq!(f.pos_m.len(), 2);
+        // Both spheres on the z axis: the patch is centred there and reaches 1.5 radii.
+        let ([cx, cy], half) = f.plane_patch_m();
+        assert!(cx.abs() < 1e-12 && cy.abs() < 1e-12, "{cx} {cy}");
+        assert_eq!(half, 1.5 * 0.5e-3);
         assert_eq!(f.bridges.len(), 1);
         assert!(f.bridges[0].tension_n > 0.0, "{:?}", f.bridges);
         assert!(f.compressive_contacts.is_empty());

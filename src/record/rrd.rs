@@ -1,9 +1,11 @@
 //! Impact frames as a Rerun recording (.rrd, feature `rerun`; rerun 0.36.3 SDK, written offline to a
 //! file, beside the MCAP recording of the same frames).
 //!
-//! Entities: `world/particles` (Points3D, radii, coloured by speed), `world/bridges/tensile`
-//! (LineStrips3D, one strip per pulling bridge, radius ∝ force, colour by force: the network of the
-//! paper's Fig. 2c,d), `world/contacts/compressive` (LineStrips3D, grey, toggled apart), `world/plane`
+//! Entities: `world/particles` (Points3D, radii, coloured by `impact.colour_particles_by` on a fixed
+//! scale), `world/bridges/tensile` (LineStrips3D, one strip per pulling bridge, radius ∝ force with
+//! the frame's strongest at 0.3 r̄ as in each panel of the paper's Fig. 2c,d, colour yellow → red by
+//! force, and each bridge's force in newtons as the extra component `tension_n`, shown on selection),
+//! `world/contacts/compressive` (LineStrips3D, grey, toggled apart), `world/plane`
 //! (static Boxes3D), and the time series under `stress/` (σ_xx, σ_yy, σ_t), `energy/kinetic_j` and
 //! `bridges/count`, `bridges/tensile`. Timelines: `t` (seconds since first contact), `D_p×1e4` (the
 //! travelled distance `D_p = v0 t/<d>` times 10⁴, a sequence because Rerun timelines are integers;
@@ -14,6 +16,7 @@ use std::io;
 use std::path::{Path, PathBuf};
 
 use super::{Frame, RecordingSummary};
+use crate::scene::impact::ParticleColour;
 
 /// The recording's application id; `viz/agglo.rbl` is a blueprint for it.
 pub const APPLICATION_ID: &str = "agglo";
@@ -25,6 +28,9 @@ pub const D_P_SCALE: f64 = 1e4;
 /// Writes frames to a .rrd file.
 pub struct RrdRecorder {
     rec: rerun::RecordingStream,
+    colour_by: ParticleColour,
+    /// The scale of the particles' colour: v0 [m/s] for the velocities.
+    v0_m_s: f32,
     path: PathBuf,
     rows: BTreeMap<String, u64>,
     frames: u64,
@@ -34,24 +40,31 @@ fn io_err(e: impl std::error::Error + Send + Sync + 'static) -> io::Error {
     io::Error::other(e)
 }
 
-/// Force → colour: pale yellow (weak) to dark red (the frame's strongest).
+fn rgb(c: colorous::Color) -> rerun::Color {
+    rerun::Color::from_rgb(c.r, c.g, c.b)
+}
+
+/// A sequential scale for the particles, `x` in [0, 1]: light blue to dark blue (apart from the
+/// bridges' yellow → red).
+fn blues(x: f32) -> rerun::Color {
+    rgb(colorous::BLUES.eval_continuous(f64::from(0.3 + 0.7 * x.clamp(0.0, 1.0))))
+}
+
+/// Force → colour, `x` the force over the frame's strongest: pale yellow (weak) to dark red.
 fn force_colour(x: f32) -> rerun::Color {
-    let x = x.clamp(0.0, 1.0);
-    rerun::Color::from_rgb(
-        255,
-        (230.0 * (1.0 - x)) as u8,
-        (120.0 * (1.0 - x) * (1.0 - x)) as u8,
-    )
+    rgb(colorous::YELLOW_ORANGE_RED.eval_continuous(f64::from(0.15 + 0.85 * x.clamp(0.0, 1.0))))
 }
 
 impl RrdRecorder {
-    /// Creates `path`.
-    pub fn create(path: &Path) -> io::Result<RrdRecorder> {
+    /// Creates `path`; particles coloured by `colour_by`, velocities on the scale `v0_m_s`.
+    pub fn create(path: &Path, colour_by: ParticleColour, v0_m_s: f64) -> io::Result<RrdRecorder> {
         let rec = rerun::RecordingStreamBuilder::new(APPLICATION_ID)
             .save(path)
             .map_err(io_err)?;
         let mut r = RrdRecorder {
             rec,
+            colour_by,
+            v0_m_s: v0_m_s as f32,
             path: path.to_path_buf(),
             rows: BTreeMap::new(),
             frames: 0,
@@ -79,32 +92,24 @@ impl RrdRecorder {
         self.rec.set_time_sequence("frame", self.frames as i64);
         self.rec
             .set_time_sequence(D_P_TIMELINE, (f.d_p * D_P_SCALE).round() as i64);
-        let mean_r = f.radius_m.iter().sum::<f32>() / f.radius_m.len().max(1) as f32;
+        let mean_r = f.mean_radius_m();
         if self.frames == 0 {
-            let side = 60.0 * mean_r;
+            let ([cx, cy], half) = f.plane_patch_m();
             self.log_static(
                 "world/plane",
                 &rerun::Boxes3D::from_centers_and_half_sizes(
-                    [[0.0, 0.0, -0.05 * mean_r]],
-                    [[side / 2.0, side / 2.0, 0.05 * mean_r]],
+                    [[cx, cy, -0.05 * mean_r]],
+                    [[half, half, 0.05 * mean_r]],
                 )
                 .with_colors([rerun::Color::from_unmultiplied_rgba(128, 128, 128, 128)]),
             )?;
         }
-        let v_max = f
-            .vel_m_s
-            .iter()
-            .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
-            .fold(f32::MIN_POSITIVE, f32::max);
-        let speed_colours = f.vel_m_s.iter().map(|v| {
-            let s = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() / v_max;
-            rerun::Color::from_rgb((80.0 + 150.0 * s) as u8, 120, (230.0 - 150.0 * s) as u8)
-        });
+        let colours = self.particle_colours(f);
         self.log(
             "world/particles",
             &rerun::Points3D::new(f.pos_m.iter().copied())
                 .with_radii(f.radius_m.iter().copied())
-                .with_colors(speed_colours),
+                .with_colors(colours),
         )?;
         let tensile: Vec<_> = f.bridges.iter().filter(|b| b.tension_n > 0.0).collect();
         let f_max = tensile
@@ -112,11 +117,16 @@ impl RrdRecorder {
             .map(|b| b.tension_n)
             .fold(f32::MIN_POSITIVE, f32::max);
         let strip = |i: u32, j: u32| vec![f.pos_m[i as usize], f.pos_m[j as usize]];
+        let strips = rerun::LineStrips3D::new(tensile.iter().map(|b| strip(b.i, b.j)))
+            .with_radii(tensile.iter().map(|b| 0.3 * mean_r * b.tension_n / f_max))
+            .with_colors(tensile.iter().map(|b| force_colour(b.tension_n / f_max)));
+        let forces = rerun::AnyValues::default().with_component::<rerun::components::Scalar>(
+            "tension_n",
+            tensile.iter().map(|b| f64::from(b.tension_n)),
+        );
         self.log(
             "world/bridges/tensile",
-            &rerun::LineStrips3D::new(tensile.iter().map(|b| strip(b.i, b.j)))
-                .with_radii(tensile.iter().map(|b| 0.3 * mean_r * b.tension_n / f_max))
-                .with_colors(tensile.iter().map(|b| force_colour(b.tension_n / f_max))),
+            &[&strips as &dyn rerun::AsComponents, &forces],
         )?;
         self.log(
             "world/contacts/compressive",
@@ -139,6 +149,35 @@ impl RrdRecorder {
         Ok(())
     }
 
+    /// One colour per particle, by `self.colour_by`.
+    fn particle_colours(&self, f: &Frame) -> Vec<rerun::Color> {
+        let v0 = self.v0_m_s.max(f32::MIN_POSITIVE);
+        match self.colour_by {
+            ParticleColour::Speed => f
+                .vel_m_s
+                .iter()
+                .map(|v| blues((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() / v0))
+                .collect(),
+            ParticleColour::VerticalVelocity => f
+                .vel_m_s
+                .iter()
+                .map(|v| {
+                    // RED_BLUE runs red (0) to blue (1): falling particles blue, rebounding red.
+                    let x = 0.5 - 0.5 * (v[2] / v0).clamp(-1.0, 1.0);
+                    rgb(colorous::RED_BLUE.eval_continuous(f64::from(x)))
+                })
+                .collect(),
+            ParticleColour::Bridges => {
+                let mut n = vec![0u32; f.pos_m.len()];
+                for b in &f.bridges {
+                    n[b.i as usize] += 1;
+                    n[b.j as usize] += 1;
+                }
+                n.iter().map(|&k| blues(k as f32 / 12.0)).collect()
+            }
+        }
+    }
+
     /// Flushes and closes the file; returns the frames, the rows logged per entity and the file size.
     pub fn finish(self) -> io::Result<RecordingSummary> {
         self.rec.flush_blocking().map_err(io_err)?;
@@ -149,5 +188,77 @@ impl RrdRecorder {
             messages: self.rows,
             bytes: std::fs::metadata(&self.path)?.len(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::PairForce;
+    use crate::scene::impact::Sample;
+
+    /// Three particles: at rest, falling at v0, rebounding at v0/2; a bridge between the first two.
+    fn frame() -> Frame {
+        Frame {
+            step: 0,
+            t_s: 0.0,
+            d_p: 0.0,
+            pos_m: vec![[0.0; 3], [1e-3, 0.0, 0.0], [2e-3, 0.0, 0.0]],
+            radius_m: vec![4e-4; 3],
+            vel_m_s: vec![[0.0; 3], [0.0, 0.0, -2.0], [0.0, 0.0, 1.0]],
+            bridges: vec![PairForce {
+                i: 0,
+                j: 1,
+                tension_n: 1e-4,
+            }],
+            compressive_contacts: Vec::new(),
+            plane_contacts: Vec::new(),
+            sample: Sample::default(),
+        }
+    }
+
+    fn colours(by: ParticleColour) -> Vec<rerun::Color> {
+        let dir = tempfile::tempdir().unwrap();
+        let r = RrdRecorder::create(&dir.path().join("c.rrd"), by, 2.0).unwrap();
+        let c = r.particle_colours(&frame());
+        r.finish().unwrap();
+        c
+    }
+
+    #[test]
+    fn particles_are_coloured_on_a_scale_fixed_by_v0() {
+        let ends =
+            |m: colorous::Gradient| [rgb(m.eval_continuous(0.0)), rgb(m.eval_continuous(1.0))];
+        let speed = colours(ParticleColour::Speed);
+        assert_eq!(
+            speed[0],
+            rgb(colorous::BLUES.eval_continuous(0.3)),
+            "at rest"
+        );
+        assert_eq!(
+            speed[1],
+            rgb(colorous::BLUES.eval_continuous(1.0)),
+            "|v| = v0"
+        );
+        assert_eq!(speed[2], blues(0.5), "|v| = v0/2");
+        let [red, blue] = ends(colorous::RED_BLUE);
+        let vz = colours(ParticleColour::VerticalVelocity);
+        assert_eq!(vz[1], blue, "falling at v0");
+        assert_eq!(vz[2], rgb(colorous::RED_BLUE.eval_continuous(0.25)));
+        assert_ne!(vz[2], red, "rebounding at v0/2 is not the end of the scale");
+        let bridges = colours(ParticleColour::Bridges);
+        assert_eq!(bridges[2], speed[0], "no bridge");
+        assert_eq!(bridges[0], blues(1.0 / 12.0));
+        assert_eq!(bridges[0], bridges[1]);
+    }
+
+    #[test]
+    fn the_strongest_bridge_of_a_frame_is_the_reddest() {
+        assert_eq!(
+            force_colour(1.0),
+            rgb(colorous::YELLOW_ORANGE_RED.eval_continuous(1.0))
+        );
+        assert_eq!(force_colour(2.0), force_colour(1.0));
+        assert_ne!(force_colour(0.1), force_colour(1.0));
     }
 }

@@ -32,6 +32,20 @@ pub enum Approach {
     FullDrop,
 }
 
+/// The quantity that colours the particles of the Rerun recording (a fixed scale over the whole
+/// recording, so colours compare across frames).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ParticleColour {
+    /// Speed |v|, 0 (light blue) to v0 (dark blue).
+    #[default]
+    Speed,
+    /// Vertical velocity v_z, −v0 (blue, falling) to +v0 (red, rebounding).
+    VerticalVelocity,
+    /// Liquid bridges of the particle, 0 (light blue) to 12 (dark blue).
+    Bridges,
+}
+
 /// Parameters of the impact stage.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -49,6 +63,8 @@ pub struct ImpactParams {
     /// default impact (v0 = 1 m/s to D_p = 1 with <d> = 0.8 mm), a smooth scrub in a viewer, and keep
     /// the cost of writing them near a tenth of the impact's (examples/bench_recording.rs).
     pub frame_every_steps: u64,
+    /// What colours the particles in the Rerun recording: `speed`, `vertical_velocity` or `bridges`.
+    pub colour_particles_by: ParticleColour,
     /// Time step [s]. Paper: 2e-8.
     pub time_step_s: f64,
     /// Gravity [m/s²], downward. Paper: 9.81.
@@ -71,6 +87,7 @@ impl Default for ImpactParams {
             duration_d_p: 1.0,
             sample_every_steps: 100,
             frame_every_steps: 150,
+            colour_particles_by: ParticleColour::Speed,
             time_step_s: 2e-8,
             gravity_m_s2: 9.81,
             clearance_per_d_min: 0.01,

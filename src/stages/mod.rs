@@ -180,6 +180,8 @@ pub fn impact(
             0 => None,
             _ => Some(crate::record::rrd::RrdRecorder::create(
                 &dir.join(RECORDING_RRD),
+                params.colour_particles_by,
+                params.v0_m_s,
             )?),
         };
         let mut frames = |_w: &crate::engine::World,

@@ -50,6 +50,9 @@ def main(path):
                 column, key = SIZES[chunk.entity_path]
                 # Each row holds one batch: a list of points, or of strips.
                 f[key] = pc.list_value_length(cols[column])[row].as_py()
+            if "tension_n" in cols:
+                f["tension_sum_n"] = sum(cols["tension_n"][row].as_py())
+                f["tension_count"] = len(cols["tension_n"][row].as_py())
             if chunk.entity_path in SCALARS:
                 (value,) = cols["Scalars:scalars"][row].as_py()
                 f[SCALARS[chunk.entity_path]] = value

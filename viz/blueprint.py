@@ -1,0 +1,89 @@
+"""Rerun blueprint (viewer layout) for agglo's impact recordings.
+
+Builds, with the `rerun.blueprint` API of rerun-sdk 0.36.3, the layout for application id
+"agglo": on the left the 3-D scene under /world (particles coloured by speed, tensile liquid
+bridges, compressive contacts, the impact plane), seen from the side and a little above; on the
+right a column of three plots: the stresses σ_t, σ_xx, σ_yy (/stress), the kinetic energy
+(/energy) and the bridge counts (/bridges). The time panel shows the timeline `t` (seconds since
+first contact), paused at its start.
+
+    pip install rerun-sdk==0.36.3
+    python viz/blueprint.py                            # writes viz/agglo.rbl
+    python viz/blueprint.py viz/agglo_network.rbl --network
+    rerun data/runs/quick/case-000.rrd viz/agglo.rbl   # opens a recording with this layout
+
+`--network` draws every particle as a dot of radius NETWORK_DOT_M instead of its own radius
+(≈0.4 mm) and hides the compressive contacts (tick them back on in the blueprint panel), so that
+the tensile-bridge network inside the agglomerate can be seen, as in the paper's Fig. 2(c,d); this
+is the layout of viz/agglo_network.rbl and of the screenshots that viz/screenshot.sh takes.
+
+The camera is set for the quick pipeline's agglomerate (2,000 spheres, ≈12 mm across, centred
+near (8.8, 8.8, 6.7) mm above the plane z = 0); for another scene, double-click the 3-D view
+to reset the eye to the scene's bounds.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import rerun as rr
+import rerun.blueprint as rrb
+
+APP_ID = "agglo"
+# In metres: the camera orbits the lower part of the agglomerate, where it meets the plane,
+# from 25 mm away on the −y side, a little to +x and 6 mm higher.
+LOOK_AT = (0.0088, 0.0088, 0.004)
+EYE = (0.0188, -0.0132, 0.010)
+# The particles' radius in the network layout [m].
+NETWORK_DOT_M = 1e-4
+
+
+def build(network: bool = False) -> rrb.Blueprint:
+    """The agglo layout: the 3-D view beside a column of time series."""
+    overrides = {}
+    if network:
+        overrides["/world/particles"] = rr.Points3D.from_fields(radii=NETWORK_DOT_M)
+        overrides["/world/contacts/compressive"] = rrb.EntityBehavior(visible=False)
+    scene = rrb.Spatial3DView(
+        name="Agglomerate",
+        origin="/world",
+        contents=[
+            "+ $origin/particles",
+            "+ $origin/bridges/tensile",
+            "+ $origin/contacts/compressive",
+            "+ $origin/plane",
+        ],
+        eye_controls=rrb.EyeControls3D(
+            kind=rrb.Eye3DKind.Orbital, position=EYE, look_target=LOOK_AT, eye_up=(0.0, 0.0, 1.0)
+        ),
+        overrides=overrides,
+    )
+    plots = rrb.Vertical(
+        rrb.TimeSeriesView(name="Stress σ_t, σ_xx, σ_yy (Pa)", origin="/stress"),
+        rrb.TimeSeriesView(name="Kinetic energy (J)", origin="/energy"),
+        rrb.TimeSeriesView(name="Liquid bridges (all, tensile)", origin="/bridges"),
+    )
+    return rrb.Blueprint(
+        rrb.Horizontal(scene, plots, column_shares=[3, 2]),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed", timeline="t", play_state="paused"),
+        auto_views=False,
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("path", nargs="?", default="viz/agglo.rbl", help="the .rbl to write")
+    parser.add_argument(
+        "--network",
+        action="store_true",
+        help="particles as dots, compressive contacts hidden: the tensile network shows",
+    )
+    args = parser.parse_args()
+    build(args.network).save(APP_ID, args.path)
+    print(f"wrote {args.path}")
+
+
+if __name__ == "__main__":
+    main()
