@@ -1,5 +1,5 @@
 //! Benchmark: what recording an impact costs. A wet 2,000-particle FCC ball hits the plane at 1 m/s
-//! (σ_c ≈ 46 kPa, η = 1 Pa s, D_p up to 0.5), first with no frames, then with a frame every
+//! (σ_c ≈ 46 kPa, η = 1 Pa s, D_p up to 0.5, `--d-p`), first with no frames, then with a frame every
 //! `impact.frame_every_steps` (default) written to an MCAP file, then to both an MCAP and a Rerun file
 //! (what the impact stage writes). The three are run in turn `REPEATS` times (so a slow spell of the
 //! machine hits all of them) and the fastest of each counts. Prints the wall times, the overheads, the
@@ -7,7 +7,20 @@
 //! well, which only the wall time sees), and the bytes per frame of each format. Runs on a 2-thread
 //! pool, like `agglo --threads 2`.
 //!
-//! `cargo run --release --example bench_recording [N_PARTICLES]`
+//! `cargo run --release --example bench_recording [N_PARTICLES] [--d-p D_P] [--only none|mcap|both]`
+//!
+//! Wall and CPU times scatter by ±20 % on a shared 2-core machine, more than the writers cost; for a
+//! figure that does not, count instructions (all threads, the writers' own included) of one
+//! configuration at a time under callgrind, with a shorter impact:
+//!
+//! ```sh
+//! for w in setup none mcap both; do
+//!   valgrind --tool=callgrind --callgrind-out-file=/dev/null \
+//!     target/release/examples/bench_recording 2000 --d-p 0.05 --only $w 2>&1 | grep Collected
+//! done
+//! ```
+//!
+//! (`--only setup` counts building and wetting the ball, to subtract.)
 
 use std::time::Instant;
 
@@ -57,13 +70,37 @@ fn cpu_secs() -> f64 {
 /// What one configuration writes.
 #[derive(Clone, Copy, PartialEq)]
 enum Writers {
+    /// Build and wet the ball, no impact (for the instruction count of the setup).
+    SetupOnly,
     None,
     Mcap,
     McapAndRerun,
 }
 
 fn main() -> anyhow::Result<()> {
-    let n: usize = std::env::args().nth(1).map_or(Ok(2000), |s| s.parse())?;
+    let mut n = 2000;
+    let mut d_p = 0.5;
+    let mut only = None;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        let mut value = || {
+            args.next()
+                .ok_or_else(|| anyhow::anyhow!("{a} needs a value"))
+        };
+        match a.as_str() {
+            "--d-p" => d_p = value()?.parse()?,
+            "--only" => {
+                only = Some(match value()?.as_str() {
+                    "setup" => Writers::SetupOnly,
+                    "none" => Writers::None,
+                    "mcap" => Writers::Mcap,
+                    "both" => Writers::McapAndRerun,
+                    w => anyhow::bail!("--only {w}: use setup, none, mcap or both"),
+                })
+            }
+            _ => n = a.parse()?,
+        }
+    }
     let d = 0.8e-3;
     let specs = fcc_ball(n, d, 0.1, 0.99 * d, 7);
     let state = State {
@@ -87,7 +124,7 @@ fn main() -> anyhow::Result<()> {
     let run = |writers: Writers, rep: usize| -> anyhow::Result<Run> {
         let p = ImpactParams {
             v0_m_s: 1.0,
-            duration_d_p: 0.5,
+            duration_d_p: d_p,
             frame_every_steps: if writers == Writers::None { 0 } else { every },
             ..ImpactParams::default()
         };
@@ -156,6 +193,18 @@ fn main() -> anyhow::Result<()> {
         })
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build()?;
+    if only == Some(Writers::SetupOnly) {
+        println!("setup only: {} bridges", wetted.bridges);
+        return Ok(());
+    }
+    if let Some(writers) = only {
+        let r = pool.install(|| run(writers, 0))?;
+        println!(
+            "{} frames, {:.2} s, MCAP {} bytes, Rerun {} bytes",
+            r.frames, r.secs, r.mcap_bytes, r.rrd_bytes
+        );
+        return Ok(());
+    }
     let configs = [Writers::None, Writers::Mcap, Writers::McapAndRerun];
     let mut best = [Run::default(); 3];
     for rep in 0..REPEATS {
