@@ -22,4 +22,6 @@ pub mod record;
 pub mod scene;
 pub mod stages;
 pub mod store;
+#[cfg(feature = "tables")]
+pub mod tables;
 pub mod validate;

@@ -626,7 +626,23 @@ fn execute(
         }
         let impacts: Vec<Artefact> = impacts.into_iter().flatten().collect();
         let bar = ui.stage("all cases", "analyze", &plan.analyze.key());
-        let o = agglo::stages::analyze(&store, &plan.analyze, &file.stages.analyze, &impacts)?;
+        let case_keys: Vec<Vec<(String, String)>> = plan
+            .cases
+            .iter()
+            .map(|c| {
+                c.stages
+                    .iter()
+                    .map(|k| (k.stage.clone(), k.key()))
+                    .collect()
+            })
+            .collect();
+        let o = agglo::stages::analyze(
+            &store,
+            &plan.analyze,
+            &file.stages.analyze,
+            &impacts,
+            &case_keys,
+        )?;
         bar.finish(&o);
         computed += usize::from(o.built);
         if let Some(runs) = runs {
@@ -669,7 +685,7 @@ fn run_stage(
 }
 
 /// Writes `runs/<name>/` for people: the pipeline file as run, `cases.csv` (case, label, stage keys),
-/// `case-NNN/<stage>` links into the store, `case-NNN.mcap` and `case-NNN.rrd` links to the impact recordings, `analysis` linking the analyze artefact and `impacts.csv`
+/// `case-NNN/<stage>` links into the store, `case-NNN.mcap` and `case-NNN.rrd` links to the impact recordings, `analysis` linking the analyze artefact, and `impacts.csv`, the Parquet tables and `figures/` from it
 /// its table. Built beside and renamed into place, so the folder is always a whole one.
 fn expose(
     runs: &Path,
@@ -738,10 +754,34 @@ fn expose(
     }
     table.flush()?;
     link(&analysis.dir, &tmp.join("analysis"))?;
-    link(
-        &analysis.file(agglo::stages::IMPACTS),
-        &tmp.join(agglo::stages::IMPACTS),
-    )?;
+    // The analysis's tables and figures (those this build makes: feature `tables`); the figures
+    // (`fig*.svg`, `fig*.png`) in a folder of their own.
+    for name in [
+        agglo::stages::IMPACTS,
+        "timeseries.parquet",
+        "runs.parquet",
+        "fit.parquet",
+        "collapse.parquet",
+    ] {
+        if analysis.dir.join(name).exists() {
+            link(&analysis.dir.join(name), &tmp.join(name))?;
+        }
+    }
+    let mut figures: Vec<PathBuf> = std::fs::read_dir(&analysis.dir)?
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("fig"))
+        })
+        .collect();
+    figures.sort();
+    if !figures.is_empty() {
+        std::fs::create_dir_all(tmp.join("figures"))?;
+        for f in &figures {
+            link(f, &tmp.join("figures").join(f.file_name().expect("a file")))?;
+        }
+    }
     // Swap: the old folder is moved aside first, so `dest` is never half written.
     let old = runs.join(format!(".{name}.old-{}", std::process::id()));
     if dest.exists() {

@@ -5,6 +5,8 @@
 //! `γ̇ = v_i/<d>`, `σ_i = ρ <d>² γ̇²`, `σ_v = η γ̇`, `σ_c = γ_s/<d>`, `St = σ_i/σ_v`, `Ca = σ_v/σ_c`,
 //! `I_n = √((σ_i + α σ_v)/σ_c)`.
 
+pub mod fit;
+
 use serde::{Deserialize, Serialize};
 
 /// Parameters of the analysis.

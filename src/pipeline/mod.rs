@@ -27,7 +27,7 @@ pub const STAGE_VERSIONS: [(&str, u32); 6] = [
     ("extract", 1),
     ("import", 1),
     ("impact", 3),
-    ("analyze", 1),
+    ("analyze", 2),
 ];
 
 fn stage_version(stage: &str) -> u32 {

@@ -90,6 +90,78 @@ pub fn encode_frame(f: &Frame) -> Vec<u8> {
     b
 }
 
+/// The part of a raw frame that drawings need: time, centres and every bridge.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawFrame {
+    /// Time since first contact [s].
+    pub t_s: f64,
+    /// `D_p`.
+    pub d_p: f64,
+    /// Particle centres [m].
+    pub pos_m: Vec<[f32; 3]>,
+    /// Every liquid bridge with its total normal force (tensile when positive).
+    pub bridges: Vec<PairForce>,
+}
+
+/// Decodes a frame of [`FRAME_LAYOUT`]; `None` if the bytes are not one.
+pub fn decode_frame(b: &[u8]) -> Option<RawFrame> {
+    let u32_at = |at: usize| Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?));
+    let f32_at = |at: usize| Some(f32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?));
+    let f64_at = |at: usize| Some(f64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?));
+    if b.get(..4)? != b"AGF1" {
+        return None;
+    }
+    let n = u32_at(28)? as usize;
+    let (nb, nc, np) = (
+        u32_at(32)? as usize,
+        u32_at(36)? as usize,
+        u32_at(40)? as usize,
+    );
+    if b.len() != 44 + 28 * n + 12 * (nb + nc) + 16 * np {
+        return None;
+    }
+    let pos_m = (0..n)
+        .map(|k| {
+            Some([
+                f32_at(44 + 12 * k)?,
+                f32_at(48 + 12 * k)?,
+                f32_at(52 + 12 * k)?,
+            ])
+        })
+        .collect::<Option<Vec<_>>>()?;
+    let at = 44 + 28 * n;
+    let bridges = (0..nb)
+        .map(|k| {
+            Some(PairForce {
+                i: u32_at(at + 12 * k)?,
+                j: u32_at(at + 12 * k + 4)?,
+                tension_n: f32_at(at + 12 * k + 8)?,
+            })
+        })
+        .collect::<Option<Vec<_>>>()?;
+    Some(RawFrame {
+        t_s: f64_at(12)?,
+        d_p: f64_at(20)?,
+        pos_m,
+        bridges,
+    })
+}
+
+/// The raw frames (`/agglo/frame`) of an MCAP recording, in order.
+pub fn read_raw_frames(path: &Path) -> std::io::Result<Vec<RawFrame>> {
+    let bytes = std::fs::read(path)?;
+    let mut out = Vec::new();
+    for msg in mcap::MessageStream::new(&bytes).map_err(io_err)? {
+        let msg = msg.map_err(io_err)?;
+        if msg.channel.topic == "/agglo/frame" {
+            out.push(decode_frame(&msg.data).ok_or_else(|| {
+                std::io::Error::other(format!("{}: a malformed raw frame", path.display()))
+            })?);
+        }
+    }
+    Ok(out)
+}
+
 /// Writes frames to an MCAP file.
 pub struct McapRecorder {
     writer: mcap::Writer<BufWriter<File>>,
@@ -305,5 +377,45 @@ impl McapRecorder {
             messages: self.messages,
             bytes: std::fs::metadata(&self.path)?.len(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::PlaneContact;
+    use crate::scene::impact::Sample;
+
+    #[test]
+    fn a_raw_frame_decodes_to_what_was_encoded() {
+        let f = Frame {
+            step: 7,
+            t_s: 1.5e-6,
+            d_p: 0.25,
+            pos_m: vec![[1e-3, 2e-3, 3e-3], [4e-3, 5e-3, 6e-3]],
+            radius_m: vec![4e-4, 5e-4],
+            vel_m_s: vec![[0.0, 0.0, -1.0]; 2],
+            bridges: vec![PairForce {
+                i: 0,
+                j: 1,
+                tension_n: 2.5e-4,
+            }],
+            compressive_contacts: vec![PairForce {
+                i: 0,
+                j: 1,
+                tension_n: -1e-3,
+            }],
+            plane_contacts: vec![PlaneContact {
+                particle: 0,
+                force_n: [0.0, 0.0, 1e-3],
+            }],
+            sample: Sample::default(),
+        };
+        let b = encode_frame(&f);
+        let d = decode_frame(&b).unwrap();
+        assert_eq!((d.t_s, d.d_p), (f.t_s, f.d_p));
+        assert_eq!(d.pos_m, f.pos_m);
+        assert_eq!(d.bridges, f.bridges);
+        assert_eq!(decode_frame(&b[..b.len() - 1]), None, "a truncated frame");
     }
 }

@@ -293,17 +293,20 @@ pub fn import(
     Ok(Outcome { artefact, built })
 }
 
-/// Analyze: the table of every impact of a pipeline (`impacts` in case order).
+/// Analyze: one row per impact (`impacts.csv`) and, with feature `tables`, the Parquet tables and the
+/// fit of eq. 7 (`crate::tables`). `case_keys[k]` are the `(stage, key)` pairs of case `k`, whose impact
+/// is `impacts[k]` (the keys are functions of the impact's key, so the analyze key needs no more).
 pub fn analyze(
     store: &Store,
     key: &KeyInputs,
     params: &crate::analysis::AnalyzeParams,
     impacts: &[Artefact],
+    case_keys: &[Vec<(String, String)>],
 ) -> anyhow::Result<Outcome> {
     let (artefact, built) = store.get_or_build(key, threads(), |dir| {
-        let mut w = csv::Writer::from_path(dir.join(IMPACTS))?;
+        let mut inputs = Vec::with_capacity(impacts.len());
         for (case, a) in impacts.iter().enumerate() {
-            let input = crate::analysis::ImpactInput {
+            inputs.push(crate::analysis::ImpactInput {
                 case,
                 impact_key: a.manifest.key.clone(),
                 n_particles: number(a, "n_particles")? as u64,
@@ -315,11 +318,67 @@ pub fn analyze(
                 v_i_m_s: number(a, "v_i_m_s")?,
                 sigma_t_peak_pa: number(a, "sigma_t_peak_pa")?,
                 t_peak_s: number(a, "t_peak_s")?,
-            };
-            w.serialize(crate::analysis::row(&input, params))?;
+            });
+        }
+        let mut w = csv::Writer::from_path(dir.join(IMPACTS))?;
+        for input in &inputs {
+            w.serialize(crate::analysis::row(input, params))?;
         }
         w.flush()?;
-        Ok(json!({ "impacts": impacts.len() }))
+        #[cfg(feature = "tables")]
+        let fit = {
+            let samples = impacts
+                .iter()
+                .map(read_timeseries)
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            let cases: Vec<crate::tables::CaseData> = inputs
+                .iter()
+                .zip(case_keys)
+                .zip(&samples)
+                .zip(impacts)
+                .map(|(((input, keys), samples), a)| crate::tables::CaseData {
+                    input,
+                    keys,
+                    samples,
+                    recording: Some(a.file(RECORDING_MCAP)).filter(|p| p.exists()),
+                })
+                .collect();
+            match crate::tables::write(dir, &cases, params)? {
+                Ok(t) => json!({
+                    "paper_alpha": fit_json(crate::analysis::fit::PAPER_ALPHA, &t.fit_paper_alpha),
+                    "best_alpha": fit_json(t.fit_best_alpha.0, &t.fit_best_alpha.1),
+                }),
+                Err(e) => json!({ "none": e.to_string() }),
+            }
+        };
+        #[cfg(not(feature = "tables"))]
+        let fit = {
+            let _ = case_keys;
+            json!({ "none": "built without feature `tables`" })
+        };
+        Ok(json!({ "impacts": impacts.len(), "fit_eq7": fit }))
     })?;
     Ok(Outcome { artefact, built })
+}
+
+/// A fit of eq. 7 for the manifest's summary.
+#[cfg(feature = "tables")]
+fn fit_json(alpha: f64, f: &crate::analysis::fit::Fit) -> serde_json::Value {
+    json!({
+        "alpha": alpha,
+        "a": f.params.a, "a_se": f.std_err.a,
+        "beta": f.params.beta, "beta_se": f.std_err.beta,
+        "b": f.params.b, "b_se": f.std_err.b,
+        "r2": f.r2, "n_runs": f.n,
+    })
+}
+
+/// The time series of an impact artefact.
+#[cfg(feature = "tables")]
+fn read_timeseries(impact: &Artefact) -> anyhow::Result<Vec<scene::impact::Sample>> {
+    let path = impact.file(TIMESERIES);
+    let mut r = csv::Reader::from_path(&path)?;
+    r.deserialize()
+        .map(|s| s.map_err(|e| anyhow!("{}: {e}", path.display())))
+        .collect()
 }

@@ -1,0 +1,287 @@
+//! The paper's figures from the pipeline's own tables, as SVG and PNG (plotters; the PNG text is drawn
+//! with the DejaVu Sans font embedded from `viz/fonts/`, so no system font is needed):
+//!
+//! | file | analogue of | what |
+//! |---|---|---|
+//! | `fig3_sigma_t_vs_dp_by_v0` | Fig. 3 | σ_t against D_p, one line per v0, at the (σ_c, η) with the most v0 |
+//! | `fig4_sigma_t_vs_dp_by_sigma_c` | Fig. 4 | the same per σ_c, at the (v0, η) with the most σ_c |
+//! | `fig5_sigma_t_vs_dp_by_eta` | Fig. 5 | the same per η, at the (v0, σ_c) with the most η |
+//! | `fig6_strength_vs_v_i` | Fig. 6 | σ_t^p/σ_c against v_i, one marker per impact |
+//! | `fig7_strength_vs_i_n` | Fig. 7 | σ_t^p/σ_c against I_n (α = 0.113), the fit of eq. 7 and the paper's curve |
+//! | `fig8_strength_vs_i_n_loglog` | Fig. 8 | the same on log-log axes |
+//! | `fig2_tensile_network` | Fig. 2(c,d) | the tensile bridges of one impact seen from the side (x–z), early in the impact and on its last frame, line width and colour ∝ force (from the MCAP raw frames) |
+//!
+//! A figure whose sweep has fewer than two values (no v0 varied, say) is not drawn.
+
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// Width and height of every figure [px].
+pub const SIZE: (u32, u32) = (800, 560);
+
+/// One curve or cloud of a figure.
+#[derive(Clone, Debug)]
+pub struct Series {
+    /// Legend text.
+    pub label: String,
+    /// Points `(x, y)`.
+    pub points: Vec<(f64, f64)>,
+    /// Drawn as a line (else as markers).
+    pub line: bool,
+}
+
+/// A figure: axes, series, scales.
+#[derive(Clone, Debug)]
+pub struct Figure {
+    /// File stem (`.svg` and `.png` are written).
+    pub name: String,
+    /// Title.
+    pub title: String,
+    /// x-axis label.
+    pub x_label: String,
+    /// y-axis label.
+    pub y_label: String,
+    /// Log-log axes.
+    pub log: bool,
+    /// The series, drawn in order.
+    pub series: Vec<Series>,
+}
+
+/// The colours of successive series (Tableau 10).
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+/// The range of `values` with a margin (a positive range on log axes).
+fn range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite() && (!log || *v > 0.0))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (if log { 0.1 } else { 0.0 }, 1.0);
+    }
+    if log {
+        (lo / 1.3, hi * 1.3)
+    } else {
+        let pad = 0.05 * (hi - lo).max(hi.abs() * 1e-3).max(1e-300);
+        (lo - pad, hi + pad)
+    }
+}
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("figure {}: {e:?}", f.name);
+    root.fill(&WHITE).map_err(e)?;
+    let (x0, x1) = range(
+        f.series.iter().flat_map(|s| s.points.iter().map(|p| p.0)),
+        f.log,
+    );
+    let (y0, y1) = range(
+        f.series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
+        f.log,
+    );
+    let mut builder = ChartBuilder::on(&root);
+    builder
+        .caption(&f.title, ("sans-serif", 22))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(72);
+    macro_rules! body {
+        ($chart:expr) => {{
+            let mut chart = $chart;
+            chart
+                .configure_mesh()
+                .x_desc(f.x_label.as_str())
+                .y_desc(f.y_label.as_str())
+                .label_style(("sans-serif", 15))
+                .axis_desc_style(("sans-serif", 17))
+                .draw()
+                .map_err(e)?;
+            for (k, s) in f.series.iter().enumerate() {
+                let colour = PALETTE[k % PALETTE.len()];
+                let pts = s.points.iter().copied().filter(|&(x, y)| {
+                    x.is_finite() && y.is_finite() && (!f.log || (x > 0.0 && y > 0.0))
+                });
+                let legend = move |(x, y): (i32, i32)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(3))
+                };
+                if s.line {
+                    chart
+                        .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
+                        .map_err(e)?
+                        .label(s.label.as_str())
+                        .legend(legend);
+                } else {
+                    chart
+                        .draw_series(pts.map(|p| Circle::new(p, 4, colour.filled())))
+                        .map_err(e)?
+                        .label(s.label.as_str())
+                        .legend(legend);
+                }
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .label_font(("sans-serif", 15))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK.mix(0.4))
+                .draw()
+                .map_err(e)?;
+        }};
+    }
+    if f.log {
+        body!(
+            builder
+                .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+                .map_err(e)?
+        );
+    } else {
+        body!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(e)?);
+    }
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// The font plotters draws PNG text with.
+static FONT: &[u8] = include_bytes!("../../viz/fonts/DejaVuSans.ttf");
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The font is valid (it is part of the build); a failure would only lose the PNG's text.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// Writes `f` as `<dir>/<name>.svg` and `<dir>/<name>.png`.
+pub fn write(dir: &Path, f: &Figure) -> anyhow::Result<()> {
+    register_font();
+    draw(
+        SVGBackend::new(&dir.join(format!("{}.svg", f.name)), SIZE).into_drawing_area(),
+        f,
+    )?;
+    let (w, h) = SIZE;
+    let mut rgb = vec![0u8; (w * h * 3) as usize];
+    draw(
+        BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area(),
+        f,
+    )?;
+    write_png(&dir.join(format!("{}.png", f.name)), (w, h), &rgb)
+}
+
+/// One panel of the tensile network: a title and the frame.
+pub struct NetworkPanel<'a> {
+    /// Panel title.
+    pub title: String,
+    /// The frame.
+    pub frame: &'a crate::record::mcap::RawFrame,
+}
+
+/// Widest line of a network panel [px] (the panel's strongest bridge).
+const NETWORK_MAX_WIDTH_PX: f64 = 5.0;
+
+fn draw_network<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    panels: &[NetworkPanel],
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("network figure: {e:?}");
+    root.fill(&WHITE).map_err(e)?;
+    let root = root.titled(title, ("sans-serif", 20)).map_err(e)?;
+    // The same axes in every panel (mm): the extent of all frames' centres.
+    let all = || panels.iter().flat_map(|p| p.frame.pos_m.iter());
+    let (x0, x1) = range(all().map(|p| 1e3 * f64::from(p[0])), false);
+    let (z0, z1) = range(all().map(|p| 1e3 * f64::from(p[2])), false);
+    let (z0, z1) = (z0.min(0.0), z1);
+    let areas = root.split_evenly((1, panels.len().max(1)));
+    for (area, panel) in areas.iter().zip(panels) {
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(36)
+            .y_label_area_size(48)
+            .build_cartesian_2d(x0..x1, z0..z1)
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("x (mm)")
+            .y_desc("z (mm)")
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(e)?;
+        let f = panel.frame;
+        let mut tensile: Vec<_> = f.bridges.iter().filter(|b| b.tension_n > 0.0).collect();
+        // Weak first, so the strong chains are drawn on top.
+        tensile.sort_by(|a, b| a.tension_n.total_cmp(&b.tension_n));
+        let f_max = tensile.last().map_or(1.0, |b| f64::from(b.tension_n));
+        chart
+            .draw_series(tensile.iter().map(|b| {
+                let x = f64::from(b.tension_n) / f_max;
+                let at = |k: u32| {
+                    let p = f.pos_m[k as usize];
+                    (1e3 * f64::from(p[0]), 1e3 * f64::from(p[2]))
+                };
+                let c = colorous::YELLOW_ORANGE_RED.eval_continuous(0.2 + 0.8 * x);
+                PathElement::new(
+                    vec![at(b.i), at(b.j)],
+                    RGBColor(c.r, c.g, c.b)
+                        .stroke_width((0.5 + NETWORK_MAX_WIDTH_PX * x).round() as u32),
+                )
+            }))
+            .map_err(e)?;
+        // The plane.
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(x0, 0.0), (x1, 0.0)],
+                BLACK.stroke_width(2),
+            )))
+            .map_err(e)?;
+    }
+    root.present().map_err(e)?;
+    Ok(())
+}
+
+/// Writes the tensile network of `panels` as `<dir>/fig2_tensile_network.{svg,png}`.
+pub fn write_network(dir: &Path, title: &str, panels: &[NetworkPanel]) -> anyhow::Result<()> {
+    let name = "fig2_tensile_network";
+    let size = (SIZE.0 * 3 / 2, SIZE.1);
+    register_font();
+    draw_network(
+        SVGBackend::new(&dir.join(format!("{name}.svg")), size).into_drawing_area(),
+        title,
+        panels,
+    )?;
+    let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
+    draw_network(
+        BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area(),
+        title,
+        panels,
+    )?;
+    write_png(&dir.join(format!("{name}.png")), size, &rgb)
+}
+
+fn write_png(path: &Path, (w, h): (u32, u32), rgb: &[u8]) -> anyhow::Result<()> {
+    let file = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut png = png::Encoder::new(file, w, h);
+    png.set_color(png::ColorType::Rgb);
+    png.set_depth(png::BitDepth::Eight);
+    png.write_header()?.write_image_data(rgb)?;
+    Ok(())
+}

@@ -1,0 +1,550 @@
+//! The scaling tables of a pipeline as Parquet files, built with Polars (feature `tables`):
+//!
+//! | file | rows | columns |
+//! |---|---|---|
+//! | `timeseries.parquet` | one per sample of every impact | `case_id`, `t_s` (0 at first plane contact), `d_p`, `sigma_xx_pa`, `sigma_yy_pa`, `sigma_zz_pa`, `sigma_t_pa`, `v_a_m3`, `n_bridges`, `n_tensile_bridges`, `n_contacts`, `kinetic_energy_j`, `plane_force_n`, `com_z_m`, `com_vz_m_s` |
+//! | `runs.parquet` | one per impact | `case_id`, the stage keys, `n_particles`, `mean_d_m`, `density_kg_m3`, `sigma_c_pa`, `surface_tension_n_m`, `viscosity_pa_s`, `v0_m_s`, `v_i_m_s`, `gamma_dot_per_s`, `sigma_i_pa`, `sigma_v_pa`, `st`, `ca`, `i_n`, `sigma_t_peak_pa`, `t_peak_s`, `strength` |
+//! | `fit.parquet` | two: α at the paper's 0.113, and α of the best collapse | `alpha_choice`, `alpha`, `a`, `a_se`, `beta`, `beta_se`, `b`, `b_se`, `r2`, `n_runs` |
+//! | `collapse.parquet` | one per α of the scan | `alpha`, `r2`, `a`, `beta`, `b` |
+//!
+//! `runs` is a lazy query over the time series (peak `σ_t` and its time per case, by a group-by over the
+//! samples after first contact) joined with what each impact's artefact records, the dimensionless
+//! numbers of eq. 3-6 as column expressions. The fit is [`crate::analysis::fit`]. Files are written with
+//! zstd and full column statistics.
+
+pub mod figures;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use polars::prelude::*;
+
+use figures::{Figure, Series};
+
+use crate::analysis::fit::{self, CollapsePoint, Fit};
+use crate::analysis::{AnalyzeParams, ImpactInput};
+use crate::scene::impact::Sample;
+
+/// File names of the tables.
+pub const TIMESERIES_PARQUET: &str = "timeseries.parquet";
+/// One row per impact.
+pub const RUNS_PARQUET: &str = "runs.parquet";
+/// Eq. 7 fitted.
+pub const FIT_PARQUET: &str = "fit.parquet";
+/// The collapse quality against α.
+pub const COLLAPSE_PARQUET: &str = "collapse.parquet";
+
+/// The stages whose keys `runs.parquet` carries (a column `<stage>_key` each; null where a case has no
+/// such stage, e.g. `pack_key` of a case imported from CSV).
+pub const KEYED_STAGES: [&str; 5] = ["pack", "wet", "extract", "import", "impact"];
+
+/// One impact of the pipeline: what its artefact records, its stage keys and its samples.
+pub struct CaseData<'a> {
+    /// The recorded values.
+    pub input: &'a ImpactInput,
+    /// `(stage, key)` of every stage of the case.
+    pub keys: &'a [(String, String)],
+    /// The time series.
+    pub samples: &'a [Sample],
+    /// The impact's MCAP recording, if it has one (for the network figure).
+    pub recording: Option<std::path::PathBuf>,
+}
+
+/// What [`write`] fitted, for the artefact's summary.
+#[derive(Clone, Debug)]
+pub struct Tables {
+    /// Eq. 7 at the paper's α.
+    pub fit_paper_alpha: Fit,
+    /// Eq. 7 at the best-collapse α, and that α.
+    pub fit_best_alpha: (f64, Fit),
+}
+
+/// The time series of every case, one row per sample.
+pub fn timeseries(cases: &[CaseData]) -> PolarsResult<DataFrame> {
+    let rows = || {
+        cases
+            .iter()
+            .flat_map(|c| c.samples.iter().map(move |s| (c.input.case, s)))
+    };
+    let f64s = |name: &str, get: fn(&Sample) -> f64| {
+        Column::new(
+            name.into(),
+            rows().map(|(_, s)| get(s)).collect::<Vec<f64>>(),
+        )
+    };
+    let u64s = |name: &str, get: fn(&Sample) -> usize| {
+        Column::new(
+            name.into(),
+            rows().map(|(_, s)| get(s) as u64).collect::<Vec<u64>>(),
+        )
+    };
+    DataFrame::new_infer_height(vec![
+        Column::new(
+            "case_id".into(),
+            rows().map(|(c, _)| c as u32).collect::<Vec<u32>>(),
+        ),
+        f64s("t_s", |s| s.t_s),
+        f64s("d_p", |s| s.d_p),
+        f64s("sigma_xx_pa", |s| s.sigma_xx_pa),
+        f64s("sigma_yy_pa", |s| s.sigma_yy_pa),
+        f64s("sigma_zz_pa", |s| s.sigma_zz_pa),
+        f64s("sigma_t_pa", |s| s.sigma_t_pa),
+        f64s("v_a_m3", |s| s.v_a_m3),
+        u64s("n_bridges", |s| s.n_bridges),
+        u64s("n_tensile_bridges", |s| s.n_tensile_bridges),
+        u64s("n_contacts", |s| s.n_contacts),
+        f64s("kinetic_energy_j", |s| s.kinetic_energy_j),
+        f64s("plane_force_n", |s| s.plane_force_n),
+        f64s("com_z_m", |s| s.com_z_m),
+        f64s("com_vz_m_s", |s| s.com_vz_m_s),
+    ])
+}
+
+/// What each impact's artefact records, with its stage keys.
+fn recorded(cases: &[CaseData]) -> PolarsResult<DataFrame> {
+    let f64s = |name: &str, get: fn(&ImpactInput) -> f64| {
+        Column::new(
+            name.into(),
+            cases.iter().map(|c| get(c.input)).collect::<Vec<f64>>(),
+        )
+    };
+    let mut columns = vec![Column::new(
+        "case_id".into(),
+        cases
+            .iter()
+            .map(|c| c.input.case as u32)
+            .collect::<Vec<u32>>(),
+    )];
+    for stage in KEYED_STAGES {
+        let keys: Vec<Option<String>> = cases
+            .iter()
+            .map(|c| {
+                c.keys
+                    .iter()
+                    .find(|(s, _)| s == stage)
+                    .map(|(_, k)| k.clone())
+            })
+            .collect();
+        columns.push(Column::new(format!("{stage}_key").into(), keys));
+    }
+    columns.extend([
+        Column::new(
+            "n_particles".into(),
+            cases
+                .iter()
+                .map(|c| c.input.n_particles)
+                .collect::<Vec<u64>>(),
+        ),
+        f64s("mean_d_m", |x| x.mean_diameter_m),
+        f64s("density_kg_m3", |x| x.density_kg_m3),
+        f64s("surface_tension_n_m", |x| x.surface_tension_n_per_m),
+        f64s("viscosity_pa_s", |x| x.viscosity_pa_s),
+        f64s("v0_m_s", |x| x.v0_m_s),
+        f64s("v_i_m_s", |x| x.v_i_m_s),
+    ]);
+    DataFrame::new_infer_height(columns)
+}
+
+/// One row per impact: the peak of `σ_t` after first contact and its time from the time series, joined
+/// with the recorded values, and the numbers of eq. 3-6 (`α` from `params`).
+pub fn runs(
+    timeseries: &DataFrame,
+    cases: &[CaseData],
+    params: &AnalyzeParams,
+) -> PolarsResult<DataFrame> {
+    let peaks = timeseries
+        .clone()
+        .lazy()
+        .filter(col("t_s").gt_eq(lit(0.0)))
+        .group_by([col("case_id")])
+        .agg([
+            col("sigma_t_pa").max().alias("sigma_t_peak_pa"),
+            // The first sample at the peak (samples are in time order).
+            col("t_s")
+                .filter(col("sigma_t_pa").eq(col("sigma_t_pa").max()))
+                .first()
+                .alias("t_peak_s"),
+        ]);
+    let d = col("mean_d_m");
+    let rate = col("v_i_m_s") / d.clone();
+    let sigma_c = col("surface_tension_n_m") / d.clone();
+    let sigma_i = col("density_kg_m3") * d.clone() * d * rate.clone() * rate.clone();
+    let sigma_v = col("viscosity_pa_s") * rate.clone();
+    let mut order: Vec<Expr> = vec![col("case_id")];
+    order.extend(KEYED_STAGES.iter().map(|s| col(format!("{s}_key"))));
+    order.extend(
+        [
+            "n_particles",
+            "mean_d_m",
+            "density_kg_m3",
+            "sigma_c_pa",
+            "surface_tension_n_m",
+            "viscosity_pa_s",
+            "v0_m_s",
+            "v_i_m_s",
+            "gamma_dot_per_s",
+            "sigma_i_pa",
+            "sigma_v_pa",
+            "st",
+            "ca",
+            "i_n",
+            "sigma_t_peak_pa",
+            "t_peak_s",
+            "strength",
+        ]
+        .map(col),
+    );
+    recorded(cases)?
+        .lazy()
+        .join(
+            peaks,
+            [col("case_id")],
+            [col("case_id")],
+            JoinArgs::new(JoinType::Left),
+        )
+        .with_columns([
+            sigma_c.alias("sigma_c_pa"),
+            rate.alias("gamma_dot_per_s"),
+            sigma_i.alias("sigma_i_pa"),
+            sigma_v.alias("sigma_v_pa"),
+        ])
+        .with_columns([
+            (col("sigma_i_pa") / col("sigma_v_pa")).alias("st"),
+            (col("sigma_v_pa") / col("sigma_c_pa")).alias("ca"),
+            ((col("sigma_i_pa") + lit(params.alpha) * col("sigma_v_pa")) / col("sigma_c_pa"))
+                .sqrt()
+                .alias("i_n"),
+            (col("sigma_t_peak_pa") / col("sigma_c_pa")).alias("strength"),
+        ])
+        .select(order)
+        .sort(["case_id"], SortMultipleOptions::default())
+        .collect()
+}
+
+/// A column of `df` as `f64` values (nulls are refused: every run has every number).
+fn f64_column(df: &DataFrame, name: &str) -> PolarsResult<Vec<f64>> {
+    df.column(name)?
+        .cast(&DataType::Float64)?
+        .f64()?
+        .iter()
+        .map(|v| v.ok_or_else(|| polars_err!(ComputeError: "{name} has a null")))
+        .collect()
+}
+
+/// The fit of eq. 7 at the paper's α, the α scan, and the fit at the best α, as tables; with too few
+/// or degenerate runs (fewer than three, one `I_n`) the tables have no rows and the reason is returned.
+pub fn fits(
+    runs: &DataFrame,
+) -> anyhow::Result<(DataFrame, DataFrame, Result<Tables, fit::FitError>)> {
+    let [si, sv, sc, strength] =
+        ["sigma_i_pa", "sigma_v_pa", "sigma_c_pa", "strength"].map(|c| f64_column(runs, c));
+    let (si, sv, sc, strength) = (si?, sv?, sc?, strength?);
+    let points: Vec<CollapsePoint> = (0..runs.height())
+        .map(|k| CollapsePoint {
+            sigma_i_pa: si[k],
+            sigma_v_pa: sv[k],
+            sigma_c_pa: sc[k],
+            strength: strength[k],
+        })
+        .collect();
+    let fitted = (|| {
+        let at_paper: Vec<(f64, f64)> = points
+            .iter()
+            .map(|p| (fit::inertial_number(p, fit::PAPER_ALPHA), p.strength))
+            .collect();
+        let paper = fit::fit(&at_paper)?;
+        let scan = fit::collapse_scan(&points)?;
+        let best = fit::best_alpha(&points, &scan)?;
+        Ok((paper, scan, best))
+    })();
+    let (rows, scan) = match &fitted {
+        Ok((paper, scan, best)) => (
+            vec![
+                ("paper", fit::PAPER_ALPHA, *paper),
+                ("best_collapse", best.alpha, best.fit),
+            ],
+            scan.clone(),
+        ),
+        Err(_) => (Vec::new(), Vec::new()),
+    };
+    let of_rows = |get: fn(&(&str, f64, Fit)) -> f64| rows.iter().map(get).collect::<Vec<f64>>();
+    let fit_df = df!(
+        "alpha_choice" => rows.iter().map(|r| r.0).collect::<Vec<&str>>(),
+        "alpha" => of_rows(|r| r.1),
+        "a" => of_rows(|r| r.2.params.a),
+        "a_se" => of_rows(|r| r.2.std_err.a),
+        "beta" => of_rows(|r| r.2.params.beta),
+        "beta_se" => of_rows(|r| r.2.std_err.beta),
+        "b" => of_rows(|r| r.2.params.b),
+        "b_se" => of_rows(|r| r.2.std_err.b),
+        "r2" => of_rows(|r| r.2.r2),
+        "n_runs" => rows.iter().map(|r| r.2.n as u32).collect::<Vec<u32>>(),
+    )?;
+    let of_scan = |get: fn(&fit::CollapseAt) -> f64| scan.iter().map(get).collect::<Vec<f64>>();
+    let collapse = df!(
+        "alpha" => of_scan(|c| c.alpha),
+        "r2" => of_scan(|c| c.fit.r2),
+        "a" => of_scan(|c| c.fit.params.a),
+        "beta" => of_scan(|c| c.fit.params.beta),
+        "b" => of_scan(|c| c.fit.params.b),
+    )?;
+    let tables = fitted.map(|(paper, _, best)| Tables {
+        fit_paper_alpha: paper,
+        fit_best_alpha: (best.alpha, best.fit),
+    });
+    Ok((fit_df, collapse, tables))
+}
+
+/// Writes `df` to `path` as Parquet (zstd, every column's statistics).
+pub fn write_parquet(df: &mut DataFrame, path: &Path) -> anyhow::Result<()> {
+    let file = std::fs::File::create(path)?;
+    ParquetWriter::new(file)
+        .with_compression(ParquetCompression::Zstd(None))
+        .with_statistics(StatisticsOptions::full())
+        .finish(df)?;
+    Ok(())
+}
+
+/// The swept quantities of Fig. 3-5: column, symbol, unit, and the factor from SI to that unit.
+const SWEEPS: [(&str, &str, &str, f64, &str); 3] = [
+    ("v0_m_s", "v0", "m/s", 1.0, "fig3_sigma_t_vs_dp_by_v0"),
+    (
+        "sigma_c_pa",
+        "σ_c",
+        "kPa",
+        1e-3,
+        "fig4_sigma_t_vs_dp_by_sigma_c",
+    ),
+    (
+        "viscosity_pa_s",
+        "η",
+        "mPa s",
+        1e3,
+        "fig5_sigma_t_vs_dp_by_eta",
+    ),
+];
+
+/// The figures of [`figures`] from the tables (the fit curves when there is a fit).
+pub fn figures(
+    ts: &DataFrame,
+    runs: &DataFrame,
+    fitted: &Result<Tables, fit::FitError>,
+) -> PolarsResult<Vec<Figure>> {
+    let case_ids: Vec<u32> = runs
+        .column("case_id")?
+        .u32()?
+        .iter()
+        .map(|c| c.unwrap_or(u32::MAX))
+        .collect();
+    let columns: BTreeMap<&str, Vec<f64>> = [
+        "v0_m_s",
+        "sigma_c_pa",
+        "viscosity_pa_s",
+        "v_i_m_s",
+        "i_n",
+        "strength",
+    ]
+    .into_iter()
+    .map(|c| Ok((c, f64_column(runs, c)?)))
+    .collect::<PolarsResult<_>>()?;
+    let ts_case: Vec<u32> = ts
+        .column("case_id")?
+        .u32()?
+        .iter()
+        .map(|c| c.unwrap_or(u32::MAX))
+        .collect();
+    let ts_dp = f64_column(ts, "d_p")?;
+    let ts_sigma = f64_column(ts, "sigma_t_pa")?;
+    let curve = |case: u32| -> Vec<(f64, f64)> {
+        (0..ts_case.len())
+            .filter(|&k| ts_case[k] == case && ts_dp[k] >= 0.0)
+            .map(|k| (ts_dp[k], ts_sigma[k] * 1e-3))
+            .collect()
+    };
+    let mut out = Vec::new();
+    for (k, &(vary, symbol, unit, scale, name)) in SWEEPS.iter().enumerate() {
+        // The group of the two other quantities (bit patterns: exact equality) with the most values.
+        let others: Vec<&str> = SWEEPS
+            .iter()
+            .enumerate()
+            .filter(|&(j, _)| j != k)
+            .map(|(_, s)| s.0)
+            .collect();
+        let mut groups: BTreeMap<(u64, u64), BTreeMap<u64, u32>> = BTreeMap::new();
+        for row in 0..case_ids.len() {
+            let key = (
+                columns[others[0]][row].to_bits(),
+                columns[others[1]][row].to_bits(),
+            );
+            // One case per value: the first in case order.
+            groups
+                .entry(key)
+                .or_default()
+                .entry(columns[vary][row].to_bits())
+                .or_insert(case_ids[row]);
+        }
+        let Some((_, best)) = groups
+            .iter()
+            .max_by_key(|(key, g)| (g.len(), std::cmp::Reverse(**key)))
+        else {
+            continue;
+        };
+        if best.len() < 2 {
+            continue;
+        }
+        let mut series: Vec<(f64, Series)> = best
+            .iter()
+            .map(|(&v, &case)| {
+                let v = f64::from_bits(v);
+                (
+                    v,
+                    Series {
+                        label: format!("{symbol} = {} {unit}", fmt_value(v * scale)),
+                        points: curve(case),
+                        line: true,
+                    },
+                )
+            })
+            .collect();
+        series.sort_by(|a, b| a.0.total_cmp(&b.0));
+        out.push(Figure {
+            name: name.into(),
+            title: format!("σ_t against D_p per {symbol}"),
+            x_label: "D_p = v0 t/<d>".into(),
+            y_label: "σ_t (kPa)".into(),
+            log: false,
+            series: series.into_iter().map(|(_, s)| s).collect(),
+        });
+    }
+    let points = |x: &str| -> Vec<(f64, f64)> {
+        columns[x]
+            .iter()
+            .copied()
+            .zip(columns["strength"].iter().copied())
+            .collect()
+    };
+    out.push(Figure {
+        name: "fig6_strength_vs_v_i".into(),
+        title: "Tensile strength against the impact speed".into(),
+        x_label: "v_i (m/s)".into(),
+        y_label: "σ_t^p/σ_c".into(),
+        log: false,
+        series: vec![Series {
+            label: "impacts".into(),
+            points: points("v_i_m_s"),
+            line: false,
+        }],
+    });
+    let i_n = &columns["i_n"];
+    let (lo, hi) = i_n
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let law = |label: String, p: fit::Eq7| Series {
+        label,
+        points: (0..=100)
+            .map(|k| {
+                let x = lo * (hi / lo).powf(k as f64 / 100.0);
+                (x, p.eval(x))
+            })
+            .collect(),
+        line: true,
+    };
+    for (name, log) in [
+        ("fig7_strength_vs_i_n", false),
+        ("fig8_strength_vs_i_n_loglog", true),
+    ] {
+        let mut series = vec![Series {
+            label: "impacts (α = 0.113)".into(),
+            points: points("i_n"),
+            line: false,
+        }];
+        if let Ok(t) = fitted {
+            let p = t.fit_paper_alpha.params;
+            series.push(law(
+                format!(
+                    "fit: {:.3} I_n^{:.3} + {:.3} (R² = {:.3})",
+                    p.a, p.beta, p.b, t.fit_paper_alpha.r2
+                ),
+                p,
+            ));
+        }
+        if lo.is_finite() && lo > 0.0 {
+            series.push(law("paper: 3.1 I_n^1.05 + 0.115".into(), fit::PAPER));
+        }
+        out.push(Figure {
+            name: name.into(),
+            title: "Tensile strength against the inertial number (eq. 7)".into(),
+            x_label: "I_n".into(),
+            y_label: "σ_t^p/σ_c".into(),
+            log,
+            series,
+        });
+    }
+    Ok(out)
+}
+
+/// Fig. 2(c,d): the tensile network of the recorded impact with the largest `I_n` (the most deformed),
+/// early in the impact (the frame at 4 % of the recording) and on its last frame. No recording, no
+/// figure.
+fn network_figure(dir: &Path, runs: &DataFrame, cases: &[CaseData]) -> anyhow::Result<()> {
+    let i_n = f64_column(runs, "i_n")?;
+    let Some(k) = (0..cases.len())
+        .filter(|&k| cases[k].recording.is_some())
+        .max_by(|&a, &b| i_n[a].total_cmp(&i_n[b]))
+    else {
+        return Ok(());
+    };
+    let path = cases[k].recording.as_ref().expect("filtered");
+    let frames = crate::record::mcap::read_raw_frames(path)?;
+    let (Some(last), false) = (frames.last(), frames.len() < 2) else {
+        return Ok(());
+    };
+    let early = &frames[(frames.len() * 4 / 100).max(1)];
+    let x = cases[k].input;
+    let panels = [early, last].map(|f| figures::NetworkPanel {
+        title: format!("D_p = {:.3} (t = {:.0} µs)", f.d_p, f.t_s * 1e6),
+        frame: f,
+    });
+    figures::write_network(
+        dir,
+        &format!(
+            "Tensile bridges of case {} (v0 = {} m/s, σ_c = {:.1} kPa, η = {} Pa s), width ∝ force",
+            x.case,
+            x.v0_m_s,
+            1e-3 * x.surface_tension_n_per_m / x.mean_diameter_m,
+            x.viscosity_pa_s
+        ),
+        &panels,
+    )
+}
+
+/// A value for a legend: up to four significant digits, no trailing zeros.
+fn fmt_value(v: f64) -> String {
+    let s = format!("{:.4}", v);
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s.is_empty() { "0".into() } else { s.into() }
+}
+
+/// Builds the four tables of `cases` and writes them into `dir`; returns the fits, or why there are none.
+pub fn write(
+    dir: &Path,
+    cases: &[CaseData],
+    params: &AnalyzeParams,
+) -> anyhow::Result<Result<Tables, fit::FitError>> {
+    let mut ts = timeseries(cases)?;
+    let mut runs = runs(&ts, cases, params)?;
+    let (mut fit_df, mut collapse, tables) = fits(&runs)?;
+    write_parquet(&mut ts, &dir.join(TIMESERIES_PARQUET))?;
+    write_parquet(&mut runs, &dir.join(RUNS_PARQUET))?;
+    write_parquet(&mut fit_df, &dir.join(FIT_PARQUET))?;
+    write_parquet(&mut collapse, &dir.join(COLLAPSE_PARQUET))?;
+    // Artefacts are flat folders: the figures sit beside the tables (`data/runs/<name>/figures/`
+    // links them).
+    for f in figures(&ts, &runs, &tables)? {
+        figures::write(dir, &f)?;
+    }
+    network_figure(dir, &runs, cases)?;
+    Ok(tables)
+}

@@ -1,0 +1,350 @@
+//! The analyze stage's Parquet tables and figures (feature `tables`): read back with Rust Polars and
+//! with Python Polars and pyarrow (pinned, installed by the test into a virtual environment under the
+//! cargo target folder), checked against the impacts' own records.
+#![cfg(feature = "tables")]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use polars::prelude::*;
+
+/// The readers the test installs, and what runs the notebook.
+const PY_PACKAGES: [&str; 5] = [
+    "polars==1.44.2",
+    "pyarrow==26.0.1",
+    "matplotlib==3.11.2",
+    "nbclient==0.11.0",
+    "ipykernel==7.4.0",
+];
+
+const TIMESERIES: [&str; 15] = [
+    "case_id",
+    "t_s",
+    "d_p",
+    "sigma_xx_pa",
+    "sigma_yy_pa",
+    "sigma_zz_pa",
+    "sigma_t_pa",
+    "v_a_m3",
+    "n_bridges",
+    "n_tensile_bridges",
+    "n_contacts",
+    "kinetic_energy_j",
+    "plane_force_n",
+    "com_z_m",
+    "com_vz_m_s",
+];
+
+const RUNS: [&str; 23] = [
+    "case_id",
+    "pack_key",
+    "wet_key",
+    "extract_key",
+    "import_key",
+    "impact_key",
+    "n_particles",
+    "mean_d_m",
+    "density_kg_m3",
+    "sigma_c_pa",
+    "surface_tension_n_m",
+    "viscosity_pa_s",
+    "v0_m_s",
+    "v_i_m_s",
+    "gamma_dot_per_s",
+    "sigma_i_pa",
+    "sigma_v_pa",
+    "st",
+    "ca",
+    "i_n",
+    "sigma_t_peak_pa",
+    "t_peak_s",
+    "strength",
+];
+
+const FIT: [&str; 10] = [
+    "alpha_choice",
+    "alpha",
+    "a",
+    "a_se",
+    "beta",
+    "beta_se",
+    "b",
+    "b_se",
+    "r2",
+    "n_runs",
+];
+
+fn succeeded(out: std::process::Output) -> std::process::Output {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// Runs tests/data/micro_sweep.toml (six impacts) once for all tests of this file, into a fresh folder
+/// under the cargo target folder; returns the run's folder.
+fn analysed() -> &'static Path {
+    static RUN: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    RUN.get_or_init(|| {
+        let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("tables-micro-sweep");
+        let _ = std::fs::remove_dir_all(&dir);
+        succeeded(
+            Command::new(env!("CARGO_BIN_EXE_agglo"))
+                .args([
+                    "--threads",
+                    "2",
+                    "run",
+                    "tests/data/micro_sweep.toml",
+                    "--store",
+                ])
+                .arg(dir.join("store"))
+                .arg("--runs")
+                .arg(dir.join("runs"))
+                .output()
+                .unwrap(),
+        );
+        dir.join("runs/micro_sweep")
+    })
+}
+
+fn read(path: &Path) -> DataFrame {
+    ParquetReader::new(std::fs::File::open(path).unwrap())
+        .finish()
+        .unwrap()
+}
+
+fn names(df: &DataFrame) -> Vec<String> {
+    df.get_column_names()
+        .iter()
+        .map(|n| n.to_string())
+        .collect()
+}
+
+fn f64s(df: &DataFrame, name: &str) -> Vec<f64> {
+    df.column(name)
+        .unwrap()
+        .f64()
+        .unwrap()
+        .iter()
+        .map(|v| v.unwrap())
+        .collect()
+}
+
+#[test]
+fn the_tables_have_the_columns_and_agree_with_the_impacts_records() {
+    let run = analysed();
+    let ts = read(&run.join("timeseries.parquet"));
+    let runs = read(&run.join("runs.parquet"));
+    let fit = read(&run.join("fit.parquet"));
+    let collapse = read(&run.join("collapse.parquet"));
+    assert_eq!(names(&ts), TIMESERIES);
+    assert_eq!(names(&runs), RUNS);
+    assert_eq!(names(&fit), FIT);
+    assert_eq!(names(&collapse), ["alpha", "r2", "a", "beta", "b"]);
+    assert_eq!(runs.height(), 6);
+    assert_eq!(fit.height(), 2);
+    assert!(collapse.height() > 10);
+
+    // Row for row, the same impacts as impacts.csv (made from the impacts' own summaries, not from
+    // the time series): the group-by found the same peaks, and eq. 3-6 give the same numbers.
+    let mut csv = csv::Reader::from_path(run.join("impacts.csv")).unwrap();
+    let rows: Vec<std::collections::HashMap<String, String>> =
+        csv.deserialize().map(|r| r.unwrap()).collect();
+    assert_eq!(rows.len(), 6);
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1e-300);
+    for (col, csv_col) in [
+        ("sigma_t_peak_pa", "sigma_t_peak_pa"),
+        ("t_peak_s", "t_peak_s"),
+        ("strength", "strength"),
+        ("i_n", "inertial_number"),
+        ("st", "stokes"),
+        ("ca", "capillary"),
+        ("sigma_c_pa", "sigma_c_pa"),
+        ("v_i_m_s", "v_i_m_s"),
+    ] {
+        let got = f64s(&runs, col);
+        for (k, row) in rows.iter().enumerate() {
+            let want: f64 = row[csv_col].parse().unwrap();
+            assert!(
+                close(got[k], want),
+                "{col} of case {k}: {} vs {want}",
+                got[k]
+            );
+        }
+    }
+    let impact_keys: Vec<&str> = runs
+        .column("impact_key")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .map(|k| k.unwrap())
+        .collect();
+    for (k, row) in rows.iter().enumerate() {
+        assert_eq!(impact_keys[k], row["impact_key"]);
+    }
+    assert_eq!(runs.column("import_key").unwrap().null_count(), 6);
+    assert_eq!(runs.column("pack_key").unwrap().null_count(), 0);
+
+    // The time series: every sample of every impact, in case order.
+    let samples: usize = (0..6)
+        .map(|k| {
+            let m: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(run.join(format!("case-{k:03}/impact/manifest.json")))
+                    .unwrap(),
+            )
+            .unwrap();
+            m["summary"]["samples"].as_u64().unwrap() as usize
+        })
+        .sum();
+    assert_eq!(ts.height(), samples);
+
+    // The fit at the paper's α is the one of the runs' own I_n.
+    let alpha = f64s(&fit, "alpha");
+    assert_eq!(alpha[0], 0.113);
+    assert!(f64s(&fit, "r2").iter().all(|r| r.is_finite() && *r <= 1.0));
+    assert_eq!(fit.column("n_runs").unwrap().u32().unwrap().get(0), Some(6));
+    let best = f64s(&collapse, "r2").into_iter().fold(f64::MIN, f64::max);
+    assert!(
+        f64s(&fit, "r2")[1] >= best - 1e-12,
+        "best-collapse fit below the scan's best"
+    );
+
+    // The figures, both formats, non-trivial.
+    for name in [
+        "fig3_sigma_t_vs_dp_by_v0",
+        "fig4_sigma_t_vs_dp_by_sigma_c",
+        "fig6_strength_vs_v_i",
+        "fig7_strength_vs_i_n",
+        "fig8_strength_vs_i_n_loglog",
+        "fig2_tensile_network",
+    ] {
+        for ext in ["svg", "png"] {
+            let path = run.join("figures").join(format!("{name}.{ext}"));
+            let len = std::fs::metadata(&path)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+                .len();
+            assert!(len > 2000, "{}: {len} bytes", path.display());
+        }
+    }
+    let png = std::fs::read(run.join("figures/fig7_strength_vs_i_n.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    // η is not swept: no Fig. 5.
+    assert!(!run.join("figures/fig5_sigma_t_vs_dp_by_eta.svg").exists());
+}
+
+/// A Python with the pinned readers, in a virtual environment the test creates once (marked ready only
+/// after the install succeeded).
+fn python_with_readers() -> PathBuf {
+    static INSTALLING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _one_at_a_time = INSTALLING.lock().unwrap_or_else(|e| e.into_inner());
+    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("py-tables");
+    let python = venv.join("bin/python");
+    let ready = venv.join(format!("agglo-ready-{}", PY_PACKAGES.join("-")));
+    if !ready.exists() {
+        let _ = std::fs::remove_dir_all(&venv);
+        let ok = Command::new("python3")
+            .args(["-m", "venv"])
+            .arg(&venv)
+            .status()
+            .expect("python3 (3.9 or newer) must be installed")
+            .success();
+        assert!(
+            ok,
+            "could not create a virtual environment in {}",
+            venv.display()
+        );
+        let ok = Command::new(&python)
+            .args(["-m", "pip", "install", "--quiet"])
+            .args(PY_PACKAGES)
+            .status()
+            .unwrap()
+            .success();
+        assert!(
+            ok,
+            "pip install {PY_PACKAGES:?} failed (is PyPI reachable?)"
+        );
+        std::fs::write(&ready, "").unwrap();
+    }
+    python
+}
+
+#[test]
+fn python_polars_and_pyarrow_open_every_table_with_its_columns_and_statistics() {
+    let run = analysed();
+    let out = succeeded(
+        Command::new(python_with_readers())
+            .arg("tests/readers/read_tables.py")
+            .arg(run)
+            .output()
+            .unwrap(),
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for (table, columns) in [
+        ("timeseries.parquet", &TIMESERIES[..]),
+        ("runs.parquet", &RUNS[..]),
+        ("fit.parquet", &FIT[..]),
+    ] {
+        let t = &v[table];
+        for lib in ["polars", "pyarrow"] {
+            let seen: Vec<&str> = t[lib]
+                .as_object()
+                .unwrap()
+                .keys()
+                .map(|k| k.as_str())
+                .collect();
+            let mut want = columns.to_vec();
+            want.sort_unstable();
+            let mut seen_sorted = seen.clone();
+            seen_sorted.sort_unstable();
+            assert_eq!(seen_sorted, want, "{table} in {lib}");
+        }
+        assert_eq!(t["rows"], t["pyarrow_rows"], "{table}");
+        assert_eq!(
+            t["no_statistics"],
+            serde_json::json!([]),
+            "{table}: columns without statistics"
+        );
+        // Min/max on every column that has a value (an all-null column has none to give).
+        assert_eq!(t["no_min_max"], t["all_null"], "{table}");
+    }
+    let runs = &v["runs.parquet"];
+    assert_eq!(runs["rows"], 6);
+    assert_eq!(runs["all_null"], serde_json::json!(["import_key"]));
+    assert_eq!(runs["polars"]["case_id"], "UInt32");
+    assert_eq!(runs["polars"]["impact_key"], "String");
+    assert_eq!(runs["pyarrow"]["strength"], "double");
+    assert_eq!(v["timeseries.parquet"]["polars"]["n_bridges"], "UInt64");
+    assert_eq!(v["fit.parquet"]["first"]["alpha_choice"], "paper");
+}
+
+#[test]
+fn the_notebook_in_viz_runs_on_the_tables_and_draws_the_scaling_plot() {
+    let run = analysed();
+    let out = tempfile::tempdir().unwrap();
+    let out = out.path();
+    let script = r#"
+import sys
+import nbformat
+from nbclient import NotebookClient
+nb = nbformat.read(sys.argv[1], as_version=4)
+NotebookClient(nb, timeout=300, kernel_name="python3").execute()
+print(nb.cells[-1].outputs[0]["text"])
+"#;
+    let printed = succeeded(
+        Command::new(python_with_readers())
+            .args(["-c", script, "viz/scaling.ipynb"])
+            .env("AGGLO_RUN", run)
+            .env("AGGLO_NOTEBOOK_OUT", out)
+            .env("MPLBACKEND", "Agg")
+            .output()
+            .unwrap(),
+    );
+    let text = String::from_utf8_lossy(&printed.stdout);
+    assert!(text.contains("points: 6"), "{text}");
+    let png = std::fs::read(out.join("scaling_notebook.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    assert!(png.len() > 10_000, "{} bytes", png.len());
+}
