@@ -3,6 +3,8 @@
 //! checked against what was simulated (the impact's manifest and the frames' own records).
 #![cfg(feature = "mcap")]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -155,48 +157,9 @@ fn raw_frames(bytes: &[u8]) -> Vec<RawFrame> {
         .collect()
 }
 
-/// The Python of a virtual environment with the pinned `package` (and what it depends on), under the
-/// cargo target folder: created once and marked ready only after the install succeeded, so an
-/// interrupted install is redone. `then` runs once after the install, with the venv's `bin/` first.
-/// Tests of this binary that want one wait for each other.
-fn python_with(package: &str, then: &[&str]) -> PathBuf {
-    static INSTALLING: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let _one_at_a_time = INSTALLING.lock().unwrap_or_else(|e| e.into_inner());
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("py-{package}"));
-    let python = venv.join("bin/python");
-    let ready = venv.join("agglo-ready");
-    if !ready.exists() {
-        let _ = std::fs::remove_dir_all(&venv);
-        let ok = Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(&venv)
-            .status()
-            .expect("python3 (3.9 or newer) must be installed")
-            .success();
-        assert!(
-            ok,
-            "could not create a virtual environment in {}",
-            venv.display()
-        );
-        let ok = Command::new(&python)
-            .args(["-m", "pip", "install", "--quiet", package])
-            .status()
-            .unwrap()
-            .success();
-        assert!(ok, "pip install {package} failed (is PyPI reachable?)");
-        if let [program, args @ ..] = then {
-            let _ = Command::new(venv.join("bin").join(program))
-                .args(args)
-                .output();
-        }
-        std::fs::write(&ready, package).unwrap();
-    }
-    python
-}
-
 /// A Python with the pinned `mcap` package.
 fn python_with_mcap() -> PathBuf {
-    python_with(PY_MCAP, &[])
+    common::python_with(PY_MCAP, &[PY_MCAP], &[])
 }
 
 #[test]
@@ -241,7 +204,11 @@ fn the_python_reader_parses_every_message_and_they_agree_with_each_other() {
 /// `rerun` command), its analytics off.
 #[cfg(feature = "rerun")]
 fn python_with_rerun() -> PathBuf {
-    python_with("rerun-sdk==0.36.3", &["rerun", "analytics", "disable"])
+    common::python_with(
+        "rerun-sdk==0.36.3",
+        &["rerun-sdk==0.36.3"],
+        &["rerun", "analytics", "disable"],
+    )
 }
 
 /// What tests/readers/read_rrd.py found in `path`.

@@ -3,6 +3,8 @@
 //! cargo target folder), checked against the impacts' own records.
 #![cfg(feature = "tables")]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -235,40 +237,9 @@ fn the_tables_have_the_columns_and_agree_with_the_impacts_records() {
     assert!(!run.join("figures/fig5_sigma_t_vs_dp_by_eta.svg").exists());
 }
 
-/// A Python with the pinned readers, in a virtual environment the test creates once (marked ready only
-/// after the install succeeded).
+/// A Python with the pinned readers and notebook runner.
 fn python_with_readers() -> PathBuf {
-    static INSTALLING: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let _one_at_a_time = INSTALLING.lock().unwrap_or_else(|e| e.into_inner());
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("py-tables");
-    let python = venv.join("bin/python");
-    let ready = venv.join(format!("agglo-ready-{}", PY_PACKAGES.join("-")));
-    if !ready.exists() {
-        let _ = std::fs::remove_dir_all(&venv);
-        let ok = Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(&venv)
-            .status()
-            .expect("python3 (3.9 or newer) must be installed")
-            .success();
-        assert!(
-            ok,
-            "could not create a virtual environment in {}",
-            venv.display()
-        );
-        let ok = Command::new(&python)
-            .args(["-m", "pip", "install", "--quiet"])
-            .args(PY_PACKAGES)
-            .status()
-            .unwrap()
-            .success();
-        assert!(
-            ok,
-            "pip install {PY_PACKAGES:?} failed (is PyPI reachable?)"
-        );
-        std::fs::write(&ready, "").unwrap();
-    }
-    python
+    common::python_with("tables", &PY_PACKAGES, &[])
 }
 
 #[test]

@@ -235,17 +235,24 @@ pub fn collapse_scan(points: &[CollapsePoint]) -> Result<Vec<CollapseAt>, FitErr
     let span = (ALPHA_SCAN_MAX / ALPHA_SCAN_MIN).ln();
     (0..ALPHA_SCAN_POINTS)
         .map(|k| {
-            let alpha = ALPHA_SCAN_MIN * (span * k as f64 / (ALPHA_SCAN_POINTS - 1) as f64).exp();
-            let xy: Vec<(f64, f64)> = points
-                .iter()
-                .map(|p| (inertial_number(p, alpha), p.strength))
-                .collect();
-            Ok(CollapseAt {
-                alpha,
-                fit: fit(&xy)?,
-            })
+            fit_at(
+                points,
+                ALPHA_SCAN_MIN * (span * k as f64 / (ALPHA_SCAN_POINTS - 1) as f64).exp(),
+            )
         })
         .collect()
+}
+
+/// Eq. 7 fitted with `I_n(alpha)`.
+pub fn fit_at(points: &[CollapsePoint], alpha: f64) -> Result<CollapseAt, FitError> {
+    let xy: Vec<(f64, f64)> = points
+        .iter()
+        .map(|p| (inertial_number(p, alpha), p.strength))
+        .collect();
+    Ok(CollapseAt {
+        alpha,
+        fit: fit(&xy)?,
+    })
 }
 
 /// The α of the scan with the best collapse (highest R²), refined by golden-section search between
@@ -254,17 +261,7 @@ pub fn best_alpha(points: &[CollapsePoint], scan: &[CollapseAt]) -> Result<Colla
     let k = (0..scan.len())
         .max_by(|&i, &j| scan[i].fit.r2.total_cmp(&scan[j].fit.r2))
         .ok_or(FitError::TooFewPoints(0))?;
-    let at = |log_alpha: f64| -> Result<CollapseAt, FitError> {
-        let alpha = log_alpha.exp();
-        let xy: Vec<(f64, f64)> = points
-            .iter()
-            .map(|p| (inertial_number(p, alpha), p.strength))
-            .collect();
-        Ok(CollapseAt {
-            alpha,
-            fit: fit(&xy)?,
-        })
-    };
+    let at = |log_alpha: f64| fit_at(points, log_alpha.exp());
     let (mut lo, mut hi) = (
         scan[k.saturating_sub(1)].alpha.ln(),
         scan[(k + 1).min(scan.len() - 1)].alpha.ln(),

@@ -248,11 +248,7 @@ pub fn fits(
         })
         .collect();
     let fitted = (|| {
-        let at_paper: Vec<(f64, f64)> = points
-            .iter()
-            .map(|p| (fit::inertial_number(p, fit::PAPER_ALPHA), p.strength))
-            .collect();
-        let paper = fit::fit(&at_paper)?;
+        let paper = fit::fit_at(&points, fit::PAPER_ALPHA)?.fit;
         let scan = fit::collapse_scan(&points)?;
         let best = fit::best_alpha(&points, &scan)?;
         Ok((paper, scan, best))

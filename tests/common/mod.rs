@@ -1,0 +1,46 @@
+//! Helpers shared by the integration tests that read outputs with real Python clients.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The Python of a virtual environment named `name` with the pinned `packages` (and what they depend
+/// on), under the cargo target folder: created once and marked ready only after the install succeeded
+/// (the mark names the packages, so a new pin reinstalls), so an interrupted install is redone. `then`
+/// runs once after the install, the program from the venv's `bin/`. Tests of one binary that want a
+/// venv wait for each other.
+pub fn python_with(name: &str, packages: &[&str], then: &[&str]) -> PathBuf {
+    static INSTALLING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _one_at_a_time = INSTALLING.lock().unwrap_or_else(|e| e.into_inner());
+    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("py-{name}"));
+    let python = venv.join("bin/python");
+    let ready = venv.join("agglo-ready");
+    let pins = packages.join(" ");
+    if std::fs::read_to_string(&ready).ok().as_deref() != Some(pins.as_str()) {
+        let _ = std::fs::remove_dir_all(&venv);
+        let ok = Command::new("python3")
+            .args(["-m", "venv"])
+            .arg(&venv)
+            .status()
+            .expect("python3 (3.9 or newer) must be installed")
+            .success();
+        assert!(
+            ok,
+            "could not create a virtual environment in {}",
+            venv.display()
+        );
+        let ok = Command::new(&python)
+            .args(["-m", "pip", "install", "--quiet"])
+            .args(packages)
+            .status()
+            .unwrap()
+            .success();
+        assert!(ok, "pip install {pins} failed (is PyPI reachable?)");
+        if let [program, args @ ..] = then {
+            let _ = Command::new(venv.join("bin").join(program))
+                .args(args)
+                .output();
+        }
+        std::fs::write(&ready, &pins).unwrap();
+    }
+    python
+}
