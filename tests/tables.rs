@@ -63,7 +63,7 @@ const RUNS: [&str; 23] = [
     "strength",
 ];
 
-const FIT: [&str; 10] = [
+const FIT: [&str; 11] = [
     "alpha_choice",
     "alpha",
     "a",
@@ -74,6 +74,7 @@ const FIT: [&str; 10] = [
     "b_se",
     "r2",
     "n_runs",
+    "alpha_on_scan_edge",
 ];
 
 fn succeeded(out: std::process::Output) -> std::process::Output {
@@ -208,6 +209,19 @@ fn the_tables_have_the_columns_and_agree_with_the_impacts_records() {
     assert_eq!(alpha[0], 0.113);
     assert!(f64s(&fit, "r2").iter().all(|r| r.is_finite() && *r <= 1.0));
     assert_eq!(fit.column("n_runs").unwrap().u32().unwrap().get(0), Some(6));
+    let edge = fit.column("alpha_on_scan_edge").unwrap().bool().unwrap();
+    assert_eq!(
+        edge.get(0),
+        Some(false),
+        "the paper's α is not a scan result"
+    );
+    let alphas = f64s(&collapse, "alpha");
+    let best_alpha = alpha[1];
+    assert_eq!(
+        edge.get(1),
+        Some(best_alpha <= alphas[1] || best_alpha >= alphas[alphas.len() - 2]),
+        "the edge flag disagrees with the best α {best_alpha}"
+    );
     let best = f64s(&collapse, "r2").into_iter().fold(f64::MIN, f64::max);
     assert!(
         f64s(&fit, "r2")[1] >= best - 1e-12,

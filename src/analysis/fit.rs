@@ -255,12 +255,23 @@ pub fn fit_at(points: &[CollapsePoint], alpha: f64) -> Result<CollapseAt, FitErr
     })
 }
 
+/// The best collapse of the α scan.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BestCollapse {
+    /// The fit at the best α.
+    pub at: CollapseAt,
+    /// The best α of the grid is its first or last value: the collapse might improve beyond the scan,
+    /// and α is not identified by these runs (for example when η is not varied).
+    pub on_scan_edge: bool,
+}
+
 /// The α of the scan with the best collapse (highest R²), refined by golden-section search between
 /// its neighbours on the grid (in log α).
-pub fn best_alpha(points: &[CollapsePoint], scan: &[CollapseAt]) -> Result<CollapseAt, FitError> {
+pub fn best_alpha(points: &[CollapsePoint], scan: &[CollapseAt]) -> Result<BestCollapse, FitError> {
     let k = (0..scan.len())
         .max_by(|&i, &j| scan[i].fit.r2.total_cmp(&scan[j].fit.r2))
         .ok_or(FitError::TooFewPoints(0))?;
+    let on_scan_edge = k == 0 || k + 1 == scan.len();
     let at = |log_alpha: f64| fit_at(points, log_alpha.exp());
     let (mut lo, mut hi) = (
         scan[k.saturating_sub(1)].alpha.ln(),
@@ -276,10 +287,13 @@ pub fn best_alpha(points: &[CollapsePoint], scan: &[CollapseAt]) -> Result<Colla
         }
     }
     let refined = at(0.5 * (lo + hi))?;
-    Ok(if refined.fit.r2 >= scan[k].fit.r2 {
-        refined
-    } else {
-        scan[k]
+    Ok(BestCollapse {
+        at: if refined.fit.r2 >= scan[k].fit.r2 {
+            refined
+        } else {
+            scan[k]
+        },
+        on_scan_edge,
     })
 }
 
@@ -408,6 +422,8 @@ mod tests {
         let scan = collapse_scan(&points).unwrap();
         assert_eq!(scan.len(), ALPHA_SCAN_POINTS);
         let best = best_alpha(&points, &scan).unwrap();
+        assert!(!best.on_scan_edge, "{best:?}");
+        let best = best.at;
         assert!((best.alpha / alpha_true - 1.0).abs() < 0.01, "{best:?}");
         assert!(
             (best.fit.params.beta / PAPER.beta - 1.0).abs() < 0.01,
@@ -416,5 +432,31 @@ mod tests {
         assert!(best.fit.r2 > 0.99999, "{best:?}");
         let far = scan.iter().find(|c| c.alpha > 50.0).unwrap();
         assert!(far.fit.r2 < best.fit.r2, "{far:?}");
+    }
+
+    #[test]
+    fn a_best_alpha_at_the_end_of_the_scan_is_flagged() {
+        // σ_v = 0 everywhere except one run that only a large α can bring onto the law: the best α is the
+        // scan's largest, and the result says so.
+        let mut points: Vec<CollapsePoint> = (0..12)
+            .map(|k| {
+                let mut p = CollapsePoint {
+                    sigma_i_pa: 10.0 * 1.5f64.powi(k),
+                    sigma_v_pa: 0.0,
+                    sigma_c_pa: 1000.0,
+                    strength: 0.0,
+                };
+                p.strength = PAPER.eval(inertial_number(&p, 1.0));
+                p
+            })
+            .collect();
+        let mut odd = points[0];
+        odd.sigma_v_pa = 1.0;
+        odd.strength = PAPER.eval(((odd.sigma_i_pa + 1e4) / odd.sigma_c_pa).sqrt());
+        points.push(odd);
+        let scan = collapse_scan(&points).unwrap();
+        let best = best_alpha(&points, &scan).unwrap();
+        assert!(best.on_scan_edge, "{best:?}");
+        assert!(best.at.alpha > 0.5 * ALPHA_SCAN_MAX, "{best:?}");
     }
 }

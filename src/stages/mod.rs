@@ -344,10 +344,15 @@ pub fn analyze(
                 })
                 .collect();
             match crate::tables::write(dir, &cases, params)? {
-                Ok(t) => json!({
-                    "paper_alpha": fit_json(crate::analysis::fit::PAPER_ALPHA, &t.fit_paper_alpha),
-                    "best_alpha": fit_json(t.fit_best_alpha.0, &t.fit_best_alpha.1),
-                }),
+                Ok(t) => {
+                    let best = t.fit_best_alpha;
+                    let mut best_json = fit_json(best.at.alpha, &best.at.fit);
+                    best_json["alpha_on_scan_edge"] = best.on_scan_edge.into();
+                    json!({
+                        "paper_alpha": fit_json(crate::analysis::fit::PAPER_ALPHA, &t.fit_paper_alpha),
+                        "best_alpha": best_json,
+                    })
+                }
                 Err(e) => json!({ "none": e.to_string() }),
             }
         };

@@ -4,7 +4,7 @@
 //! |---|---|---|
 //! | `timeseries.parquet` | one per sample of every impact | `case_id`, `t_s` (0 at first plane contact), `d_p`, `sigma_xx_pa`, `sigma_yy_pa`, `sigma_zz_pa`, `sigma_t_pa`, `v_a_m3`, `n_bridges`, `n_tensile_bridges`, `n_contacts`, `kinetic_energy_j`, `plane_force_n`, `com_z_m`, `com_vz_m_s` |
 //! | `runs.parquet` | one per impact | `case_id`, the stage keys, `n_particles`, `mean_d_m`, `density_kg_m3`, `sigma_c_pa`, `surface_tension_n_m`, `viscosity_pa_s`, `v0_m_s`, `v_i_m_s`, `gamma_dot_per_s`, `sigma_i_pa`, `sigma_v_pa`, `st`, `ca`, `i_n`, `sigma_t_peak_pa`, `t_peak_s`, `strength` |
-//! | `fit.parquet` | two: α at the paper's 0.113, and α of the best collapse | `alpha_choice`, `alpha`, `a`, `a_se`, `beta`, `beta_se`, `b`, `b_se`, `r2`, `n_runs` |
+//! | `fit.parquet` | two: α at the paper's 0.113, and α of the best collapse | `alpha_choice`, `alpha`, `a`, `a_se`, `beta`, `beta_se`, `b`, `b_se`, `r2`, `n_runs`, `alpha_on_scan_edge` |
 //! | `collapse.parquet` | one per α of the scan | `alpha`, `r2`, `a`, `beta`, `b` |
 //!
 //! `runs` is a lazy query over the time series (peak `σ_t` and its time per case, by a group-by over the
@@ -55,8 +55,8 @@ pub struct CaseData<'a> {
 pub struct Tables {
     /// Eq. 7 at the paper's α.
     pub fit_paper_alpha: Fit,
-    /// Eq. 7 at the best-collapse α, and that α.
-    pub fit_best_alpha: (f64, Fit),
+    /// Eq. 7 at the best-collapse α, that α, and whether it is at an end of the α scan.
+    pub fit_best_alpha: fit::BestCollapse,
 }
 
 /// The time series of every case, one row per sample.
@@ -256,14 +256,20 @@ pub fn fits(
     let (rows, scan) = match &fitted {
         Ok((paper, scan, best)) => (
             vec![
-                ("paper", fit::PAPER_ALPHA, *paper),
-                ("best_collapse", best.alpha, best.fit),
+                ("paper", fit::PAPER_ALPHA, *paper, false),
+                (
+                    "best_collapse",
+                    best.at.alpha,
+                    best.at.fit,
+                    best.on_scan_edge,
+                ),
             ],
             scan.clone(),
         ),
         Err(_) => (Vec::new(), Vec::new()),
     };
-    let of_rows = |get: fn(&(&str, f64, Fit)) -> f64| rows.iter().map(get).collect::<Vec<f64>>();
+    let of_rows =
+        |get: fn(&(&str, f64, Fit, bool)) -> f64| rows.iter().map(get).collect::<Vec<f64>>();
     let fit_df = df!(
         "alpha_choice" => rows.iter().map(|r| r.0).collect::<Vec<&str>>(),
         "alpha" => of_rows(|r| r.1),
@@ -275,6 +281,7 @@ pub fn fits(
         "b_se" => of_rows(|r| r.2.std_err.b),
         "r2" => of_rows(|r| r.2.r2),
         "n_runs" => rows.iter().map(|r| r.2.n as u32).collect::<Vec<u32>>(),
+        "alpha_on_scan_edge" => rows.iter().map(|r| r.3).collect::<Vec<bool>>(),
     )?;
     let of_scan = |get: fn(&fit::CollapseAt) -> f64| scan.iter().map(get).collect::<Vec<f64>>();
     let collapse = df!(
@@ -286,7 +293,7 @@ pub fn fits(
     )?;
     let tables = fitted.map(|(paper, _, best)| Tables {
         fit_paper_alpha: paper,
-        fit_best_alpha: (best.alpha, best.fit),
+        fit_best_alpha: best,
     });
     Ok((fit_df, collapse, tables))
 }
