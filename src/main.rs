@@ -23,6 +23,13 @@ struct Cli {
     /// Worker threads (default: all cores). Results are bit-identical for any value.
     #[arg(long, global = true, value_name = "N")]
     threads: Option<usize>,
+    /// Minutes of wall time between the checkpoints of long stages (pack, extract, impact); a killed
+    /// run resumes from the last one, with results bit-identical to an uninterrupted run. 0: none.
+    #[arg(long, global = true, value_name = "M", default_value_t = 10.0)]
+    checkpoint_minutes: f64,
+    /// Also checkpoint every N steps of a long stage (for tests and for very slow steps).
+    #[arg(long, global = true, value_name = "N")]
+    checkpoint_steps: Option<u64>,
     #[command(subcommand)]
     command: Command,
 }
@@ -165,6 +172,8 @@ fn main() -> ExitCode {
                     || c.is::<agglo::io::csv::CsvError>()
                     || c.is::<agglo::engine::EngineError>()
                     || c.is::<agglo::pipeline::PipelineError>()
+                    || c.downcast_ref::<agglo::store::StoreError>()
+                        .is_some_and(|e| matches!(e, agglo::store::StoreError::Corrupt { .. }))
             });
             ExitCode::from(if bad_input { 2 } else { 1 })
         }
@@ -180,6 +189,24 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         pool = pool.num_threads(n);
     }
     let pool = pool.build().context("setting up the thread pool")?;
+    if !(cli.checkpoint_minutes.is_finite() && cli.checkpoint_minutes >= 0.0) {
+        return Err(UsageError(format!(
+            "--checkpoint-minutes {}: give a number of minutes ≥ 0 (0: no timed checkpoints)",
+            cli.checkpoint_minutes
+        ))
+        .into());
+    }
+    if cli.checkpoint_steps == Some(0) {
+        return Err(UsageError(
+            "--checkpoint-steps 0: give at least 1 step, or leave it out".into(),
+        )
+        .into());
+    }
+    agglo::stages::set_checkpoint_policy(agglo::stages::CheckpointPolicy {
+        every_steps: cli.checkpoint_steps,
+        every: (cli.checkpoint_minutes > 0.0)
+            .then(|| std::time::Duration::from_secs_f64(60.0 * cli.checkpoint_minutes)),
+    });
     // The command runs on a worker of the pool, so the engine's parallel loops start without the cost of
     // handing each one over from a foreign thread.
     pool.install(|| match cli.command {
@@ -502,9 +529,10 @@ fn gc(pipelines: &[PathBuf], root: &Path, dry_run: bool) -> anyhow::Result<ExitC
     }
     writeln!(
         out,
-        "{verb} {} artefact(s) and {} abandoned build folder(s), {:.1} MB; kept {}",
+        "{verb} {} artefact(s), {} abandoned build folder(s) and {} checkpoint(s), {:.1} MB; kept {}",
         r.removed.len(),
         r.removed_tmp,
+        r.removed_checkpoints,
         r.bytes as f64 / 1e6,
         keep.len()
     )?;

@@ -257,7 +257,7 @@ fn bad_values_are_refused_before_any_work_and_name_the_value() {
             "viscosity_pa_s = -1",
         ),
         ("[impact]\ntime_step_s = 1e-6", "time_step_s"),
-        ("[impact]\nmax_steps = 0", "impact.sample_every_steps"),
+        ("[impact]\nmax_steps = 0", "impact.max_steps = 0"),
         (
             "[pack]\nd_max_over_d_min = 0.5",
             "pack.d_max_over_d_min = 0.5",
@@ -332,7 +332,7 @@ fn a_run_killed_in_the_middle_of_a_stage_finishes_on_restart_with_the_same_resul
         .unwrap();
     let said = String::from_utf8(gc.stdout).unwrap();
     assert!(
-        said.contains("removed 0 artefact(s) and 1 abandoned"),
+        said.contains("removed 0 artefact(s), 1 abandoned build folder(s)"),
         "{said}"
     );
     assert_eq!(std::fs::read_dir(s.store().join("tmp")).unwrap().count(), 0);

@@ -41,7 +41,32 @@ pub enum EngineError {
         /// What is wrong.
         what: String,
     },
+    /// A saved world state does not fit together (damaged, or from another build).
+    #[error("the saved world state is inconsistent: {what}")]
+    BadState {
+        /// What does not fit.
+        what: String,
+    },
     /// There is nothing to simulate.
     #[error("no particles: a world needs at least one free particle")]
     NoParticles,
+}
+
+/// A numerical failure found by `World::check_health`: where and when, and what probably caused it.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[error(
+    "numerical failure at step {step} (t = {time_s:.4e} s): particle {} {what}. Likely cause: {hint}",
+    particle.map_or("?".to_string(), |k| k.to_string())
+)]
+pub struct Divergence {
+    /// The step at which it was found.
+    pub step: u64,
+    /// Simulated time [s].
+    pub time_s: f64,
+    /// The particle at fault, by index.
+    pub particle: Option<usize>,
+    /// What is wrong.
+    pub what: String,
+    /// The likely cause and what to change.
+    pub hint: String,
 }

@@ -10,8 +10,8 @@ pub mod particles;
 pub mod snapshot;
 pub mod world;
 
-pub use error::EngineError;
+pub use error::{Divergence, EngineError};
 pub use neighbour::{NeighbourList, Pair, PairHistory};
 pub use particles::{ParticleSpec, Particles};
 pub use snapshot::{PairRecord, ParticleRecord, State};
-pub use world::{Plane, World, WorldParams};
+pub use world::{Plane, World, WorldParams, WorldState};

@@ -17,11 +17,12 @@
 
 use nalgebra::Vector3;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
 use crate::physics::bridge::BridgeState;
 
 /// What a pair remembers from step to step (survives neighbour-list rebuilds).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PairHistory {
     /// Accumulated tangential displacement of the contact [m]; zero while the pair is not in contact.
     pub tangential_displacement_m: Vector3<f64>,
@@ -30,7 +31,7 @@ pub struct PairHistory {
 }
 
 /// One listed pair `(i, j)`, `i < j`: its history and the forces of the last step.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Pair {
     /// Lower particle index.
     pub i: u32,
@@ -85,7 +86,7 @@ const AXIS_BITS: u32 = 21;
 const AXIS_MAX: i64 = (1 << AXIS_BITS) - 1;
 
 /// Verlet list with skin over a cell grid.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct NeighbourList {
     /// Listed pairs, sorted by `(i, j)`.
     pub pairs: Vec<Pair>,
@@ -118,6 +119,32 @@ impl NeighbourList {
             builds: 0,
             grown_m: 0.0,
         }
+    }
+
+    /// Checks a restored list against `n` particles: reference positions and CSR offsets of the right
+    /// length, pairs sorted with `i < j < n`, incident entries naming listed pairs.
+    pub(crate) fn check_shapes(&self, n: usize) -> Result<(), String> {
+        if self.reference_pos_m.len() != n || self.incident_offsets.len() != n + 1 {
+            return Err(format!("the neighbour list is not of {n} particles"));
+        }
+        if !self
+            .pairs
+            .windows(2)
+            .all(|w| (w[0].i, w[0].j) < (w[1].i, w[1].j))
+            || self.pairs.iter().any(|p| p.i >= p.j || p.j as usize >= n)
+        {
+            return Err("the pair records are not sorted pairs i < j of the particles".into());
+        }
+        let listed = self.pairs.len() as u32;
+        if self.incident.iter().any(|&e| e >> 1 >= listed)
+            || self
+                .incident_offsets
+                .last()
+                .is_some_and(|&end| end as usize != self.incident.len())
+        {
+            return Err("the incidence table names pairs that are not listed".into());
+        }
+        Ok(())
     }
 
     /// Records that every `R_i + R_j` grew by at most `growth_m` since the last build: the particles may

@@ -61,7 +61,7 @@ impl ParticleSpec {
 
 /// The particle columns. Mass and inertia follow from the radius and the density; kinematic particles
 /// have zero inverse mass and inverse inertia, so the integrator keeps their velocities.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
     /// Centre positions [m].
     pub pos_m: Vec<Vector3<f64>>,

@@ -44,7 +44,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::error::EngineError;
+use super::error::{Divergence, EngineError};
 use super::neighbour::{NeighbourList, Pair};
 use super::particles::{ParticleSpec, Particles};
 use super::snapshot::{PairRecord, ParticleRecord, State};
@@ -58,7 +58,7 @@ use crate::physics::{BridgeParams, ContactForce, ContactLaw, ContactParams, Para
 const MIN_PAR_LEN: usize = 512;
 
 /// A rigid, fixed, infinite plane. Particles interact with it on the side its normal points to.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Plane {
     /// A point of the plane [m].
     pub point_m: Vector3<f64>,
@@ -132,7 +132,7 @@ impl Default for WorldParams {
 }
 
 /// Per-plane contact state, one slot per particle.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 struct PlaneContacts {
     history: Vec<Vector3<f64>>,
     bridge: Vec<BridgeState>,
@@ -143,7 +143,7 @@ struct PlaneContacts {
 }
 
 /// Velocities at the two instants the scheme uses inside a step.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 struct Scratch {
     vel_half: Vec<Vector3<f64>>,
     omega_half: Vec<Vector3<f64>>,
@@ -151,6 +151,81 @@ struct Scratch {
     omega_pred: Vec<Vector3<f64>>,
     /// Each particle's viscous load `Σ c` [N s/m] (implicit lubrication).
     viscous_load: Vec<f64>,
+}
+
+/// The complete dynamic state of a [`World`]: every column and pair record that [`World::step`] reads
+/// or carries over, the planes and their contact slots, the neighbour list with its reference positions,
+/// the clock. A world rebuilt from it by [`World::resume`] continues bit for bit as the original would
+/// have (tested). The laws, the stability limit and the gravity are not in it: they come from the
+/// `WorldParams` again, which must be those the world was built with.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct WorldState {
+    particles: Particles,
+    planes: Vec<Plane>,
+    plane_state: Vec<PlaneContacts>,
+    time_s: f64,
+    steps: u64,
+    neighbours: NeighbourList,
+    scratch: Scratch,
+}
+
+impl WorldState {
+    /// Steps taken by the world when the state was saved.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Particles in the state.
+    pub fn particle_count(&self) -> usize {
+        self.particles.len()
+    }
+
+    /// Checks that every column has one entry per particle and every pair names two particles, so
+    /// that a damaged or foreign state is refused by [`World::resume`] instead of panicking later.
+    fn check_shapes(&self) -> Result<(), String> {
+        let p = &self.particles;
+        let n = p.len();
+        let lens = [
+            ("vel_m_s", p.vel_m_s.len()),
+            ("omega_rad_s", p.omega_rad_s.len()),
+            ("force_n", p.force_n.len()),
+            ("torque_n_m", p.torque_n_m.len()),
+            ("radius_m", p.radius_m.len()),
+            ("mass_kg", p.mass_kg.len()),
+            ("inertia_kg_m2", p.inertia_kg_m2.len()),
+            ("inv_mass_per_kg", p.inv_mass_per_kg.len()),
+            ("inv_inertia", p.inv_inertia.len()),
+            ("scratch.vel_half", self.scratch.vel_half.len()),
+            ("scratch.omega_half", self.scratch.omega_half.len()),
+            ("scratch.vel_pred", self.scratch.vel_pred.len()),
+            ("scratch.omega_pred", self.scratch.omega_pred.len()),
+            ("scratch.viscous_load", self.scratch.viscous_load.len()),
+        ];
+        if let Some((name, len)) = lens.iter().find(|(_, len)| *len != n) {
+            return Err(format!("{name} has {len} entries for {n} particles"));
+        }
+        if self.plane_state.len() != self.planes.len() {
+            return Err(format!(
+                "{} plane contact tables for {} planes",
+                self.plane_state.len(),
+                self.planes.len()
+            ));
+        }
+        for st in &self.plane_state {
+            let lens = [
+                st.history.len(),
+                st.bridge.len(),
+                st.force_n.len(),
+                st.torque_n_m.len(),
+                st.lubrication_coefficient.len(),
+                st.lubrication_force_n.len(),
+            ];
+            if lens.iter().any(|&len| len != n) {
+                return Err(format!("a plane contact table is not of {n} particles"));
+            }
+        }
+        self.neighbours.check_shapes(n)
+    }
 }
 
 /// A DEM world. Build it with [`World::new`], advance it with [`World::step`].
@@ -328,6 +403,46 @@ impl World {
             .rebuild(&world.particles.pos_m, &world.particles.radius_m);
         // Initial forces: no displacement yet, velocities as given.
         world.compute_forces(0.0);
+        Ok(world)
+    }
+
+    /// The world's complete dynamic state (a copy), to continue it later with [`World::resume`].
+    pub fn save_state(&self) -> WorldState {
+        WorldState {
+            particles: self.particles.clone(),
+            planes: self.planes.clone(),
+            plane_state: self.plane_state.clone(),
+            time_s: self.time_s,
+            steps: self.steps,
+            neighbours: self.neighbours.clone(),
+            scratch: self.scratch.clone(),
+        }
+    }
+
+    /// Rebuilds the world saved by [`World::save_state`]: `params` are checked as by [`World::new`]
+    /// (with the saved particles and planes), then every dynamic quantity is taken from `state`, so the
+    /// next step is the one the saved world would have taken.
+    pub fn resume(params: &WorldParams, state: WorldState) -> Result<World, EngineError> {
+        state
+            .check_shapes()
+            .map_err(|what| EngineError::BadState { what })?;
+        let p = &state.particles;
+        let specs: Vec<ParticleSpec> = (0..p.len())
+            .map(|k| {
+                let s = ParticleSpec::at_rest(p.pos_m[k], 2.0 * p.radius_m[k])
+                    .with_velocity(p.vel_m_s[k])
+                    .with_omega(p.omega_rad_s[k]);
+                if p.is_kinematic(k) { s.kinematic() } else { s }
+            })
+            .collect();
+        let mut world = World::new(params, &specs, &state.planes)?;
+        world.particles = state.particles;
+        world.planes = state.planes;
+        world.plane_state = state.plane_state;
+        world.time_s = state.time_s;
+        world.steps = state.steps;
+        world.neighbours = state.neighbours;
+        world.scratch = state.scratch;
         Ok(world)
     }
 
@@ -731,6 +846,89 @@ impl World {
                 }
                 *v += impulse * *inv_m;
             });
+    }
+
+    /// Checks for numerical failure: every particle's position, velocity and angular velocity finite,
+    /// every centre inside the box `domain` = (lower corner, upper corner) [m], the kinetic energy at most
+    /// `max_kinetic_j`. The error names the step, the first particle at fault and the likely cause.
+    pub fn check_health(
+        &self,
+        domain: (Vector3<f64>, Vector3<f64>),
+        max_kinetic_j: f64,
+    ) -> Result<(), Divergence> {
+        let p = &self.particles;
+        let fail = |particle: Option<usize>, what: String| Divergence {
+            step: self.steps,
+            time_s: self.time_s,
+            particle,
+            what,
+            hint: self.likely_cause(),
+        };
+        for k in 0..p.len() {
+            if !(finite(&p.pos_m[k]) && finite(&p.vel_m_s[k]) && finite(&p.omega_rad_s[k])) {
+                return Err(fail(
+                    Some(k),
+                    format!(
+                        "has a non-finite position, velocity or angular velocity (x = {:?} m, v = {:?} m/s)",
+                        p.pos_m[k].as_slice(),
+                        p.vel_m_s[k].as_slice()
+                    ),
+                ));
+            }
+            let x = p.pos_m[k];
+            if (0..3).any(|a| x[a] < domain.0[a] || x[a] > domain.1[a]) {
+                return Err(fail(
+                    Some(k),
+                    format!(
+                        "left the domain {:?} to {:?} m: it is at {:?} m with v = {:?} m/s",
+                        domain.0.as_slice(),
+                        domain.1.as_slice(),
+                        x.as_slice(),
+                        p.vel_m_s[k].as_slice()
+                    ),
+                ));
+            }
+        }
+        let kinetic = p.kinetic_energy_j();
+        if kinetic > max_kinetic_j {
+            let fastest = (0..p.len())
+                .max_by(|&a, &b| p.vel_m_s[a].norm().total_cmp(&p.vel_m_s[b].norm()))
+                .expect("a world has particles");
+            return Err(fail(
+                Some(fastest),
+                format!(
+                    "is the fastest ({:.3e} m/s) of an energy blow-up: kinetic energy {kinetic:.3e} J \
+                     above the {max_kinetic_j:.3e} J the scene can hold",
+                    p.vel_m_s[fastest].norm()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The likely cause of a numerical failure, for people.
+    fn likely_cause(&self) -> String {
+        let limit = &self.stability;
+        let ratio = self.dt_s / limit.limit_s;
+        if ratio > 0.3 {
+            format!(
+                "time_step_s = {:e} s is {:.0} % of the stability limit {:.3e} s of the {} mode, too large \
+                 for a dense packing: lower time_step_s to {:.1e} s",
+                self.dt_s,
+                100.0 * ratio,
+                limit.limit_s,
+                limit.mode,
+                0.1 * limit.limit_s
+            )
+        } else {
+            format!(
+                "time_step_s = {:e} s is {:.0} % of the contact stability limit; look for particles \
+                 placed overlapping, or velocities or a viscosity far outside the paper's range; a \
+                 smaller time_step_s tells whether the step is at fault",
+                self.dt_s,
+                100.0 * ratio
+            )
+        }
     }
 
     /// Simulated time [s] since the world was built.

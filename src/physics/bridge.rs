@@ -58,7 +58,7 @@ pub struct LiquidBridge {
 }
 
 /// One bridge's constants plus its lubrication prefactor.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct BridgeState {
     /// Capillary constants (volume 0: no bridge).
     pub capillary: BridgeConstants,

@@ -40,7 +40,7 @@ pub struct CapillaryRichefeu2006 {
 }
 
 /// The constants of one bridge between two given spheres, computed once when the bridge forms.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BridgeConstants {
     /// Liquid volume `V_b` [m³]; 0 means "no bridge".
     pub volume_m3: f64,

@@ -26,7 +26,7 @@ pub const STAGE_VERSIONS: [(&str, u32); 6] = [
     ("wet", 1),
     ("extract", 1),
     ("import", 1),
-    ("impact", 3),
+    ("impact", 4),
     ("analyze", 2),
 ];
 
@@ -60,9 +60,40 @@ impl StageParams {
     pub fn check(&self, source: &Source) -> Result<(), String> {
         use crate::engine::{ParticleSpec, Plane, World, WorldParams};
         use nalgebra::Vector3;
-        fn text(e: impl std::fmt::Display) -> String {
-            e.to_string()
-        }
+        // The engine names its parameters without their table: give them the pipeline file's path.
+        let qualified = |stage: &str, e: &crate::physics::ParamError| -> String {
+            let table_of =
+                |v: serde_json::Value| v.as_object().is_some_and(|o| o.contains_key(e.name));
+            let table = if e.name.contains('.') {
+                None
+            } else if table_of(json(&self.pack.contact)) {
+                Some("pack.contact".to_owned())
+            } else if table_of(json(&self.wet)) {
+                Some("wet".to_owned())
+            } else if e.name == "density_kg_m3" || e.name == "d_min_m" {
+                Some("pack".to_owned())
+            } else if e.name == "time_step_s" {
+                Some(stage.to_owned())
+            } else {
+                None
+            };
+            let text = e.to_string();
+            match table {
+                Some(t) => text.replacen(
+                    &format!("invalid {} =", e.name),
+                    &format!("invalid {t}.{} =", e.name),
+                    1,
+                ),
+                None => text,
+            }
+        };
+        let text = |e: crate::physics::ParamError| qualified("", &e);
+        let engine = |stage: &'static str| {
+            move |e: crate::engine::EngineError| match &e {
+                crate::engine::EngineError::Param(p) => format!("{stage}: {}", qualified(stage, p)),
+                _ => format!("{stage}: {e}"),
+            }
+        };
         let pair = |d: f64| {
             [
                 ParticleSpec::at_rest(Vector3::zeros(), d),
@@ -77,7 +108,7 @@ impl StageParams {
             let shrink =
                 (self.pack.initial_packing_fraction / self.pack.guess_packing_fraction).cbrt();
             World::new(&self.pack.world_params(), &pair(d_min * shrink), &floor)
-                .map_err(|e| format!("pack: {e}"))?;
+                .map_err(engine("pack"))?;
         } else {
             crate::physics::params::require_positive(
                 "pack.density_kg_m3",
@@ -97,12 +128,22 @@ impl StageParams {
         };
         if matches!(source, Source::Pack) {
             self.extract.validate().map_err(text)?;
+            if self.extract.n_particles > self.pack.n_particles {
+                return Err(format!(
+                    "invalid extract.n_particles = {}: the agglomerate is cut from the cuboid of \
+                     pack.n_particles = {}; raise pack.n_particles to at least {} (five times the \
+                     agglomerate keeps it clear of the walls) or lower extract.n_particles",
+                    self.extract.n_particles,
+                    self.pack.n_particles,
+                    5 * self.extract.n_particles
+                ));
+            }
             let relax = WorldParams {
                 time_step_s: self.extract.time_step_s,
                 background_damping_per_s: 0.0,
                 ..wet.clone()
             };
-            World::new(&relax, &pair(d_min), &[]).map_err(|e| format!("extract: {e}"))?;
+            World::new(&relax, &pair(d_min), &[]).map_err(engine("extract"))?;
         }
         self.impact.validate().map_err(text)?;
         let impact = WorldParams {
@@ -110,7 +151,7 @@ impl StageParams {
             background_damping_per_s: 0.0,
             ..wet
         };
-        World::new(&impact, &pair(d_min), &floor).map_err(|e| format!("impact: {e}"))?;
+        World::new(&impact, &pair(d_min), &floor).map_err(engine("impact"))?;
         Ok(())
     }
 }
@@ -148,6 +189,31 @@ pub struct PipelineFile {
     /// The sweep (none: one case).
     #[serde(default)]
     pub sweep: Sweep,
+}
+
+/// [`PipelineFile`] as written, each stage's table a field of its own.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFile {
+    name: String,
+    #[serde(default)]
+    description: String,
+    #[serde(default)]
+    store: Option<PathBuf>,
+    #[serde(default)]
+    agglomerate_csv: Option<PathBuf>,
+    #[serde(default)]
+    pack: PackParams,
+    #[serde(default)]
+    wet: WetParams,
+    #[serde(default)]
+    extract: ExtractParams,
+    #[serde(default)]
+    impact: ImpactParams,
+    #[serde(default)]
+    analyze: crate::analysis::AnalyzeParams,
+    #[serde(default)]
+    sweep: Sweep,
 }
 
 /// Why a pipeline cannot be planned.
@@ -249,10 +315,63 @@ impl Case {
 
 /// Parses a pipeline file's text; `path` names it in errors.
 pub fn parse(text: &str, path: &str) -> Result<PipelineFile, PipelineError> {
-    toml::from_str(text).map_err(|e| PipelineError::Parse {
+    let error = |message: String| PipelineError::Parse {
         path: path.to_owned(),
-        message: e.to_string(),
+        message,
+    };
+    // Parsed without `flatten`, so that the parser's errors point at the offending line.
+    let raw: RawFile = toml::from_str(text).map_err(|e| {
+        let mut message = e.to_string();
+        if message.contains("invalid type: string") {
+            message.push_str(
+                "values are plain numbers in SI units, the unit is in the key's name \
+                 (v0_m_s = 1.0, d_min_m = 600e-6)",
+            );
+        }
+        error(message)
+    })?;
+    let file = PipelineFile {
+        name: raw.name,
+        description: raw.description,
+        store: raw.store,
+        agglomerate_csv: raw.agglomerate_csv,
+        stages: StageParams {
+            pack: raw.pack,
+            wet: raw.wet,
+            extract: raw.extract,
+            impact: raw.impact,
+            analyze: raw.analyze,
+        },
+        sweep: raw.sweep,
+    };
+    // TOML has nan and inf; no parameter takes them (and JSON, the keys' form, has neither).
+    let table: toml::Table = toml::from_str(text).map_err(|e| error(e.to_string()))?;
+    non_finite(&toml::Value::Table(table), "").map_or(Ok(file), |(key, v)| {
+        Err(error(format!(
+            "invalid {key} = {v}: parameters must be finite numbers; write the value as a \
+                 number (or leave the key out for its default)"
+        )))
     })
+}
+
+/// The first non-finite float under `v`, with its dotted path.
+fn non_finite(v: &toml::Value, at: &str) -> Option<(String, f64)> {
+    let join = |k: &str| {
+        if at.is_empty() {
+            k.to_owned()
+        } else {
+            format!("{at}.{k}")
+        }
+    };
+    match v {
+        toml::Value::Float(x) if !x.is_finite() => Some((at.to_owned(), *x)),
+        toml::Value::Table(t) => t.iter().find_map(|(k, v)| non_finite(v, &join(k))),
+        toml::Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .find_map(|(k, v)| non_finite(v, &format!("{at}[{k}]"))),
+        _ => None,
+    }
 }
 
 fn set_path(

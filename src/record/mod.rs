@@ -14,7 +14,7 @@ pub mod rrd;
 
 use std::collections::BTreeMap;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::engine::World;
 use crate::scene::impact::Sample;
@@ -32,7 +32,7 @@ pub struct RecordingSummary {
 
 /// A pair in a frame: particles `i < j` and the total normal force of the pair (contact, damping,
 /// cohesion, lubrication) [N], positive in tension.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PairForce {
     /// First particle (index in the frame's columns).
     pub i: u32,
@@ -43,7 +43,7 @@ pub struct PairForce {
 }
 
 /// A particle touching the plane and the force the plane exerts on it [N].
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlaneContact {
     /// Particle index.
     pub particle: u32,
@@ -52,7 +52,7 @@ pub struct PlaneContact {
 }
 
 /// One frame of an impact.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Frame {
     /// Steps since the start of the impact run.
     pub step: u64,

@@ -9,8 +9,8 @@ use std::collections::BTreeMap;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use super::{Progress, Tick};
-use crate::engine::{EngineError, PairRecord, State, World, WorldParams};
+use super::{Checkpoints, NoCheckpoints, Progress, SinkError, Tick};
+use crate::engine::{Divergence, EngineError, PairRecord, State, World, WorldParams, WorldState};
 use crate::measure::stress::{StressParams, sample};
 use crate::physics::ParamError;
 use crate::physics::params::{require_non_negative, require_positive};
@@ -81,12 +81,20 @@ impl ExtractParams {
             self.stress_tolerance,
             "use 0.01",
         )?;
-        if self.check_every_steps == 0 || self.max_steps == 0 {
+        if self.check_every_steps == 0 {
             return Err(ParamError::new(
                 "extract.check_every_steps",
                 self.check_every_steps,
-                "steps must be > 0 (and extract.max_steps too)",
+                "steps must be > 0",
                 "use 2000",
+            ));
+        }
+        if self.max_steps == 0 {
+            return Err(ParamError::new(
+                "extract.max_steps",
+                self.max_steps,
+                "steps must be > 0",
+                "leave it out for the default budget",
             ));
         }
         Ok(())
@@ -102,6 +110,12 @@ pub enum ExtractError {
     /// The engine refused the set-up.
     #[error(transparent)]
     Engine(#[from] EngineError),
+    /// Saving a checkpoint failed.
+    #[error("saving a checkpoint")]
+    Checkpoint(#[source] SinkError),
+    /// The simulation went numerically wrong.
+    #[error(transparent)]
+    Diverged(#[from] Divergence),
     /// The probe reaches the cuboid's boundary layer.
     #[error(
         "extract.n_particles = {n}: the probe (radius {probe_m:.3e} m) reaches within \
@@ -224,6 +238,48 @@ pub fn extract(
     params: &ExtractParams,
     progress: Progress,
 ) -> Result<Extracted, ExtractError> {
+    extract_resumable(
+        cuboid,
+        lo_m,
+        hi_m,
+        world,
+        params,
+        None,
+        &mut NoCheckpoints,
+        progress,
+    )
+}
+
+/// The state of a relaxation between two checks.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ExtractCheckpoint {
+    /// The world.
+    pub world: WorldState,
+    last_sigma: f64,
+    calm: u32,
+    ratio: f64,
+}
+
+impl ExtractCheckpoint {
+    /// Steps done when it was saved.
+    pub fn steps(&self) -> u64 {
+        self.world.steps()
+    }
+}
+
+/// [`extract`] continued from `resume` (saved by an earlier run of the same extraction through
+/// `checkpoints`), bit for bit as an uninterrupted run.
+#[allow(clippy::too_many_arguments)]
+pub fn extract_resumable(
+    cuboid: &State,
+    lo_m: f64,
+    hi_m: f64,
+    world: &WorldParams,
+    params: &ExtractParams,
+    resume: Option<ExtractCheckpoint>,
+    checkpoints: &mut dyn Checkpoints<ExtractCheckpoint>,
+    progress: Progress,
+) -> Result<Extracted, ExtractError> {
     params.validate()?;
     let (state, probe_m) = probe(
         cuboid,
@@ -243,7 +299,28 @@ pub fn extract(
     let mut last_sigma = f64::NAN;
     let mut calm = 0;
     let mut ratio = f64::NAN;
+    // The domain (a hundred probe radii around the probe's centre) and the energy available (the
+    // capillary and kinetic energy at the start, which the relaxation only drains).
+    let centre = w.particles.centre_of_mass_m();
+    let reach = Vector3::repeat(100.0 * probe_m);
+    let domain = (centre - reach, centre + reach);
+    let available_j =
+        w.particles.kinetic_energy_j() + w.capillary_energy_j().abs() + w.elastic_energy_j();
+    if let Some(cp) = resume {
+        w = World::resume(&wp, cp.world)?;
+        (last_sigma, calm, ratio) = (cp.last_sigma, cp.calm, cp.ratio);
+    }
     while w.steps() < params.max_steps {
+        if checkpoints.due(w.steps()) {
+            let cp = ExtractCheckpoint {
+                world: w.save_state(),
+                last_sigma,
+                calm,
+                ratio,
+            };
+            checkpoints.save(&cp).map_err(ExtractError::Checkpoint)?;
+        }
+        w.check_health(domain, 10.0 * available_j)?;
         w.run(params.check_every_steps);
         let sigma = sample(&w, &stress).map_or(0.0, |s| s.sigma_t_pa());
         let cap = w.capillary_energy_j().abs();

@@ -15,8 +15,8 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use super::{Progress, Tick};
-use crate::engine::{EngineError, Plane, State, World, WorldParams};
+use super::{Checkpoints, NoCheckpoints, Progress, Tick};
+use crate::engine::{Divergence, EngineError, Plane, State, World, WorldParams, WorldState};
 use crate::measure::stress::{StressParams, sample};
 use crate::physics::ParamError;
 use crate::physics::params::require_positive;
@@ -148,6 +148,8 @@ pub struct ImpactRun {
     pub steps: u64,
     /// Time of the first contact, from the start of the run [s].
     pub contact_time_s: f64,
+    /// The particles and pair histories at the end (the agglomerate's particle ids).
+    pub final_state: State,
 }
 
 /// Why an impact failed.
@@ -167,6 +169,15 @@ pub enum ImpactError {
     /// A recording sink failed.
     #[error("recording a frame")]
     Sink(#[source] SinkError),
+    /// Saving a checkpoint failed.
+    #[error("saving a checkpoint")]
+    Checkpoint(#[source] SinkError),
+    /// The simulation went numerically wrong.
+    #[error(transparent)]
+    Diverged(#[from] Divergence),
+    /// A checkpoint does not continue this impact.
+    #[error("the checkpoint at step {0} does not fit this impact (other particles or planes)")]
+    ForeignCheckpoint(u64),
 }
 
 fn take_sample(w: &World, params: &ImpactParams, t_contact: f64, mean_d: f64) -> Sample {
@@ -202,8 +213,28 @@ fn take_sample(w: &World, params: &ImpactParams, t_contact: f64, mean_d: f64) ->
     }
 }
 
-/// What a recording sink returns when it fails (an I/O error, typically); the impact stops with it.
-pub type SinkError = Box<dyn std::error::Error + Send + Sync>;
+pub use super::SinkError;
+
+/// The state of an impact between two steps: the world, the time series so far and the time of the
+/// first contact. [`impact_resumable`] continues from it exactly.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ImpactCheckpoint {
+    /// The world.
+    pub world: WorldState,
+    /// The samples so far (times from the start of the run).
+    samples: Vec<Sample>,
+    /// Time and step of the first contact.
+    contact: Option<(f64, u64)>,
+    /// Step of the last progress report.
+    last_report: u64,
+}
+
+impl ImpactCheckpoint {
+    /// Steps done when it was saved.
+    pub fn steps(&self) -> u64 {
+        self.world.steps()
+    }
+}
 
 impl ImpactParams {
     /// Checks the values that the engine does not check itself.
@@ -221,12 +252,20 @@ impl ImpactParams {
             self.clearance_per_d_min,
             "use 0.01",
         )?;
-        if self.sample_every_steps == 0 || self.max_steps == 0 {
+        if self.sample_every_steps == 0 {
             return Err(ParamError::new(
                 "impact.sample_every_steps",
                 self.sample_every_steps,
-                "steps must be > 0 (and impact.max_steps too)",
+                "steps must be > 0",
                 "use 100",
+            ));
+        }
+        if self.max_steps == 0 {
+            return Err(ParamError::new(
+                "impact.max_steps",
+                self.max_steps,
+                "steps must be > 0",
+                "use 20000000 (the step budget; the impact ends at impact.duration_d_p)",
             ));
         }
         Ok(())
@@ -240,6 +279,40 @@ pub fn impact(
     params: &ImpactParams,
     mean_d_m: f64,
     frames: &mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>,
+    progress: Progress,
+) -> Result<ImpactRun, ImpactError> {
+    impact_resumable(
+        agglomerate,
+        world,
+        params,
+        mean_d_m,
+        frames,
+        None,
+        &mut NoCheckpoints,
+        progress,
+    )
+}
+
+/// How often the impact checks its particles for numerical failure (a NaN, a particle leaving the
+/// domain, a kinetic-energy blow-up) [steps].
+pub const HEALTH_EVERY_STEPS: u64 = 100;
+
+/// Kinetic energy above this multiple of the energy available (the arrival kinetic energy, the drop's
+/// potential energy and every bridge's capillary energy) is a blow-up.
+pub const ENERGY_BLOW_UP_FACTOR: f64 = 10.0;
+
+/// [`impact`] continued from `resume` (a state handed to `checkpoints` by an earlier run of the same
+/// impact), saving its state to `checkpoints` when they are due. The result is bit for bit that of an
+/// uninterrupted run. Frames before the checkpoint are not handed to `frames` again.
+#[allow(clippy::too_many_arguments)]
+pub fn impact_resumable(
+    agglomerate: &State,
+    world: &WorldParams,
+    params: &ImpactParams,
+    mean_d_m: f64,
+    frames: &mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>,
+    resume: Option<ImpactCheckpoint>,
+    checkpoints: &mut dyn Checkpoints<ImpactCheckpoint>,
     progress: Progress,
 ) -> Result<ImpactRun, ImpactError> {
     params.validate()?;
@@ -274,18 +347,52 @@ pub fn impact(
         gravity_m_s2: [0.0, 0.0, -g],
         ..world.clone()
     };
+    let v_i = (v0 * v0 + 2.0 * g * drop).sqrt();
     let mut w = World::new(&wp, &specs, &[Plane::floor(0.0)])?;
     w.restore_pairs(&agglomerate.pairs);
-    let v_i = (v0 * v0 + 2.0 * g * drop).sqrt();
+    // The domain and the energy available, from the placed agglomerate (before any resume).
+    let p = &w.particles;
+    let total_mass: f64 = p.mass_kg.iter().sum();
+    let available_j = 0.5 * total_mass * v_i * v_i
+        + p.kinetic_energy_j()
+        + total_mass * g * (height + radius)
+        + w.capillary_energy_j().abs();
+    let reach = 100.0 * radius;
+    let centre = p.centre_of_mass_m();
+    let d_max = specs.iter().map(|s| s.diameter_m).fold(0.0, f64::max);
+    let domain = (
+        Vector3::new(centre.x - reach, centre.y - reach, -d_max),
+        Vector3::new(centre.x + reach, centre.y + reach, centre.z + reach),
+    );
 
     let mut raw: Vec<Sample> = Vec::new();
     let mut t_contact: Option<(f64, u64)> = None;
+    let mut last_report = 0;
+    if let Some(cp) = resume {
+        let steps = cp.steps();
+        if cp.world.particle_count() != w.particles.len() {
+            return Err(ImpactError::ForeignCheckpoint(steps));
+        }
+        w = World::resume(&wp, cp.world)?;
+        (raw, t_contact, last_report) = (cp.samples, cp.contact, cp.last_report);
+    }
     let end_t = params.duration_d_p * mean_d_m / v0;
     let frame_every = (params.frame_every_steps > 0).then_some(params.frame_every_steps);
-    let mut last_report = 0;
     loop {
+        if checkpoints.due(w.steps()) {
+            let cp = ImpactCheckpoint {
+                world: w.save_state(),
+                samples: raw.clone(),
+                contact: t_contact,
+                last_report,
+            };
+            checkpoints.save(&cp).map_err(ImpactError::Checkpoint)?;
+        }
         if w.steps() >= params.max_steps {
             return Err(ImpactError::TooLong(params.max_steps));
+        }
+        if w.steps() % HEALTH_EVERY_STEPS == 0 {
+            w.check_health(domain, available_j * ENERGY_BLOW_UP_FACTOR)?;
         }
         if w.steps() % params.sample_every_steps == 0 {
             raw.push(take_sample(&w, params, 0.0, mean_d_m));
@@ -345,5 +452,12 @@ pub fn impact(
         t_peak_s,
         steps: w.steps(),
         contact_time_s: t0,
+        final_state: w.export_state(
+            &agglomerate
+                .particles
+                .iter()
+                .map(|p| p.id)
+                .collect::<Vec<_>>(),
+        ),
     })
 }

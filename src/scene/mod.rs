@@ -21,3 +21,29 @@ pub struct Tick {
 
 /// Receives a [`Tick`] now and then from a long computation.
 pub type Progress<'a> = &'a mut dyn FnMut(&Tick);
+
+/// What a sink or checkpoint writer returns when it fails (an I/O error, typically); the computation
+/// stops with it.
+pub type SinkError = Box<dyn std::error::Error + Send + Sync>;
+
+/// Where a long computation saves its state now and then, so that a killed run can resume from it. The
+/// computation stays pure: it asks [`Checkpoints::due`] between steps and hands its state to
+/// [`Checkpoints::save`]; the stage driver decides when (every N steps, every M minutes) and writes.
+pub trait Checkpoints<S> {
+    /// True when the state after `steps` steps should be saved.
+    fn due(&mut self, steps: u64) -> bool;
+    /// Saves `state`; the computation continues from it exactly when resumed.
+    fn save(&mut self, state: &S) -> Result<(), SinkError>;
+}
+
+/// Never saves.
+pub struct NoCheckpoints;
+
+impl<S> Checkpoints<S> for NoCheckpoints {
+    fn due(&mut self, _steps: u64) -> bool {
+        false
+    }
+    fn save(&mut self, _state: &S) -> Result<(), SinkError> {
+        Ok(())
+    }
+}

@@ -27,8 +27,10 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::{Progress, Tick};
-use crate::engine::{EngineError, ParticleSpec, Plane, State, World, WorldParams};
+use super::{Checkpoints, NoCheckpoints, Progress, SinkError, Tick};
+use crate::engine::{
+    Divergence, EngineError, ParticleSpec, Plane, State, World, WorldParams, WorldState,
+};
 use crate::physics::ContactParams;
 use crate::physics::params::{ParamError, require_positive};
 
@@ -121,6 +123,10 @@ impl Default for PackParams {
     }
 }
 
+/// The largest `d_min` taken as a grain size [m]; larger values are a unit mistake (micrometres or
+/// millimetres written as metres).
+pub const MAX_PLAUSIBLE_DIAMETER_M: f64 = 0.1;
+
 impl PackParams {
     /// Checks the values that the engine does not check itself.
     pub fn validate(&self) -> Result<(), ParamError> {
@@ -133,6 +139,19 @@ impl PackParams {
             ));
         }
         require_positive("pack.d_min_m", self.d_min_m, "the paper uses 600e-6 m")?;
+        if self.d_min_m > MAX_PLAUSIBLE_DIAMETER_M {
+            return Err(ParamError::new(
+                "pack.d_min_m",
+                self.d_min_m,
+                format!(
+                    "a diameter above {MAX_PLAUSIBLE_DIAMETER_M} m is not a grain: lengths are in metres (SI)"
+                ),
+                format!(
+                    "for {} µm write {}e-6, for {} mm {}e-3 (the paper uses 600e-6)",
+                    self.d_min_m, self.d_min_m, self.d_min_m, self.d_min_m
+                ),
+            ));
+        }
         if !(self.d_max_over_d_min.is_finite() && self.d_max_over_d_min >= 1.0) {
             return Err(ParamError::new(
                 "pack.d_max_over_d_min",
@@ -171,12 +190,20 @@ impl PackParams {
             "use 0.05",
         )?;
         require_positive("pack.kinetic_tolerance", self.kinetic_tolerance, "use 1e-2")?;
-        if self.check_every_steps == 0 || self.max_steps == 0 {
+        if self.check_every_steps == 0 {
             return Err(ParamError::new(
                 "pack.check_every_steps",
                 self.check_every_steps,
                 "steps must be > 0",
                 "use 500",
+            ));
+        }
+        if self.max_steps == 0 {
+            return Err(ParamError::new(
+                "pack.max_steps",
+                self.max_steps,
+                "steps must be > 0",
+                "leave it out for the default budget",
             ));
         }
         Ok(())
@@ -218,6 +245,12 @@ pub enum PackError {
     /// The engine refused the set-up.
     #[error(transparent)]
     Engine(#[from] EngineError),
+    /// Saving a checkpoint failed.
+    #[error("saving a checkpoint")]
+    Checkpoint(#[source] SinkError),
+    /// The simulation went numerically wrong.
+    #[error(transparent)]
+    Diverged(#[from] Divergence),
     /// Random placement found no free spot.
     #[error(
         "could not place particle {index} of {n} without overlap at packing fraction {phi}; lower \
@@ -370,6 +403,37 @@ const SMOOTHING_STEPS: f64 = 200.0;
 
 /// Packs a cuboid (see the module doc). Deterministic for a given `params` (any thread count).
 pub fn pack(params: &PackParams, progress: Progress) -> Result<Packing, PackError> {
+    pack_resumable(params, None, &mut NoCheckpoints, progress)
+}
+
+/// The state of a packing between two checks: the world and the servo's.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PackCheckpoint {
+    /// The world.
+    pub world: WorldState,
+    scale: f64,
+    smoothed: f64,
+    integral: f64,
+    jammed: bool,
+    calm_checks: u32,
+    pressure: f64,
+}
+
+impl PackCheckpoint {
+    /// Steps done when it was saved.
+    pub fn steps(&self) -> u64 {
+        self.world.steps()
+    }
+}
+
+/// [`pack`] continued from `resume` (saved by an earlier run of the same packing through
+/// `checkpoints`, between two checks), bit for bit as an uninterrupted run.
+pub fn pack_resumable(
+    params: &PackParams,
+    resume: Option<PackCheckpoint>,
+    checkpoints: &mut dyn Checkpoints<PackCheckpoint>,
+    progress: Progress,
+) -> Result<Packing, PackError> {
     params.validate()?;
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
     let mut d = sample_diameters(params, &mut rng);
@@ -412,7 +476,38 @@ pub fn pack(params: &PackParams, progress: Progress) -> Result<Packing, PackErro
     let mut calm_checks = 0;
     let mut pressure = 0.0;
     let steps = params.check_every_steps;
+    if let Some(cp) = resume {
+        world = World::resume(&params.world_params(), cp.world)?;
+        (scale, smoothed, integral, jammed, calm_checks, pressure) = (
+            cp.scale,
+            cp.smoothed,
+            cp.integral,
+            cp.jammed,
+            cp.calm_checks,
+            cp.pressure,
+        );
+    }
+    // The domain: the box and a margin of a few largest diameters (walls are soft).
+    let d_max = d.iter().copied().fold(0.0, f64::max);
+    let domain = (
+        Vector3::repeat(-4.0 * d_max),
+        Vector3::repeat(side + 4.0 * d_max),
+    );
     while world.steps() < params.max_steps {
+        if checkpoints.due(world.steps()) {
+            let cp = PackCheckpoint {
+                world: world.save_state(),
+                scale,
+                smoothed,
+                integral,
+                jammed,
+                calm_checks,
+                pressure,
+            };
+            checkpoints.save(&cp).map_err(PackError::Checkpoint)?;
+        }
+        // Growth puts kinetic energy in, the background damping takes it out: no energy bound here.
+        world.check_health(domain, f64::INFINITY)?;
         let mut force_sum = 0.0;
         for _ in 0..steps {
             // Growth rate: the set rate through the loose gas; while the walls felt at least a fifth of

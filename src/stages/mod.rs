@@ -11,6 +11,9 @@ use crate::io::state::{read_state, write_state};
 use crate::scene::{self, Progress};
 use crate::store::{Artefact, KeyInputs, Store};
 
+pub mod resume;
+pub use resume::{CheckpointPolicy, set_checkpoint_policy};
+
 /// File name of the particle state in pack, wet and extract artefacts.
 pub const STATE: &str = "state.json";
 /// File name of the impact time series.
@@ -63,7 +66,20 @@ pub fn pack(
     progress: Progress,
 ) -> anyhow::Result<Outcome> {
     let (artefact, built) = store.get_or_build(key, threads(), |dir| {
-        let r = scene::pack::pack(params, progress)?;
+        use scene::pack::{PackCheckpoint, PackError, pack_resumable};
+        let r = resume::run_in_slot(
+            store,
+            key,
+            progress,
+            PackCheckpoint::steps,
+            |e| {
+                matches!(
+                    e,
+                    PackError::Engine(crate::engine::EngineError::BadState { .. })
+                )
+            },
+            |saved, checkpoints, progress| pack_resumable(params, saved, checkpoints, progress),
+        )?;
         write_state(&dir.join(STATE), &r.state)?;
         let world = WorldParams {
             contact: params.contact,
@@ -132,13 +148,22 @@ pub fn extract(
     let (artefact, built) = store.get_or_build(key, threads(), |dir| {
         let world = world_of(wetted)?;
         let state = read_state(&wetted.file(STATE))?;
-        let e = scene::extract::extract(
-            &state,
-            number(wetted, "box_lo_m")?,
-            number(wetted, "box_hi_m")?,
-            &world,
-            params,
+        use scene::extract::{ExtractCheckpoint, ExtractError, extract_resumable};
+        let (lo, hi) = (number(wetted, "box_lo_m")?, number(wetted, "box_hi_m")?);
+        let e = resume::run_in_slot(
+            store,
+            key,
             progress,
+            ExtractCheckpoint::steps,
+            |e| {
+                matches!(
+                    e,
+                    ExtractError::Engine(crate::engine::EngineError::BadState { .. })
+                )
+            },
+            |saved, checkpoints, progress| {
+                extract_resumable(&state, lo, hi, &world, params, saved, checkpoints, progress)
+            },
         )?;
         write_state(&dir.join(STATE), &e.state)?;
         Ok(json!({
@@ -168,46 +193,67 @@ pub fn impact(
         let world = world_of(agglomerate)?;
         let mean_d = number(agglomerate, "mean_diameter_m")?;
         let state = read_state(&agglomerate.file(STATE))?;
-        #[cfg(feature = "mcap")]
-        let mut mcap = match params.frame_every_steps {
-            0 => None,
-            _ => Some(crate::record::mcap::McapRecorder::create(
-                &dir.join(RECORDING_MCAP),
-            )?),
-        };
-        #[cfg(feature = "rerun")]
-        let mut rrd = match params.frame_every_steps {
-            0 => None,
-            _ => Some(crate::record::rrd::RrdRecorder::create(
-                &dir.join(RECORDING_RRD),
-                params.colour_particles_by,
-                params.v0_m_s,
-            )?),
-        };
-        let mut frames = |_w: &crate::engine::World,
-                          _s: &scene::impact::Sample|
-         -> Result<(), scene::impact::SinkError> {
-            #[cfg(any(feature = "mcap", feature = "rerun"))]
-            let frame = crate::record::Frame::of(_w, _w.steps(), _s);
-            #[cfg(feature = "mcap")]
-            if let Some(m) = mcap.as_mut() {
-                m.frame(&frame)?;
+        // Frames go to a log in the checkpoint slot as they are made (a resumed run cuts it back to its
+        // checkpoint); the recordings are written from the whole log once the impact is done.
+        let slot = resume::Slot::of(store, key);
+        let recording =
+            cfg!(any(feature = "mcap", feature = "rerun")) && params.frame_every_steps > 0;
+        let mut saved = slot.load::<scene::impact::ImpactCheckpoint>();
+        let r = loop {
+            let resumed_at = saved.as_ref().map(|s| s.state.steps());
+            let log_bytes = saved.as_ref().map_or(0, |s| s.log_bytes);
+            std::fs::create_dir_all(&slot.dir)?;
+            let log = std::cell::RefCell::new(crate::io::checkpoint::LogWriter::open(
+                &slot.dir.join(resume::FRAME_LOG),
+                if recording { log_bytes } else { 0 },
+            )?);
+            let mut frames = |w: &crate::engine::World,
+                              s: &scene::impact::Sample|
+             -> Result<(), scene::impact::SinkError> {
+                if recording {
+                    log.borrow_mut()
+                        .append(&crate::record::Frame::of(w, w.steps(), s))?;
+                }
+                Ok(())
+            };
+            let mut checkpoints = slot.writer(resumed_at, Box::new(|| log.borrow_mut().sync()));
+            if let Some(at) = resumed_at {
+                eprintln!(
+                    "{}: resuming from the checkpoint at step {at}",
+                    slot.owner()
+                );
             }
-            #[cfg(feature = "rerun")]
-            if let Some(r) = rrd.as_mut() {
-                r.frame(&frame)?;
+            match scene::impact::impact_resumable(
+                &state,
+                &world,
+                params,
+                mean_d,
+                &mut frames,
+                saved.take().map(|s| s.state),
+                &mut checkpoints,
+                progress,
+            ) {
+                Err(
+                    e @ (scene::impact::ImpactError::ForeignCheckpoint(_)
+                    | scene::impact::ImpactError::Engine(crate::engine::EngineError::BadState {
+                        ..
+                    })),
+                ) if resumed_at.is_some() => {
+                    eprintln!("warning: {e}; starting the impact afresh");
+                    slot.discard();
+                }
+                other => {
+                    log.borrow_mut().sync()?;
+                    break other?;
+                }
             }
-            Ok(())
         };
-        let r = scene::impact::impact(&state, &world, params, mean_d, &mut frames, progress)?;
-        #[cfg(feature = "mcap")]
-        let recording = mcap.map(|m| m.finish()).transpose()?;
-        #[cfg(not(feature = "mcap"))]
-        let recording: Option<()> = None;
-        #[cfg(feature = "rerun")]
-        let recording_rrd = rrd.map(|r| r.finish()).transpose()?;
-        #[cfg(not(feature = "rerun"))]
-        let recording_rrd: Option<()> = None;
+        let (recording_mcap, recording_rrd) = if recording {
+            write_recordings(&slot.dir.join(resume::FRAME_LOG), dir, params)?
+        } else {
+            (None, None)
+        };
+        write_state(&dir.join(STATE), &r.final_state)?;
         let mut w = csv::Writer::from_path(dir.join(TIMESERIES))?;
         for s in &r.samples {
             w.serialize(s)?;
@@ -225,13 +271,49 @@ pub fn impact(
             "skipped_s": r.skipped_s,
             "steps": r.steps,
             "samples": r.samples.len(),
-            "recording_mcap": recording,
+            "recording_mcap": recording_mcap,
             "recording_rrd": recording_rrd,
             "mean_diameter_m": mean_d,
             "surface_tension_n_per_m": number(agglomerate, "surface_tension_n_per_m")?,
         }))
     })?;
     Ok(Outcome { artefact, built })
+}
+
+/// Writes the impact recordings (MCAP and Rerun, as the features allow) into `dir` from the frame log.
+fn write_recordings(
+    log: &std::path::Path,
+    dir: &std::path::Path,
+    params: &scene::impact::ImpactParams,
+) -> anyhow::Result<(Option<Value>, Option<Value>)> {
+    let _ = (dir, params);
+    #[cfg(feature = "mcap")]
+    let mut mcap = crate::record::mcap::McapRecorder::create(&dir.join(RECORDING_MCAP))?;
+    #[cfg(feature = "rerun")]
+    let mut rrd = crate::record::rrd::RrdRecorder::create(
+        &dir.join(RECORDING_RRD),
+        params.colour_particles_by,
+        params.v0_m_s,
+    )?;
+    let mut frames = crate::io::checkpoint::LogReader::open(log)?;
+    while let Some(_frame) = frames
+        .read_next::<crate::record::Frame>()
+        .with_context(|| format!("reading the frame log {}", log.display()))?
+    {
+        #[cfg(feature = "mcap")]
+        mcap.frame(&_frame)?;
+        #[cfg(feature = "rerun")]
+        rrd.frame(&_frame)?;
+    }
+    #[cfg(feature = "mcap")]
+    let m = Some(serde_json::to_value(mcap.finish()?)?);
+    #[cfg(not(feature = "mcap"))]
+    let m = None;
+    #[cfg(feature = "rerun")]
+    let r = Some(serde_json::to_value(rrd.finish()?)?);
+    #[cfg(not(feature = "rerun"))]
+    let r = None;
+    Ok((m, r))
 }
 
 /// Import: an agglomerate from a CSV file (`id,x,y,z,d`), wetted like a packing; it is impacted as it is.

@@ -7,6 +7,8 @@
 //! objects/<stage>/<key>/<outputs>       the stage's files
 //! tmp/<stage>-<key>-<pid>-<ns>/         a build in progress (never valid)
 //! locks/<stage>-<key>.lock              one lock file per key (advisory, `File::lock`)
+//! checkpoints/<stage>-<key>/            a long build's last checkpoint (and an impact's frame log),
+//!                                       kept across crashes until the key is committed
 //! ```
 //!
 //! Invariants:
@@ -167,6 +169,8 @@ pub struct GcReport {
     pub removed: Vec<String>,
     /// Abandoned build folders removed.
     pub removed_tmp: usize,
+    /// Checkpoint folders of keys not kept removed.
+    pub removed_checkpoints: usize,
     /// Bytes freed.
     pub bytes: u64,
 }
@@ -217,7 +221,7 @@ impl Store {
     /// Opens (and creates if needed) the store at `root`.
     pub fn open(root: impl Into<PathBuf>) -> Result<Store, StoreError> {
         let root = root.into();
-        for sub in ["objects", "tmp", "locks"] {
+        for sub in ["objects", "tmp", "locks", "checkpoints"] {
             let p = root.join(sub);
             fs::create_dir_all(&p).map_err(io(&p))?;
         }
@@ -243,8 +247,15 @@ impl Store {
     /// it is not in the store.
     pub fn load(&self, stage: &str, key: &str) -> Result<Option<Artefact>, StoreError> {
         let dir = self.artefact_dir(stage, key);
-        if !dir.join(MANIFEST).is_file() {
+        if !dir.exists() {
             return Ok(None);
+        }
+        // Folders are renamed into place whole, manifest included: one without it was damaged.
+        if !dir.join(MANIFEST).is_file() {
+            return Err(StoreError::Corrupt {
+                path: dir.join(MANIFEST),
+                reason: "the manifest is missing".into(),
+            });
         }
         let problems = check_artefact(&dir, stage, key);
         if let Some(p) = problems.into_iter().next() {
@@ -262,6 +273,12 @@ impl Store {
         let file = File::create(&path).map_err(io(&path))?;
         file.lock().map_err(io(&path))?;
         Ok(KeyLock { _file: file })
+    }
+
+    /// The checkpoint folder of `stage`/`key` (not created): the builder of the key, holding its lock,
+    /// keeps its checkpoints there; it is removed when the key is committed, or by `gc`.
+    pub fn checkpoint_dir(&self, stage: &str, key: &str) -> PathBuf {
+        self.root.join("checkpoints").join(format!("{stage}-{key}"))
     }
 
     /// Returns the artefact for `inputs`, building it with `build` if the store does not have it. `build`
@@ -347,6 +364,11 @@ impl Store {
         File::open(parent)
             .and_then(|d| d.sync_all())
             .map_err(io(parent))?;
+        // The checkpoints served their purpose.
+        let checkpoints = self.checkpoint_dir(stage, &key);
+        if checkpoints.exists() {
+            fs::remove_dir_all(&checkpoints).map_err(io(&checkpoints))?;
+        }
         Ok((
             Artefact {
                 dir: dest,
@@ -446,6 +468,32 @@ impl Store {
                 fs::remove_dir_all(&dir).map_err(io(&dir))?;
             }
             report.removed.push(format!("{stage}/{key}"));
+        }
+        let checkpoints = self.root.join("checkpoints");
+        for entry in fs::read_dir(&checkpoints)
+            .map_err(io(&checkpoints))?
+            .flatten()
+        {
+            // <stage>-<key>: keep those of kept keys, and those whose key is locked (being built).
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let Some((stage, key)) = name.split_once('-') else {
+                continue;
+            };
+            if keep.contains(&(stage.to_owned(), key.to_owned())) {
+                continue;
+            }
+            let path = self.root.join("locks").join(format!("{stage}-{key}.lock"));
+            let Ok(file) = File::create(&path) else {
+                continue;
+            };
+            if file.try_lock().is_ok() {
+                let p = entry.path();
+                report.bytes += dir_size(&p);
+                if !dry_run {
+                    fs::remove_dir_all(&p).map_err(io(&p))?;
+                }
+                report.removed_checkpoints += 1;
+            }
         }
         let tmp = self.root.join("tmp");
         for entry in fs::read_dir(&tmp).map_err(io(&tmp))?.flatten() {

@@ -1,0 +1,215 @@
+//! Checkpoint files and the frame log: what lets a killed stage resume exactly.
+//!
+//! A checkpoint file is `MAGIC`, the payload's length (u64, little endian), the payload's blake3 hash
+//! (32 bytes) and the payload: the postcard encoding of `(owner, value)`, where `owner` names the
+//! artefact key the checkpoint belongs to. Postcard writes every `f64` as its 8 bytes, so a state comes
+//! back bit for bit. The file is written beside its final name, synced, then renamed over it (and the
+//! folder synced): a crash leaves the previous checkpoint or the new one, never half of one. Reading
+//! checks the magic, the length, the hash and the owner; any mismatch is an error naming the reason, and
+//! the caller starts the stage afresh.
+//!
+//! The frame log holds an impact's recording frames as they are made (each a u32 length and its postcard
+//! encoding); a checkpoint records the log's length, and a resumed run cuts the log back to it, so the
+//! log always holds exactly the frames of the steps before the checkpoint.
+
+use std::fs::{File, OpenOptions};
+use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+/// First bytes of a checkpoint file (format version 1).
+pub const MAGIC: &[u8; 8] = b"AGGLOCP1";
+
+/// Writes `value` of `owner` to `path` atomically (see the module doc).
+pub fn write<T: Serialize>(path: &Path, owner: &str, value: &T) -> anyhow::Result<()> {
+    let payload = postcard::to_allocvec(&(owner, value))?;
+    let partial = partial_path(path);
+    let mut f = File::create(&partial)?;
+    f.write_all(MAGIC)?;
+    f.write_all(&(payload.len() as u64).to_le_bytes())?;
+    f.write_all(blake3::hash(&payload).as_bytes())?;
+    f.write_all(&payload)?;
+    f.sync_all()?;
+    drop(f);
+    std::fs::rename(&partial, path)?;
+    if let Some(dir) = path.parent() {
+        File::open(dir)?.sync_all()?;
+    }
+    Ok(())
+}
+
+/// Reads the checkpoint at `path`: `Ok(None)` if there is none, `Err(reason)` if it is damaged, of
+/// another owner, or of another format.
+pub fn read<T: DeserializeOwned>(path: &Path, owner: &str) -> Result<Option<T>, String> {
+    let bytes = match std::fs::read(path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(format!("unreadable: {e}")),
+    };
+    let head = 8 + 8 + 32;
+    if bytes.len() < head || &bytes[..8] != MAGIC {
+        return Err("not a checkpoint of this format".into());
+    }
+    let len = u64::from_le_bytes(bytes[8..16].try_into().expect("8 bytes")) as usize;
+    let payload = &bytes[head..];
+    if payload.len() != len {
+        return Err(format!(
+            "truncated: {} payload bytes of {len}",
+            payload.len()
+        ));
+    }
+    if blake3::hash(payload).as_bytes() != &bytes[16..head] {
+        return Err("its contents do not match their hash".into());
+    }
+    let (saved_owner, value): (String, T) =
+        postcard::from_bytes(payload).map_err(|e| format!("undecodable: {e}"))?;
+    if saved_owner != owner {
+        return Err(format!("it belongs to {saved_owner}, not {owner}"));
+    }
+    Ok(Some(value))
+}
+
+fn partial_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".partial");
+    path.with_file_name(name)
+}
+
+/// Appends records to a frame log (see the module doc).
+pub struct LogWriter {
+    file: BufWriter<File>,
+    bytes: u64,
+}
+
+impl LogWriter {
+    /// Opens the log at `path` keeping its first `keep_bytes` bytes (0: a new log).
+    pub fn open(path: &Path, keep_bytes: u64) -> std::io::Result<LogWriter> {
+        let mut file = OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
+            .open(path)?;
+        let len = file.metadata()?.len();
+        if len < keep_bytes {
+            return Err(std::io::Error::other(format!(
+                "{}: {len} bytes, shorter than the {keep_bytes} its checkpoint recorded",
+                path.display()
+            )));
+        }
+        file.set_len(keep_bytes)?;
+        file.seek(SeekFrom::Start(keep_bytes))?;
+        Ok(LogWriter {
+            file: BufWriter::new(file),
+            bytes: keep_bytes,
+        })
+    }
+
+    /// Appends one record.
+    pub fn append<T: Serialize>(&mut self, record: &T) -> anyhow::Result<()> {
+        let b = postcard::to_allocvec(record)?;
+        self.file.write_all(&(b.len() as u32).to_le_bytes())?;
+        self.file.write_all(&b)?;
+        self.bytes += 4 + b.len() as u64;
+        Ok(())
+    }
+
+    /// Writes everything appended to the disk and returns the log's length.
+    pub fn sync(&mut self) -> std::io::Result<u64> {
+        self.file.flush()?;
+        self.file.get_ref().sync_data()?;
+        Ok(self.bytes)
+    }
+}
+
+/// Reads a frame log record by record.
+pub struct LogReader {
+    file: BufReader<File>,
+    buf: Vec<u8>,
+}
+
+impl LogReader {
+    /// Opens the log at `path`.
+    pub fn open(path: &Path) -> std::io::Result<LogReader> {
+        Ok(LogReader {
+            file: BufReader::new(File::open(path)?),
+            buf: Vec::new(),
+        })
+    }
+
+    /// The next record, `None` at the end of the log.
+    pub fn read_next<T: DeserializeOwned>(&mut self) -> anyhow::Result<Option<T>> {
+        let mut len = [0u8; 4];
+        match self.file.read_exact(&mut len) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => return Ok(None),
+            Err(e) => return Err(e.into()),
+        }
+        self.buf.resize(u32::from_le_bytes(len) as usize, 0);
+        self.file.read_exact(&mut self.buf)?;
+        Ok(Some(postcard::from_bytes(&self.buf)?))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_checkpoint_round_trips_and_damage_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.ckpt");
+        assert_eq!(read::<Vec<f64>>(&path, "k").unwrap(), None);
+        let value = vec![0.1, f64::MIN_POSITIVE, -0.0, 1e300];
+        write(&path, "k", &value).unwrap();
+        let back: Vec<f64> = read(&path, "k").unwrap().unwrap();
+        assert_eq!(
+            back.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            value.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
+        );
+        assert!(
+            read::<Vec<f64>>(&path, "other")
+                .unwrap_err()
+                .contains("belongs to k")
+        );
+        let mut bytes = std::fs::read(&path).unwrap();
+        let last = bytes.len() - 1;
+        bytes[last] ^= 1;
+        std::fs::write(&path, &bytes).unwrap();
+        assert!(
+            read::<Vec<f64>>(&path, "k")
+                .unwrap_err()
+                .contains("do not match")
+        );
+        std::fs::write(&path, &bytes[..last]).unwrap();
+        assert!(
+            read::<Vec<f64>>(&path, "k")
+                .unwrap_err()
+                .contains("truncated")
+        );
+    }
+
+    #[test]
+    fn a_reopened_log_keeps_only_what_its_checkpoint_recorded() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("frames.log");
+        let mut w = LogWriter::open(&path, 0).unwrap();
+        w.append(&1u64).unwrap();
+        let kept = w.sync().unwrap();
+        w.append(&2u64).unwrap();
+        w.sync().unwrap();
+        drop(w);
+        let mut w = LogWriter::open(&path, kept).unwrap();
+        w.append(&3u64).unwrap();
+        w.sync().unwrap();
+        let mut r = LogReader::open(&path).unwrap();
+        let mut seen = Vec::new();
+        while let Some(x) = r.read_next::<u64>().unwrap() {
+            seen.push(x);
+        }
+        assert_eq!(seen, [1, 3]);
+        assert!(LogWriter::open(&path, 1 << 20).is_err());
+    }
+}

@@ -1,0 +1,196 @@
+//! Checkpoints of long stages in the store: when they are written (the policy the command line sets),
+//! where (`checkpoints/<stage>-<key>/`, see `store`), and how a stage resumes from them.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::io::checkpoint;
+use crate::scene::{Checkpoints, SinkError};
+use crate::store::{KeyInputs, Store};
+
+/// When long stages (pack, extract, impact) save a checkpoint: every `every_steps` steps, every
+/// `every` of wall time, whichever comes first; neither: never.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CheckpointPolicy {
+    /// Steps between checkpoints.
+    pub every_steps: Option<u64>,
+    /// Wall time between checkpoints.
+    pub every: Option<Duration>,
+}
+
+impl Default for CheckpointPolicy {
+    /// Every 10 minutes of wall time.
+    fn default() -> Self {
+        CheckpointPolicy {
+            every_steps: None,
+            every: Some(Duration::from_secs(600)),
+        }
+    }
+}
+
+static POLICY: OnceLock<CheckpointPolicy> = OnceLock::new();
+
+/// Sets the checkpoint policy of this process (once, before any stage runs; later calls are ignored).
+pub fn set_checkpoint_policy(policy: CheckpointPolicy) {
+    let _ = POLICY.set(policy);
+}
+
+fn policy() -> CheckpointPolicy {
+    POLICY.get().copied().unwrap_or_default()
+}
+
+/// What a checkpoint file holds: the computation's state and the length of the stage's frame log at
+/// that moment (0 for stages without one).
+#[derive(serde::Serialize, serde::Deserialize)]
+pub struct Saved<S> {
+    /// The computation's state.
+    pub state: S,
+    /// Bytes of the frame log that belong to the steps before the checkpoint.
+    pub log_bytes: u64,
+}
+
+/// The checkpoint of one key of a stage.
+pub struct Slot {
+    /// The folder (created on first use).
+    pub dir: PathBuf,
+    /// The key it belongs to (`stage/key`), recorded in the file.
+    owner: String,
+}
+
+/// File name of a stage's checkpoint in its slot.
+pub const CHECKPOINT: &str = "state.ckpt";
+/// File name of the impact's frame log in its slot.
+pub const FRAME_LOG: &str = "frames.log";
+
+impl Slot {
+    /// The slot of `key` in `store`.
+    pub fn of(store: &Store, key: &KeyInputs) -> Slot {
+        let k = key.key();
+        Slot {
+            dir: store.checkpoint_dir(&key.stage, &k),
+            owner: format!("{}/{k}", key.stage),
+        }
+    }
+
+    /// The saved checkpoint, if there is a usable one. A damaged or foreign one is removed with a
+    /// warning naming the reason, and the stage starts afresh.
+    pub fn load<S: DeserializeOwned>(&self) -> Option<Saved<S>> {
+        let path = self.dir.join(CHECKPOINT);
+        match checkpoint::read(&path, &self.owner) {
+            Ok(saved) => saved,
+            Err(reason) => {
+                eprintln!(
+                    "warning: ignoring the checkpoint {} ({reason}); starting {} afresh",
+                    path.display(),
+                    self.owner
+                );
+                let _ = std::fs::remove_file(&path);
+                None
+            }
+        }
+    }
+
+    /// The key it belongs to, as `stage/key`.
+    pub fn owner(&self) -> &str {
+        &self.owner
+    }
+
+    /// Forgets the checkpoint (it did not fit the computation).
+    pub fn discard(&self) {
+        let _ = std::fs::remove_file(self.dir.join(CHECKPOINT));
+    }
+
+    /// A checkpoint writer into this slot with the process's policy; `resumed_at` is the step of the
+    /// checkpoint resumed from (no checkpoint is written there again). `sync_log` is called before each
+    /// save and returns the frame log's length.
+    pub fn writer<'a>(
+        &'a self,
+        resumed_at: Option<u64>,
+        sync_log: Box<dyn FnMut() -> std::io::Result<u64> + 'a>,
+    ) -> FileCheckpoints<'a> {
+        FileCheckpoints {
+            slot: self,
+            policy: policy(),
+            last_step: resumed_at,
+            last_time: Instant::now(),
+            sync_log,
+            written: 0,
+        }
+    }
+}
+
+/// Writes checkpoints into a [`Slot`] when the [`CheckpointPolicy`] says so.
+pub struct FileCheckpoints<'a> {
+    slot: &'a Slot,
+    policy: CheckpointPolicy,
+    last_step: Option<u64>,
+    last_time: Instant,
+    sync_log: Box<dyn FnMut() -> std::io::Result<u64> + 'a>,
+    /// Checkpoints written.
+    pub written: u64,
+}
+
+impl<S: Serialize> Checkpoints<S> for FileCheckpoints<'_> {
+    fn due(&mut self, steps: u64) -> bool {
+        if self.last_step == Some(steps) {
+            return false;
+        }
+        let by_steps = self
+            .policy
+            .every_steps
+            .is_some_and(|n| n > 0 && steps > 0 && steps.is_multiple_of(n));
+        let by_time = self
+            .policy
+            .every
+            .is_some_and(|t| self.last_time.elapsed() >= t);
+        by_steps || by_time
+    }
+
+    fn save(&mut self, state: &S) -> Result<(), SinkError> {
+        let log_bytes = (self.sync_log)()?;
+        std::fs::create_dir_all(&self.slot.dir)?;
+        let steps_path: &Path = &self.slot.dir.join(CHECKPOINT);
+        checkpoint::write(steps_path, &self.slot.owner, &Saved { state, log_bytes })
+            .map_err(|e| -> SinkError { e.into() })?;
+        self.last_time = Instant::now();
+        self.written += 1;
+        Ok(())
+    }
+}
+
+/// Runs a resumable computation in the checkpoint slot of `key`: from its saved checkpoint if there is
+/// a usable one, and afresh if that checkpoint does not fit (`foreign` says which errors mean so).
+/// Stages without a frame log.
+pub fn run_in_slot<S, R, E>(
+    store: &Store,
+    key: &KeyInputs,
+    progress: crate::scene::Progress,
+    steps_of: impl Fn(&S) -> u64,
+    foreign: impl Fn(&E) -> bool,
+    mut run: impl FnMut(Option<S>, &mut FileCheckpoints, crate::scene::Progress) -> Result<R, E>,
+) -> Result<R, E>
+where
+    S: DeserializeOwned,
+    E: std::fmt::Display,
+{
+    let slot = Slot::of(store, key);
+    let mut saved = slot.load::<S>().map(|s| s.state);
+    loop {
+        let resumed_at = saved.as_ref().map(&steps_of);
+        if let Some(at) = resumed_at {
+            eprintln!("{}: resuming from the checkpoint at step {at}", slot.owner);
+        }
+        let mut checkpoints = slot.writer(resumed_at, Box::new(|| Ok(0)));
+        match run(saved.take(), &mut checkpoints, progress) {
+            Err(e) if resumed_at.is_some() && foreign(&e) => {
+                eprintln!("warning: {e}; starting {} afresh", slot.owner);
+                slot.discard();
+            }
+            other => return other,
+        }
+    }
+}

@@ -1,0 +1,404 @@
+//! Checkpoints: a computation resumed from a checkpoint finishes bit for bit as an uninterrupted one,
+//! with one thread or two, and whatever thread count saved it.
+
+use agglo::engine::{State, World};
+use agglo::scene::impact::{ImpactCheckpoint, ImpactParams, ImpactRun, Sample, impact_resumable};
+use agglo::scene::{Checkpoints, NoCheckpoints, SinkError};
+use agglo::validate::scenes::wet_params;
+use agglo::validate::wet;
+
+/// Saves a checkpoint at each of the given steps, through the checkpoint file format.
+struct At {
+    steps: Vec<u64>,
+    dir: tempfile::TempDir,
+    saved: Vec<ImpactCheckpoint>,
+}
+
+impl Checkpoints<ImpactCheckpoint> for At {
+    fn due(&mut self, steps: u64) -> bool {
+        self.steps.contains(&steps)
+    }
+    fn save(&mut self, state: &ImpactCheckpoint) -> Result<(), SinkError> {
+        let path = self.dir.path().join("c.ckpt");
+        agglo::io::checkpoint::write(&path, "test", state)?;
+        let back = agglo::io::checkpoint::read(&path, "test")?.expect("just written");
+        self.saved.push(back);
+        Ok(())
+    }
+}
+
+fn in_pool<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
+struct Scene {
+    agglomerate: State,
+    world: agglo::engine::WorldParams,
+    params: ImpactParams,
+    mean_d_m: f64,
+}
+
+fn scene() -> Scene {
+    let world = wet_params(37.12, 1.0);
+    let w: World = wet::wet_ball(150, 0.003, &world);
+    let ids: Vec<u64> = (0..w.particles.len() as u64).collect();
+    let mean_d_m = 2.0 * w.particles.radius_m.iter().sum::<f64>() / w.particles.len() as f64;
+    Scene {
+        agglomerate: w.export_state(&ids),
+        world,
+        params: ImpactParams {
+            v0_m_s: 2.0,
+            duration_d_p: 0.3,
+            sample_every_steps: 50,
+            frame_every_steps: 400,
+            ..ImpactParams::default()
+        },
+        mean_d_m,
+    }
+}
+
+/// The run's result and the steps of the frames it handed out.
+fn run(
+    s: &Scene,
+    resume: Option<ImpactCheckpoint>,
+    checkpoints: &mut dyn Checkpoints<ImpactCheckpoint>,
+) -> (ImpactRun, Vec<u64>) {
+    let mut frame_steps = Vec::new();
+    let mut frames = |w: &World, _: &Sample| -> Result<(), SinkError> {
+        frame_steps.push(w.steps());
+        Ok(())
+    };
+    let r = impact_resumable(
+        &s.agglomerate,
+        &s.world,
+        &s.params,
+        s.mean_d_m,
+        &mut frames,
+        resume,
+        checkpoints,
+        &mut |_| {},
+    )
+    .unwrap();
+    (r, frame_steps)
+}
+
+fn sample_bits(samples: &[Sample]) -> Vec<u64> {
+    samples
+        .iter()
+        .flat_map(|s| {
+            [
+                s.t_s,
+                s.d_p,
+                s.sigma_xx_pa,
+                s.sigma_yy_pa,
+                s.sigma_zz_pa,
+                s.sigma_t_pa,
+                s.v_a_m3,
+                s.kinetic_energy_j,
+                s.plane_force_n,
+                s.com_z_m,
+                s.com_vz_m_s,
+            ]
+            .map(f64::to_bits)
+            .into_iter()
+            .chain([
+                s.n_bridges as u64,
+                s.n_tensile_bridges as u64,
+                s.n_contacts as u64,
+            ])
+        })
+        .collect()
+}
+
+#[test]
+fn an_impact_resumed_from_any_checkpoint_finishes_bit_for_bit_as_an_uninterrupted_one() {
+    let s = scene();
+    let (whole, whole_frames) = in_pool(2, || run(&s, None, &mut NoCheckpoints));
+    assert!(
+        whole.steps > 3000,
+        "{} steps: too short a test",
+        whole.steps
+    );
+    assert!(whole_frames.len() >= 3);
+    // Checkpoints before the contact, around it and well into the impact, saved with one thread.
+    let mut marks = vec![
+        whole_frames[0] / 2,
+        whole_frames[0] - 7,
+        whole_frames[1] + 13,
+        whole.steps - 100,
+    ];
+    marks.sort_unstable();
+    marks.dedup();
+    let mut at = At {
+        steps: marks.clone(),
+        dir: tempfile::tempdir().unwrap(),
+        saved: Vec::new(),
+    };
+    let (saving, _) = in_pool(1, || run(&s, None, &mut at));
+    assert_eq!(at.saved.len(), marks.len(), "one checkpoint per mark");
+    assert!(
+        sample_bits(&saving.samples) == sample_bits(&whole.samples),
+        "saving checkpoints changed the run"
+    );
+
+    let expected_state = serde_json::to_string(&whole.final_state).unwrap();
+    for (mark, cp) in marks.iter().zip(at.saved) {
+        assert_eq!(cp.steps(), *mark);
+        for threads in [1, 2] {
+            let cp = cp.clone();
+            let (resumed, frames) = in_pool(threads, || run(&s, Some(cp), &mut NoCheckpoints));
+            let (a, b) = (sample_bits(&resumed.samples), sample_bits(&whole.samples));
+            assert!(
+                a == b,
+                "time series after resuming at step {mark} with {threads} thread(s): first \
+                 difference at value {:?}",
+                a.iter().zip(&b).position(|(x, y)| x != y)
+            );
+            assert_eq!(resumed.steps, whole.steps);
+            assert_eq!(
+                resumed.sigma_t_peak_pa.to_bits(),
+                whole.sigma_t_peak_pa.to_bits()
+            );
+            // The final state, every f64 of it (JSON keeps the shortest exact representation).
+            assert!(
+                serde_json::to_string(&resumed.final_state).unwrap() == expected_state,
+                "final state after resuming at step {mark} with {threads} thread(s)"
+            );
+            // Frames after the checkpoint only, the same steps as the whole run's.
+            let later: Vec<u64> = whole_frames
+                .iter()
+                .copied()
+                .filter(|&f| f >= *mark)
+                .collect();
+            assert_eq!(frames, later, "frames after resuming at step {mark}");
+        }
+    }
+}
+
+#[test]
+fn a_checkpoint_of_other_particles_is_refused() {
+    let s = scene();
+    let mut at = At {
+        steps: vec![200],
+        dir: tempfile::tempdir().unwrap(),
+        saved: Vec::new(),
+    };
+    let _ = run(&s, None, &mut at);
+    let cp = at.saved.pop().unwrap();
+    let mut other = scene();
+    other.agglomerate.particles.pop();
+    let mut frames = |_: &World, _: &Sample| -> Result<(), SinkError> { Ok(()) };
+    let e = impact_resumable(
+        &other.agglomerate,
+        &other.world,
+        &other.params,
+        other.mean_d_m,
+        &mut frames,
+        Some(cp),
+        &mut NoCheckpoints,
+        &mut |_| {},
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, agglo::scene::impact::ImpactError::ForeignCheckpoint(200)),
+        "{e}"
+    );
+}
+
+// ---- The command line: SIGKILL at random moments, resume, compare with an uninterrupted run. ----
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// One impact (v0 = 1 m/s) of tests/data/micro.toml, long enough to be killed in the middle.
+fn long_micro(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string("tests/data/micro.toml")
+        .unwrap()
+        .replace("duration_d_p = 0.1", "duration_d_p = 1.5")
+        .replace("[1.0, 2.0]", "[1.0]");
+    let p = dir.join("micro.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn agglo_run(pipeline: &Path, root: &Path, threads: usize) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_agglo"));
+    c.args([
+        "--threads",
+        &threads.to_string(),
+        "--checkpoint-steps",
+        "2000",
+        "run",
+    ])
+    .arg(pipeline)
+    .arg("--store")
+    .arg(root.join("store"))
+    .arg("--runs")
+    .arg(root.join("runs"));
+    c
+}
+
+fn finish(pipeline: &Path, root: &Path, threads: usize) -> String {
+    let out = agglo_run(pipeline, root, threads).output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{e}");
+    e
+}
+
+/// The impact's checkpoint file, once there is one.
+fn impact_checkpoint(root: &Path) -> Option<PathBuf> {
+    std::fs::read_dir(root.join("store/checkpoints"))
+        .ok()?
+        .flatten()
+        .find(|e| e.file_name().to_string_lossy().starts_with("impact-"))
+        .map(|e| e.path().join("state.ckpt"))
+        .filter(|p| p.exists())
+}
+
+/// Starts a run and SIGKILLs it `delay` after the impact wrote a checkpoint newer than `after`;
+/// returns the checkpoint's modification time then, or None if the run ended first.
+fn kill_after_checkpoint(
+    pipeline: &Path,
+    root: &Path,
+    threads: usize,
+    after: Option<std::time::SystemTime>,
+    delay: Duration,
+) -> Option<std::time::SystemTime> {
+    let mut child = agglo_run(pipeline, root, threads)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    loop {
+        let fresh = impact_checkpoint(root)
+            .and_then(|p| std::fs::metadata(p).ok()?.modified().ok())
+            .filter(|t| after.is_none_or(|a| *t > a));
+        if let Some(t) = fresh {
+            std::thread::sleep(delay);
+            child.kill().unwrap(); // SIGKILL
+            let status = child.wait().unwrap();
+            return (!status.success()).then_some(t);
+        }
+        if child.try_wait().unwrap().is_some() || start.elapsed() > Duration::from_secs(300) {
+            let _ = child.kill();
+            return None;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// Every file the runs folder shows for the impact and the analysis, by name, with its bytes; the
+/// Rerun file is left out (its recording id and log_time timeline differ by design) and the manifests
+/// are compared without their timings.
+fn results(root: &Path) -> Vec<(String, Vec<u8>)> {
+    let run = root.join("runs/micro");
+    let mut out = Vec::new();
+    let impact = run.join("case-000/impact");
+    for dir in [impact.clone(), run.join("analysis")] {
+        let mut names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| !n.ends_with(".rrd") && n != "manifest.json" && n != "figures")
+            .collect();
+        names.sort();
+        for n in names {
+            let p = dir.join(&n);
+            if p.is_file() {
+                out.push((format!("{}/{n}", dir.display()), std::fs::read(&p).unwrap()));
+            }
+        }
+        let m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
+        let mut summary = m["summary"].clone();
+        if let Some(s) = summary.as_object_mut() {
+            s.remove("recording_rrd");
+        }
+        out.push((
+            format!("{}/manifest key and summary", dir.display()),
+            format!("{} {}", m["key"], summary).into_bytes(),
+        ));
+    }
+    out
+}
+
+fn assert_same(a: &[(String, Vec<u8>)], b: &[(String, Vec<u8>)]) {
+    assert_eq!(a.len(), b.len());
+    for ((na, ba), (nb, bb)) in a.iter().zip(b) {
+        let short = |n: &str| n.rsplit('/').take(2).collect::<Vec<_>>().join(" in ");
+        assert_eq!(short(na), short(nb));
+        assert!(ba == bb, "{} differs after the kills", short(na));
+    }
+}
+
+#[test]
+fn an_impact_killed_at_random_moments_resumes_and_ends_bit_for_bit_as_an_uninterrupted_run() {
+    let clean = tempfile::tempdir().unwrap();
+    let p = long_micro(clean.path());
+    finish(&p, clean.path(), 2);
+    let expected = results(clean.path());
+    assert!(expected.iter().any(|(n, _)| n.ends_with("impact.mcap")));
+    assert!(expected.iter().any(|(n, _)| n.ends_with("runs.parquet")));
+
+    // Kills a random 0–40 ms after each new checkpoint (seeded, so a failure can be replayed), with one
+    // thread; the resumed runs alternate between two and one.
+    let killed = tempfile::tempdir().unwrap();
+    let q = long_micro(killed.path());
+    let mut seed: u64 = 0x5eed_1234;
+    let mut last = None;
+    let mut kills = 0;
+    for round in 0..4 {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let delay = Duration::from_micros((seed >> 33) % 40_000);
+        match kill_after_checkpoint(&q, killed.path(), 1 + round % 2, last, delay) {
+            Some(t) => {
+                kills += 1;
+                last = Some(t);
+            }
+            None => break,
+        }
+    }
+    assert!(kills >= 3, "only {kills} kills landed in the impact");
+    let log = finish(&q, killed.path(), 2);
+    assert!(
+        log.contains("resuming from the checkpoint at step"),
+        "{log}"
+    );
+    assert_same(&results(killed.path()), &expected);
+    // Nothing is left behind: no checkpoint, no build folder.
+    let store = killed.path().join("store");
+    assert_eq!(
+        std::fs::read_dir(store.join("checkpoints"))
+            .unwrap()
+            .count(),
+        0
+    );
+    assert_eq!(std::fs::read_dir(store.join("tmp")).unwrap().count(), 0);
+
+    // A damaged checkpoint is set aside with a warning, and the impact starts afresh.
+    let damaged = tempfile::tempdir().unwrap();
+    let r = long_micro(damaged.path());
+    assert!(
+        kill_after_checkpoint(&r, damaged.path(), 2, None, Duration::from_millis(5)).is_some(),
+        "the kill did not land"
+    );
+    let ckpt = impact_checkpoint(damaged.path()).unwrap();
+    let mut bytes = std::fs::read(&ckpt).unwrap();
+    let k = bytes.len() / 2;
+    bytes[k] ^= 0x40;
+    std::fs::write(&ckpt, &bytes).unwrap();
+    let log = finish(&r, damaged.path(), 2);
+    assert!(
+        log.contains("ignoring the checkpoint") && log.contains("do not match their hash"),
+        "{log}"
+    );
+    assert_same(&results(damaged.path()), &expected);
+}
