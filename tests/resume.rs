@@ -402,3 +402,134 @@ fn an_impact_killed_at_random_moments_resumes_and_ends_bit_for_bit_as_an_uninter
     );
     assert_same(&results(damaged.path()), &expected);
 }
+
+// ---- Pack and extract: resumed at their checks, bit for bit. ----
+
+/// Saves at the given calls of `due` (the loops ask once per check), through the file format.
+struct AtCalls<S> {
+    calls: Vec<usize>,
+    seen: usize,
+    dir: tempfile::TempDir,
+    saved: Vec<S>,
+}
+
+impl<S> AtCalls<S> {
+    fn new(calls: Vec<usize>) -> Self {
+        AtCalls {
+            calls,
+            seen: 0,
+            dir: tempfile::tempdir().unwrap(),
+            saved: Vec::new(),
+        }
+    }
+}
+
+impl<S: serde::Serialize + serde::de::DeserializeOwned> Checkpoints<S> for AtCalls<S> {
+    fn due(&mut self, _steps: u64) -> bool {
+        self.seen += 1;
+        self.calls.contains(&(self.seen - 1))
+    }
+    fn save(&mut self, state: &S) -> Result<(), SinkError> {
+        let path = self.dir.path().join("c.ckpt");
+        agglo::io::checkpoint::write(&path, "test", state)?;
+        self.saved
+            .push(agglo::io::checkpoint::read(&path, "test")?.expect("just written"));
+        Ok(())
+    }
+}
+
+fn json_of(s: &State) -> String {
+    serde_json::to_string(s).unwrap()
+}
+
+#[test]
+fn a_packing_and_a_relaxation_resumed_at_their_checks_finish_bit_for_bit() {
+    use agglo::scene::extract::{ExtractParams, extract_resumable};
+    use agglo::scene::pack::{PackParams, pack_resumable};
+    use agglo::scene::wet::WetParams;
+
+    let pack = PackParams {
+        n_particles: 200,
+        pressure_tolerance: 0.1,
+        ..PackParams::default()
+    };
+    let whole = in_pool(2, || {
+        pack_resumable(&pack, None, &mut NoCheckpoints, &mut |_| {})
+    })
+    .unwrap();
+    let checks = whole.steps / pack.check_every_steps;
+    assert!(checks >= 6, "{checks} checks: too short a test");
+    let mut at = AtCalls::new(vec![1, checks as usize / 2, checks as usize - 2]);
+    let saving = in_pool(1, || pack_resumable(&pack, None, &mut at, &mut |_| {})).unwrap();
+    assert!(json_of(&saving.state) == json_of(&whole.state));
+    assert_eq!(at.saved.len(), 3);
+    for cp in at.saved {
+        for threads in [1, 2] {
+            let steps = cp.steps();
+            let r = in_pool(threads, || {
+                pack_resumable(&pack, Some(cp.clone()), &mut NoCheckpoints, &mut |_| {})
+            })
+            .unwrap();
+            assert!(
+                json_of(&r.state) == json_of(&whole.state) && r.steps == whole.steps,
+                "packing resumed at step {steps} with {threads} thread(s)"
+            );
+            assert_eq!(r.pressure_pa.to_bits(), whole.pressure_pa.to_bits());
+        }
+    }
+
+    // The relaxation of a 40-particle agglomerate cut from that packing, wetted.
+    let mean_d = whole.mean_diameter_m;
+    let bridge = WetParams::default()
+        .bridge_params(mean_d, pack.d_min_m)
+        .unwrap();
+    let world = agglo::engine::WorldParams {
+        contact: pack.contact,
+        density_kg_m3: pack.density_kg_m3,
+        ..agglo::engine::WorldParams::default()
+    };
+    let wetted = agglo::scene::wet::wet(&whole.state, &world, bridge).unwrap();
+    let world = agglo::engine::WorldParams {
+        bridges: Some(bridge),
+        ..world
+    };
+    let extract = ExtractParams {
+        n_particles: 40,
+        wall_margin_per_d_max: 0.0,
+        check_every_steps: 1000,
+        kinetic_tolerance: 1e-4,
+        max_steps: 200_000,
+        ..ExtractParams::default()
+    };
+    let (lo, hi) = (whole.box_lo_m[0], whole.box_hi_m[0]);
+    let run = |resume, checkpoints: &mut dyn Checkpoints<_>| {
+        extract_resumable(
+            &wetted.state,
+            lo,
+            hi,
+            &world,
+            &extract,
+            resume,
+            checkpoints,
+            &mut |_| {},
+        )
+        .unwrap()
+    };
+    let relaxed = in_pool(2, || run(None, &mut NoCheckpoints));
+    let checks = relaxed.steps / extract.check_every_steps;
+    assert!(checks >= 4, "{checks} checks: too short a test");
+    let mut at = AtCalls::new(vec![1, checks as usize - 2]);
+    let _ = in_pool(1, || run(None, &mut at));
+    assert_eq!(at.saved.len(), 2);
+    for cp in at.saved {
+        for threads in [1, 2] {
+            let r = in_pool(threads, || run(Some(cp.clone()), &mut NoCheckpoints));
+            assert!(
+                json_of(&r.state) == json_of(&relaxed.state)
+                    && r.sigma_t_pa.to_bits() == relaxed.sigma_t_pa.to_bits(),
+                "relaxation resumed at step {} with {threads} thread(s)",
+                cp.steps()
+            );
+        }
+    }
+}
