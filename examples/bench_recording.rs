@@ -5,7 +5,9 @@
 //! machine hits all of them) and the fastest of each counts. Prints the wall times, the overheads, the
 //! time spent inside each writer's `frame` call (the Rerun SDK encodes and writes on its own thread as
 //! well, which only the wall time sees), and the bytes per frame of each format. Runs on a 2-thread
-//! pool, like `agglo --threads 2`.
+//! pool, like `agglo --threads 2`. (The impact stage itself appends each frame to a log, so that a
+//! killed impact can resume, and writes both files from it once the impact is done; the writers' costs
+//! are the same, this benchmark calls them inline.)
 //!
 //! `cargo run --release --example bench_recording [N_PARTICLES] [--d-p D_P] [--only none|mcap|both]`
 //!

@@ -85,3 +85,18 @@ fn the_command_line_commits_nothing_after_a_divergence() {
     assert!(!dir.path().join("runs").exists());
     println!("{e}");
 }
+
+#[test]
+fn with_explicit_lubrication_the_likely_cause_is_the_viscous_term() {
+    let mut params = wet_params(37.12, 0.01);
+    if let Some(b) = params.bridges.as_mut() {
+        b.lubrication_scheme = agglo::physics::bridge::LubricationScheme::Explicit;
+    }
+    let mut w = wet::wet_ball(60, 0.003, &params);
+    w.particles.pos_m[2].x = f64::INFINITY;
+    let e = w.check_health(everywhere(), f64::INFINITY).unwrap_err();
+    assert!(
+        e.hint.contains("explicitly") && e.hint.contains("implicit scheme"),
+        "{e}"
+    );
+}

@@ -8,6 +8,8 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use common::succeeded;
+
 /// The version of the Python reader the test installs.
 const PY_MCAP: &str = "mcap==1.6.0";
 
@@ -18,16 +20,6 @@ const TOPICS: [(&str, &str); 5] = [
     ("/agglo/stress", "agglo.Sample"),
     ("/agglo/frame", "agglo.FrameV1"),
 ];
-
-/// The output of a command that must succeed (its standard error in the message if not).
-fn succeeded(out: std::process::Output) -> std::process::Output {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
 
 /// Runs tests/data/micro.toml into a scratch store and returns it with the first impact's folder.
 fn recorded_impact() -> (tempfile::TempDir, PathBuf) {

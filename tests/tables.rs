@@ -8,6 +8,8 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use common::succeeded;
+
 use polars::prelude::*;
 
 /// The readers the test installs, and what runs the notebook.
@@ -76,15 +78,6 @@ const FIT: [&str; 11] = [
     "n_runs",
     "alpha_on_scan_edge",
 ];
-
-fn succeeded(out: std::process::Output) -> std::process::Output {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
 
 /// Runs tests/data/micro_sweep.toml (six impacts) once for all tests of this file, into a fresh folder
 /// under the cargo target folder; returns the run's folder.

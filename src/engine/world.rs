@@ -910,7 +910,20 @@ impl World {
     fn likely_cause(&self) -> String {
         let limit = &self.stability;
         let ratio = self.dt_s / limit.limit_s;
-        if ratio > 0.3 {
+        let explicit_viscosity = self
+            .law
+            .bridge
+            .filter(|b| b.scheme == LubricationScheme::Explicit)
+            .map(|b| b.lubrication.viscosity_pa_s)
+            .filter(|&eta| eta > 0.0);
+        if let Some(eta) = explicit_viscosity {
+            format!(
+                "the lubrication is integrated explicitly (wet.lubrication_scheme = \"explicit\") with \
+                 η = {eta:e} Pa s, whose dashpot grows without bound as bridges thin: use the implicit \
+                 scheme (the default) or a smaller time_step_s than {:e} s",
+                self.dt_s
+            )
+        } else if ratio > 0.3 {
             format!(
                 "time_step_s = {:e} s is {:.0} % of the stability limit {:.3e} s of the {} mode, too large \
                  for a dense packing: lower time_step_s to {:.1e} s",

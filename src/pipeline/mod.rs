@@ -498,7 +498,10 @@ pub fn source(file: &PipelineFile, base: &Path) -> Result<Source, PipelineError>
     let path = base.join(rel);
     let bytes = std::fs::read(&path).map_err(|e| PipelineError::Csv {
         path: path.display().to_string(),
-        message: e.to_string(),
+        message: format!(
+            "{e}; agglomerate_csv = {:?} is read relative to the pipeline file's folder",
+            rel.display().to_string()
+        ),
     })?;
     crate::io::csv::parse_agglomerate(bytes.as_slice(), &path).map_err(|e| PipelineError::Csv {
         path: path.display().to_string(),

@@ -482,16 +482,8 @@ impl Store {
             if keep.contains(&(stage.to_owned(), key.to_owned())) {
                 continue;
             }
-            let path = self.root.join("locks").join(format!("{stage}-{key}.lock"));
-            let Ok(file) = File::create(&path) else {
-                continue;
-            };
-            if file.try_lock().is_ok() {
-                let p = entry.path();
-                report.bytes += dir_size(&p);
-                if !dry_run {
-                    fs::remove_dir_all(&p).map_err(io(&p))?;
-                }
+            if let Some(bytes) = self.remove_unless_locked(stage, key, &entry.path(), dry_run)? {
+                report.bytes += bytes;
                 report.removed_checkpoints += 1;
             }
         }
@@ -503,20 +495,35 @@ impl Store {
             let (Some(stage), Some(key)) = (parts.next(), parts.next()) else {
                 continue;
             };
-            let path = self.root.join("locks").join(format!("{stage}-{key}.lock"));
-            let Ok(file) = File::create(&path) else {
-                continue;
-            };
-            if file.try_lock().is_ok() {
-                let p = entry.path();
-                report.bytes += dir_size(&p);
-                if !dry_run {
-                    fs::remove_dir_all(&p).map_err(io(&p))?;
-                }
+            if let Some(bytes) = self.remove_unless_locked(stage, key, &entry.path(), dry_run)? {
+                report.bytes += bytes;
                 report.removed_tmp += 1;
             }
         }
         Ok(report)
+    }
+
+    /// Removes the folder `path` of `stage`/`key` (a build or checkpoint folder) unless the key is locked
+    /// (being built elsewhere); returns its size if it was (or, with `dry_run`, would be) removed.
+    fn remove_unless_locked(
+        &self,
+        stage: &str,
+        key: &str,
+        path: &Path,
+        dry_run: bool,
+    ) -> Result<Option<u64>, StoreError> {
+        let lock = self.root.join("locks").join(format!("{stage}-{key}.lock"));
+        let Ok(file) = File::create(&lock) else {
+            return Ok(None);
+        };
+        if file.try_lock().is_err() {
+            return Ok(None);
+        }
+        let bytes = dir_size(path);
+        if !dry_run {
+            fs::remove_dir_all(path).map_err(io(path))?;
+        }
+        Ok(Some(bytes))
     }
 }
 

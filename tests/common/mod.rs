@@ -1,4 +1,4 @@
-//! Helpers shared by the integration tests that read outputs with real Python clients.
+//! Helpers shared by the integration tests: Python clients in virtual environments, command outputs.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -43,4 +43,14 @@ pub fn python_with(name: &str, packages: &[&str], then: &[&str]) -> PathBuf {
         std::fs::write(&ready, &pins).unwrap();
     }
     python
+}
+
+/// The output of a command that must succeed (its standard error in the message if not).
+pub fn succeeded(out: std::process::Output) -> std::process::Output {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
 }
