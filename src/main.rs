@@ -130,7 +130,7 @@ enum Command {
         #[arg(long, value_name = "DIR", default_value = "data/store")]
         store: PathBuf,
     },
-    /// Remove the artefacts that none of the given pipelines uses, and abandoned build folders.
+    /// Remove the artefacts that none of the given pipelines uses, abandoned build folders and their checkpoints.
     ///
     /// With no pipeline, only abandoned build folders (of killed runs) are removed.
     Gc {
