@@ -78,7 +78,11 @@ pub fn pack(
                     PackError::Engine(crate::engine::EngineError::BadState { .. })
                 )
             },
-            |saved, checkpoints, progress| pack_resumable(params, saved, checkpoints, progress),
+            |slot, saved, progress| {
+                let at = saved.as_ref().map(|s| s.state.steps());
+                let mut checkpoints = slot.writer(at, Box::new(|| Ok(0)));
+                pack_resumable(params, saved.map(|s| s.state), &mut checkpoints, progress)
+            },
         )?;
         write_state(&dir.join(STATE), &r.state)?;
         let world = WorldParams {
@@ -161,8 +165,20 @@ pub fn extract(
                     ExtractError::Engine(crate::engine::EngineError::BadState { .. })
                 )
             },
-            |saved, checkpoints, progress| {
-                extract_resumable(&state, lo, hi, &world, params, saved, checkpoints, progress)
+            |slot, saved, progress| {
+                let at = saved.as_ref().map(|s| s.state.steps());
+                let mut checkpoints = slot.writer(at, Box::new(|| Ok(0)));
+                let saved = saved.map(|s| s.state);
+                extract_resumable(
+                    &state,
+                    lo,
+                    hi,
+                    &world,
+                    params,
+                    saved,
+                    &mut checkpoints,
+                    progress,
+                )
             },
         )?;
         write_state(&dir.join(STATE), &e.state)?;
@@ -195,59 +211,57 @@ pub fn impact(
         let state = read_state(&agglomerate.file(STATE))?;
         // Frames go to a log in the checkpoint slot as they are made (a resumed run cuts it back to its
         // checkpoint); the recordings are written from the whole log once the impact is done.
-        let slot = resume::Slot::of(store, key);
         let recording =
             cfg!(any(feature = "mcap", feature = "rerun")) && params.frame_every_steps > 0;
-        let mut saved = slot.load::<scene::impact::ImpactCheckpoint>();
-        let r = loop {
-            let resumed_at = saved.as_ref().map(|s| s.state.steps());
-            let log_bytes = saved.as_ref().map_or(0, |s| s.log_bytes);
-            std::fs::create_dir_all(&slot.dir)?;
-            let log = std::cell::RefCell::new(crate::io::checkpoint::LogWriter::open(
-                &slot.dir.join(resume::FRAME_LOG),
-                if recording { log_bytes } else { 0 },
-            )?);
-            let mut frames = |w: &crate::engine::World,
-                              s: &scene::impact::Sample|
-             -> Result<(), scene::impact::SinkError> {
-                if recording {
-                    log.borrow_mut()
-                        .append(&crate::record::Frame::of(w, w.steps(), s))?;
-                }
-                Ok(())
-            };
-            let mut checkpoints = slot.writer(resumed_at, Box::new(|| log.borrow_mut().sync()));
-            if let Some(at) = resumed_at {
-                eprintln!(
-                    "{}: resuming from the checkpoint at step {at}",
-                    slot.owner()
-                );
-            }
-            match scene::impact::impact_resumable(
-                &state,
-                &world,
-                params,
-                mean_d,
-                &mut frames,
-                saved.take().map(|s| s.state),
-                &mut checkpoints,
-                progress,
-            ) {
-                Err(
-                    e @ (scene::impact::ImpactError::ForeignCheckpoint(_)
-                    | scene::impact::ImpactError::Engine(crate::engine::EngineError::BadState {
-                        ..
-                    })),
-                ) if resumed_at.is_some() => {
-                    eprintln!("warning: {e}; starting the impact afresh");
-                    slot.discard();
-                }
-                other => {
-                    log.borrow_mut().sync()?;
-                    break other?;
-                }
-            }
-        };
+        let slot = resume::Slot::of(store, key);
+        use scene::impact::{ImpactCheckpoint, ImpactError, impact_resumable};
+        let r = resume::run_in_slot(
+            store,
+            key,
+            progress,
+            ImpactCheckpoint::steps,
+            |e: &anyhow::Error| {
+                matches!(
+                    e.downcast_ref::<ImpactError>(),
+                    Some(
+                        ImpactError::ForeignCheckpoint(_)
+                            | ImpactError::Engine(crate::engine::EngineError::BadState { .. })
+                    )
+                )
+            },
+            |slot, saved, progress| -> anyhow::Result<_> {
+                let at = saved.as_ref().map(|s| s.state.steps());
+                let log_bytes = saved.as_ref().map_or(0, |s| s.log_bytes);
+                std::fs::create_dir_all(&slot.dir)?;
+                let log = std::cell::RefCell::new(crate::io::checkpoint::LogWriter::open(
+                    &slot.dir.join(resume::FRAME_LOG),
+                    if recording { log_bytes } else { 0 },
+                )?);
+                let mut frames = |w: &crate::engine::World,
+                                  s: &scene::impact::Sample|
+                 -> Result<(), scene::impact::SinkError> {
+                    if recording {
+                        log.borrow_mut()
+                            .append(&crate::record::Frame::of(w, w.steps(), s))?;
+                    }
+                    Ok(())
+                };
+                let mut checkpoints = slot.writer(at, Box::new(|| log.borrow_mut().sync()));
+                let r = impact_resumable(
+                    &state,
+                    &world,
+                    params,
+                    mean_d,
+                    &mut frames,
+                    saved.map(|s| s.state),
+                    &mut checkpoints,
+                    progress,
+                )?;
+                drop(checkpoints);
+                log.borrow_mut().sync()?;
+                Ok(r)
+            },
+        )?;
         let (recording_mcap, recording_rrd) = if recording {
             write_recordings(&slot.dir.join(resume::FRAME_LOG), dir, params)?
         } else {

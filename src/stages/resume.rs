@@ -164,29 +164,33 @@ impl<S: Serialize> Checkpoints<S> for FileCheckpoints<'_> {
 
 /// Runs a resumable computation in the checkpoint slot of `key`: from its saved checkpoint if there is
 /// a usable one, and afresh if that checkpoint does not fit (`foreign` says which errors mean so).
-/// Stages without a frame log.
+/// `run` gets the slot, the saved checkpoint (if any) and the progress callback, and makes its own
+/// checkpoint writer with [`Slot::writer`] (the impact hands it its frame log).
 pub fn run_in_slot<S, R, E>(
     store: &Store,
     key: &KeyInputs,
     progress: crate::scene::Progress,
     steps_of: impl Fn(&S) -> u64,
     foreign: impl Fn(&E) -> bool,
-    mut run: impl FnMut(Option<S>, &mut FileCheckpoints, crate::scene::Progress) -> Result<R, E>,
+    mut run: impl FnMut(&Slot, Option<Saved<S>>, crate::scene::Progress) -> Result<R, E>,
 ) -> Result<R, E>
 where
     S: DeserializeOwned,
     E: std::fmt::Display,
 {
     let slot = Slot::of(store, key);
-    let mut saved = slot.load::<S>().map(|s| s.state);
+    let mut saved = slot.load::<S>();
     loop {
-        let resumed_at = saved.as_ref().map(&steps_of);
-        if let Some(at) = resumed_at {
-            eprintln!("{}: resuming from the checkpoint at step {at}", slot.owner);
+        let resumed = saved.is_some();
+        if let Some(s) = &saved {
+            eprintln!(
+                "{}: resuming from the checkpoint at step {}",
+                slot.owner,
+                steps_of(&s.state)
+            );
         }
-        let mut checkpoints = slot.writer(resumed_at, Box::new(|| Ok(0)));
-        match run(saved.take(), &mut checkpoints, progress) {
-            Err(e) if resumed_at.is_some() && foreign(&e) => {
+        match run(&slot, saved.take(), progress) {
+            Err(e) if resumed && foreign(&e) => {
                 eprintln!("warning: {e}; starting {} afresh", slot.owner);
                 slot.discard();
             }
