@@ -1,6 +1,7 @@
 //! The `agglo` command line. Errors are handled here, once: each command returns `anyhow::Result`, and
 //! `main` prints the error chain and exits with 2 for bad input, 1 for a failed check, 0 otherwise.
 
+mod executor;
 mod ui;
 
 use std::io::Write;
@@ -77,8 +78,25 @@ enum Command {
         /// Where the per-pipeline result folders go.
         #[arg(long, value_name = "DIR", default_value = "data/runs")]
         runs: PathBuf,
+        /// Where the stages run: here, one after another, or as Slurm job arrays over the store
+        /// (which the nodes must share); see the README's "On a cluster".
+        #[arg(long, value_enum, default_value_t = executor::Executor::Local)]
+        executor: executor::Executor,
+        #[command(flatten)]
+        slurm: executor::SlurmArgs,
     },
-    /// For each case of a pipeline and each stage: in the store (fresh) or not (stale), and why.
+    /// One task of a Slurm submission (what the batch scripts of `agglo run --executor slurm` run).
+    #[command(hide = true)]
+    Task {
+        /// The submission folder (store/slurm/<name>-<time>-<pid>).
+        submission: PathBuf,
+        /// The stage.
+        stage: String,
+        /// The task's index in the stage's array.
+        index: usize,
+    },
+    /// For each case of a pipeline and each stage: in the store (fresh) or not (stale), and why; and
+    /// the tasks of its last Slurm submission (queued, running, done, failed).
     ///
     /// "Why" compares with what the last run of the pipeline made for that case (data/runs/<name>/),
     /// else with the closest artefact of the stage in the store.
@@ -182,7 +200,12 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(n) = cli.threads {
+    // Inside a Slurm job: the cores Slurm gave it, not the node's.
+    let slurm_cpus = std::env::var("SLURM_CPUS_PER_TASK")
+        .ok()
+        .and_then(|n| n.parse::<usize>().ok())
+        .filter(|&n| n > 0);
+    if let Some(n) = cli.threads.or(slurm_cpus) {
         if n == 0 {
             return Err(UsageError("--threads 0: give at least 1 thread".into()).into());
         }
@@ -219,7 +242,33 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             store,
             dry_run,
         } => gc(&pipelines, &store, dry_run),
-        Command::Run { args, runs } => execute(&args, None, Some(&runs)),
+        Command::Run {
+            args,
+            runs,
+            executor,
+            slurm,
+        } => match executor {
+            executor::Executor::Local => {
+                slurm.check_local()?;
+                execute(&args, None, Some(&runs))
+            }
+            executor::Executor::Slurm => {
+                // The tasks keep this run's checkpoint policy.
+                let mut policy = vec![
+                    "--checkpoint-minutes".to_owned(),
+                    cli.checkpoint_minutes.to_string(),
+                ];
+                if let Some(n) = cli.checkpoint_steps {
+                    policy.extend(["--checkpoint-steps".to_owned(), n.to_string()]);
+                }
+                executor::submit(&args, &runs, &slurm, &policy)
+            }
+        },
+        Command::Task {
+            submission,
+            stage,
+            index,
+        } => executor::task(&submission, &stage, index),
         Command::Pack { args } => execute(&args, Some("pack"), None),
         Command::Wet { args } => execute(&args, Some("wet"), None),
         Command::Extract { args } => execute(&args, Some("extract"), None),
@@ -455,6 +504,7 @@ fn status(args: &PipelineArgs, runs: &Path) -> anyhow::Result<ExitCode> {
         &plan.analyze.key()[..12]
     )?;
     writeln!(out, "{} stage(s) to compute", stale.len())?;
+    executor::status(&mut out, &store, &args.pipeline)?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -567,11 +617,28 @@ fn execute(
     let root = store_root(args.store.clone(), file);
     let store = Store::open(&root)?;
     let cases = selected(plan, &args.cases)?;
-    // Before any work: every artefact of the plan already in the store is rechecked, so a damaged one
-    // stops the run here, naming its file, rather than after hours of other stages. What is checked
-    // (or built) here is kept: a cuboid shared by every case is hashed once, not once per case.
+    // Before any work: every artefact the command reads or builds that is already in the store is
+    // rechecked, so a damaged one stops the run here, naming its file, rather than after hours of other
+    // stages. What is checked (or built) here is kept: a cuboid shared by every case is hashed once, not
+    // once per case. Only those: a task of one stage of one case (Slurm) does not rehash the whole
+    // study's artefacts.
+    let whole = args.cases.is_empty();
+    let mut needed = std::collections::BTreeSet::new();
+    for case in &cases {
+        for (i, k) in case.stages.iter().enumerate() {
+            let next = case.stages.get(i + 1).map(|n| n.stage.as_str());
+            if only.is_none_or(|s| s == k.stage || next == Some(s)) {
+                needed.insert((k.stage.clone(), k.key()));
+            }
+        }
+    }
+    if whole && only.is_none_or(|s| s == "analyze") {
+        for case in &plan.cases {
+            needed.extend(case.key("impact").map(|k| ("impact".to_owned(), k)));
+        }
+    }
     let mut known: std::collections::BTreeMap<(String, String), Artefact> = Default::default();
-    for (stage, key) in plan.keys() {
+    for (stage, key) in needed {
         if let Some(a) = store.load(&stage, &key)? {
             known.insert((stage, key), a);
         }
@@ -633,7 +700,6 @@ fn execute(
             impacts[case.index] = prev.filter(|a| a.manifest.key_inputs.stage == "impact");
         }
     }
-    let whole = args.cases.is_empty();
     if whole && only.is_none_or(|s| s == "analyze") {
         // The impacts not run now (analyze alone) come from the store.
         for (slot, case) in impacts.iter_mut().zip(&plan.cases) {

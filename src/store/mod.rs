@@ -5,7 +5,8 @@
 //! ```text
 //! objects/<stage>/<key>/manifest.json   what went into the key, the outputs' sizes and hashes, timings
 //! objects/<stage>/<key>/<outputs>       the stage's files
-//! tmp/<stage>-<key>-<pid>-<ns>/         a build in progress (never valid)
+//! tmp/<stage>-<key>-<host>-<pid>-<ns>/  a build in progress (never valid; the host keeps the names of
+//!                                       builds on different nodes of a cluster apart)
 //! locks/<stage>-<key>.lock              one lock file per key (advisory, `File::lock`)
 //! checkpoints/<stage>-<key>/            a long build's last checkpoint (and an impact's frame log),
 //!                                       kept across crashes until the key is committed
@@ -20,6 +21,11 @@
 //!   build of the same key or `gc` removes.
 //! - A key is built by one process at a time: the builder holds the key's lock, and re-checks the store
 //!   after taking it, so two runs on one store compute each key once.
+//! - The same holds across the nodes of a cluster sharing the store (`agglo run --executor slurm`): the
+//!   lock is `flock(2)`, which Linux's NFS client turns into NFS locks seen by every client (NFSv3 with
+//!   lockd, NFSv4), GPFS and CephFS keep coherent, Lustre only when mounted with `flock` (not `localflock`)
+//!   and BeeGFS with `tuneUseGlobalFileLocks`; a rename within one file system is atomic on all of them,
+//!   and build folders carry the host name, so two nodes' builds never share a folder.
 //! - Loading an artefact checks every file against the manifest's hashes: a truncated or tampered file is
 //!   an error that names it, never silently used.
 
@@ -305,10 +311,11 @@ impl Store {
         let nanos = SystemTime::now()
             .duration_since(UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos());
-        let tmp = self
-            .root
-            .join("tmp")
-            .join(format!("{stage}-{key}-{}-{nanos}", std::process::id()));
+        let tmp = self.root.join("tmp").join(format!(
+            "{stage}-{key}-{}-{}-{nanos}",
+            crate::cluster::host_name(),
+            std::process::id()
+        ));
         fs::create_dir_all(&tmp).map_err(io(&tmp))?;
         let start = Instant::now();
         let summary = match build(&tmp) {
@@ -490,7 +497,7 @@ impl Store {
         let tmp = self.root.join("tmp");
         for entry in fs::read_dir(&tmp).map_err(io(&tmp))?.flatten() {
             let name = entry.file_name().to_string_lossy().into_owned();
-            // <stage>-<key>-<pid>-<ns>: skip builds whose key is locked (in progress elsewhere).
+            // <stage>-<key>-<host>-<pid>-<ns>: skip builds whose key is locked (in progress elsewhere).
             let mut parts = name.splitn(3, '-');
             let (Some(stage), Some(key)) = (parts.next(), parts.next()) else {
                 continue;
