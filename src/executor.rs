@@ -31,11 +31,11 @@ pub struct SlurmArgs {
     /// Partition of every task (sbatch --partition).
     #[arg(long, value_name = "P")]
     partition: Option<String>,
-    /// Cores of each task, which it uses as worker threads (sbatch --cpus-per-task).
+    /// Cores of each task, which it uses as worker threads (sbatch --cpus-per-task; default 2).
     #[arg(long, value_name = "N")]
     cpus_per_task: Option<usize>,
-    /// Time limit of each task, in Slurm's formats (`90`, `12:00:00`, `2-00`). A task stopped by the
-    /// limit resumes from its last checkpoint when submitted again.
+    /// Time limit of each task, in Slurm's formats (`90`, `12:00:00`, `2-00`). A task that reaches it
+    /// writes a checkpoint on Slurm's SIGTERM and stops; submitted again, it resumes from there.
     #[arg(long, value_name = "T")]
     time: Option<String>,
     /// Memory of each task (sbatch --mem, e.g. `4G`).

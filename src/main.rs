@@ -21,11 +21,13 @@ use ui::Ui;
 #[derive(Parser, Debug)]
 #[command(name = "agglo", version, about, long_about = None)]
 struct Cli {
-    /// Worker threads (default: all cores). Results are bit-identical for any value.
+    /// Worker threads (default: all cores; in a Slurm job, SLURM_CPUS_PER_TASK). Results are
+    /// bit-identical for any value.
     #[arg(long, global = true, value_name = "N")]
     threads: Option<usize>,
     /// Minutes of wall time between the checkpoints of long stages (pack, extract, impact); a killed
     /// run resumes from the last one, with results bit-identical to an uninterrupted run. 0: none.
+    /// SIGTERM or Ctrl-C also writes one, then stops.
     #[arg(long, global = true, value_name = "M", default_value_t = 10.0)]
     checkpoint_minutes: f64,
     /// Also checkpoint every N steps of a long stage (for tests and for very slow steps).
@@ -225,6 +227,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         )
         .into());
     }
+    stop_on_signals();
     agglo::stages::set_checkpoint_policy(agglo::stages::CheckpointPolicy {
         every_steps: cli.checkpoint_steps,
         every: (cli.checkpoint_minutes > 0.0)
@@ -276,6 +279,46 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Impact { args } => execute(&args, Some("impact"), None),
         Command::Analyze { args, runs } => execute(&args, Some("analyze"), Some(&runs)),
     })
+}
+
+/// SIGTERM (a Slurm time limit or `scancel`, `kill`) and SIGINT (Ctrl-C): a running pack, extract or
+/// impact writes a checkpoint at its next step and stops, so a rerun resumes there; with no such loop
+/// running, or after a second signal, or when the checkpoint takes longer than `GRACE`, the process
+/// stops at once (a build folder left behind is never valid, and the next build removes it).
+fn stop_on_signals() {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    const GRACE: std::time::Duration = std::time::Duration::from_secs(20);
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGTERM, SIGINT]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        let mut received = signals.forever();
+        let Some(first) = received.next() else {
+            return;
+        };
+        let name = if first == SIGTERM {
+            "SIGTERM"
+        } else {
+            "SIGINT"
+        };
+        if !agglo::stages::request_stop() {
+            std::process::exit(128 + first);
+        }
+        eprintln!(
+            "agglo: {name}: writing a checkpoint and stopping (send it again to stop at once)"
+        );
+        std::thread::spawn(move || {
+            std::thread::sleep(GRACE);
+            eprintln!(
+                "agglo: the checkpoint took over {} s; stopping",
+                GRACE.as_secs()
+            );
+            std::process::exit(128 + first);
+        });
+        if let Some(second) = received.next() {
+            std::process::exit(128 + second);
+        }
+    });
 }
 
 fn validate(json: bool, only: &[String], list: bool) -> anyhow::Result<ExitCode> {

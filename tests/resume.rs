@@ -7,6 +7,9 @@ use agglo::scene::{Checkpoints, NoCheckpoints, SinkError};
 use agglo::validate::scenes::wet_params;
 use agglo::validate::wet;
 
+mod common;
+use common::succeeded;
+
 /// Saves a checkpoint at each of the given steps, through the checkpoint file format.
 struct At {
     steps: Vec<u64>,
@@ -532,4 +535,71 @@ fn a_packing_and_a_relaxation_resumed_at_their_checks_finish_bit_for_bit() {
             );
         }
     }
+}
+
+#[test]
+fn sigterm_writes_a_checkpoint_and_stops_and_the_rerun_resumes_from_it_bit_for_bit() {
+    let clean = tempfile::tempdir().unwrap();
+    let p = long_micro(clean.path());
+    finish(&p, clean.path(), 2);
+    let expected = results(clean.path());
+
+    // No checkpoint by steps or time (the default 10 minutes are not reached): the only one is the
+    // one SIGTERM asks for, as a Slurm time limit or `scancel` sends it.
+    let stopped = tempfile::tempdir().unwrap();
+    let q = long_micro(stopped.path());
+    let child = Command::new(env!("CARGO_BIN_EXE_agglo"))
+        .args(["--threads", "2", "run"])
+        .arg(&q)
+        .arg("--store")
+        .arg(stopped.path().join("store"))
+        .arg("--runs")
+        .arg(stopped.path().join("runs"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    let impact_running = || {
+        std::fs::read_dir(stopped.path().join("store/checkpoints"))
+            .ok()
+            .is_some_and(|mut d| {
+                d.any(|e| e.is_ok_and(|e| e.file_name().to_string_lossy().starts_with("impact-")))
+            })
+    };
+    while !impact_running() {
+        assert!(
+            started.elapsed() < Duration::from_secs(300),
+            "the impact never started"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    let signalled = Instant::now();
+    succeeded(
+        Command::new("kill")
+            .args(["-TERM", &child.id().to_string()])
+            .output()
+            .unwrap(),
+    );
+    let out = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{e}");
+    assert!(
+        signalled.elapsed() < Duration::from_secs(10),
+        "took {:?} to stop",
+        signalled.elapsed()
+    );
+    assert!(
+        e.contains("SIGTERM: writing a checkpoint and stopping")
+            && e.contains("stopped on request"),
+        "{e}"
+    );
+    assert!(impact_checkpoint(stopped.path()).is_some());
+    let log = finish(&q, stopped.path(), 2);
+    assert!(
+        log.contains("resuming from the checkpoint at step"),
+        "{log}"
+    );
+    assert_same(&results(stopped.path()), &expected);
 }

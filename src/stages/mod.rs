@@ -12,7 +12,7 @@ use crate::scene::{self, Progress};
 use crate::store::{Artefact, KeyInputs, Store};
 
 pub mod resume;
-pub use resume::{CheckpointPolicy, set_checkpoint_policy};
+pub use resume::{CheckpointPolicy, request_stop, set_checkpoint_policy};
 
 /// File name of the particle state in pack, wet and extract artefacts.
 pub const STATE: &str = "state.json";

@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
@@ -37,6 +38,23 @@ static POLICY: OnceLock<CheckpointPolicy> = OnceLock::new();
 /// Sets the checkpoint policy of this process (once, before any stage runs; later calls are ignored).
 pub fn set_checkpoint_policy(policy: CheckpointPolicy) {
     let _ = POLICY.set(policy);
+}
+
+/// Set when the process was asked to stop (SIGTERM: a Slurm time limit, `scancel`; SIGINT: Ctrl-C).
+static STOP: AtomicBool = AtomicBool::new(false);
+/// How many checkpointing loops are running now.
+static ACTIVE: AtomicUsize = AtomicUsize::new(0);
+
+/// Asks the running long stage to write a checkpoint at its next step and stop with an error (the CLI
+/// calls it on SIGTERM and SIGINT). Returns false when no checkpointing loop is running, so the caller
+/// should stop the process at once (nothing would be saved by waiting).
+pub fn request_stop() -> bool {
+    STOP.store(true, Ordering::SeqCst);
+    ACTIVE.load(Ordering::SeqCst) > 0
+}
+
+fn stop_requested() -> bool {
+    STOP.load(Ordering::Relaxed)
 }
 
 fn policy() -> CheckpointPolicy {
@@ -112,6 +130,7 @@ impl Slot {
         resumed_at: Option<u64>,
         sync_log: Box<dyn FnMut() -> std::io::Result<u64> + 'a>,
     ) -> FileCheckpoints<'a> {
+        ACTIVE.fetch_add(1, Ordering::SeqCst);
         FileCheckpoints {
             slot: self,
             policy: policy(),
@@ -134,8 +153,17 @@ pub struct FileCheckpoints<'a> {
     pub written: u64,
 }
 
+impl Drop for FileCheckpoints<'_> {
+    fn drop(&mut self) {
+        ACTIVE.fetch_sub(1, Ordering::SeqCst);
+    }
+}
+
 impl<S: Serialize> Checkpoints<S> for FileCheckpoints<'_> {
     fn due(&mut self, steps: u64) -> bool {
+        if stop_requested() {
+            return true;
+        }
         if self.last_step == Some(steps) {
             return false;
         }
@@ -158,6 +186,14 @@ impl<S: Serialize> Checkpoints<S> for FileCheckpoints<'_> {
             .map_err(|e| -> SinkError { e.into() })?;
         self.last_time = Instant::now();
         self.written += 1;
+        if stop_requested() {
+            return Err(format!(
+                "stopped on request (SIGTERM or SIGINT) after writing the checkpoint {}; run again \
+                 to resume from it",
+                steps_path.display()
+            )
+            .into());
+        }
         Ok(())
     }
 }
