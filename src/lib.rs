@@ -13,6 +13,7 @@
 //! See `ARCHITECTURE.md` for how the pieces fit.
 
 pub mod analysis;
+pub mod bench;
 pub mod cluster;
 pub mod engine;
 pub mod io;

@@ -1,6 +1,7 @@
 //! The `agglo` command line. Errors are handled here, once: each command returns `anyhow::Result`, and
 //! `main` prints the error chain and exits with 2 for bad input, 1 for a failed check, 0 otherwise.
 
+mod bench_cmd;
 mod executor;
 mod ui;
 
@@ -142,6 +143,16 @@ enum Command {
         #[arg(long, value_name = "DIR", default_value = "data/runs")]
         runs: PathBuf,
     },
+    /// Time the impact's step on an agglomerate: particle-steps per second, the time of each phase
+    /// (lubrication, integration, neighbour rebuilds, pair and plane forces, gather, sampling), rebuilds,
+    /// pairs and bridges per particle, peak memory; `--json` for a machine-readable object.
+    ///
+    /// Measurements only: nothing is written to the store. `--write-csv` writes the agglomerate as placed,
+    /// for running the same particles in another code (tests/bench/peers/).
+    Bench {
+        #[command(flatten)]
+        args: bench_cmd::BenchArgs,
+    },
     /// Recheck every stored artefact against its manifest (key, file sizes and hashes).
     ///
     /// Exit status 0 if all are intact, 1 if any is damaged.
@@ -240,6 +251,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::CsvInfo { file } => csv_info(&file),
         Command::Status { args, runs } => status(&args, &runs),
         Command::Verify { store } => verify(&store),
+        Command::Bench { args } => bench_cmd::bench(&args),
         Command::Gc {
             pipelines,
             store,

@@ -210,3 +210,106 @@ fn a_pipeline_with_an_unknown_key_fails_before_any_work_with_exit_code_two() {
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(err.contains("unknown field `viscosity`"), "{err}");
 }
+
+#[test]
+fn bench_runs_the_impact_step_and_reports_what_a_peer_needs() {
+    let dir = tempfile::tempdir().unwrap();
+    let placed = dir.path().join("placed.csv");
+    let out = agglo()
+        .args([
+            "--threads",
+            "1",
+            "bench",
+            "--agglomerate-csv",
+            "tests/data/two_spheres.csv",
+        ])
+        .args(["--steps", "200", "--json", "--write-csv"])
+        .arg(&placed)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(r["n_particles"], 2);
+    assert_eq!(r["steps"], 200);
+    assert_eq!(r["threads"], 1);
+    assert_eq!(r["wet"], true);
+    assert!(r["particle_steps_per_s"].as_f64().unwrap() > 0.0);
+    // 200 steps of 2e-8 s at ~1 m/s cover 4 µm of the 6 µm clearance: the centre of mass falls freely
+    // (the bridge between the two spheres, 10 µm apart, is an internal force), exactly under velocity
+    // Verlet.
+    let v_start = r["v_start_m_s"].as_f64().unwrap();
+    let v = v_start + 9.81 * 200.0 * 2e-8;
+    let vz = r["com_vz_m_s"].as_f64().unwrap();
+    assert!((vz + v).abs() < 1e-12 * v, "v_z {vz}, free fall {v}");
+    // Dry, each sphere (0.6 mm, 2600 kg/m³) falls freely: the kinetic energy is ½ M v².
+    let out = agglo()
+        .args([
+            "bench",
+            "--agglomerate-csv",
+            "tests/data/two_spheres.csv",
+            "--dry",
+        ])
+        .args(["--steps", "200", "--json"])
+        .output()
+        .unwrap();
+    let dry: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(dry["wet"], false);
+    let m = 2.0 * 2600.0 * std::f64::consts::PI / 6.0 * 6e-4f64.powi(3);
+    let ke = dry["kinetic_energy_j"].as_f64().unwrap();
+    assert!((ke - 0.5 * m * v * v).abs() < 1e-12 * ke, "{ke}");
+    // Wet, the capillary force pulls the two together: more kinetic energy than the fall alone.
+    assert!(r["kinetic_energy_j"].as_f64().unwrap() > 1.01 * ke);
+    // v_start is the arrival velocity at the clearance: √(v0² + 2 g (R/2 − clearance)), R = 0.605 mm.
+    let h: f64 = 0.5 * 0.605e-3 - 0.01 * 600e-6;
+    assert!((v_start - (1.0 + 2.0 * 9.81 * h).sqrt()).abs() < 1e-12);
+    let phases = r["phases_s"].as_object().unwrap();
+    for name in [
+        "pair_forces",
+        "neighbour_rebuild",
+        "kick_drift",
+        "gather",
+        "sampling",
+    ] {
+        assert!(phases.contains_key(name), "{name} missing from {phases:?}");
+    }
+    let sum: f64 = phases.values().map(|t| t.as_f64().unwrap()).sum();
+    assert!(sum <= r["wall_s"].as_f64().unwrap() * 1.001);
+    assert!(r["peak_rss_bytes"].as_u64().unwrap() > 0);
+    // The agglomerate as placed: the lowest surface at the clearance, 0.01 d_min above the plane.
+    let csv = std::fs::read_to_string(&placed).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 2);
+    let lowest = rows
+        .iter()
+        .map(|r| r[3] - r[4] / 2.0)
+        .fold(f64::INFINITY, f64::min);
+    assert!((lowest - 6e-6).abs() < 1e-15, "{lowest}");
+
+    let out = agglo()
+        .args([
+            "bench",
+            "--agglomerate-csv",
+            "tests/data/two_spheres.csv",
+            "--steps",
+            "10",
+            "--dry",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && text.starts_with("dry impact, 2 particles, 10 steps"),
+        "{text}"
+    );
+    let out = agglo().args(["bench", "--steps", "10"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--agglomerate-csv FILE"));
+}

@@ -228,6 +228,51 @@ impl WorldState {
     }
 }
 
+/// The phases of a time step (see ARCHITECTURE.md), as [`World::step_observed`] reports their ends.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Phase {
+    /// The implicit lubrication operator `V(Δt/2)` (twice per step, with bridges and η > 0).
+    Lubrication,
+    /// Half kick and drift, predicted velocities.
+    KickDrift,
+    /// A rebuild of the neighbour list (only in the steps that need one).
+    Neighbours,
+    /// Pair forces (contacts, springs, bridges), one record per pair.
+    PairForces,
+    /// Particle–plane forces.
+    PlaneForces,
+    /// Each particle's sum of gravity, its pairs and the planes.
+    Gather,
+    /// The second half kick.
+    Kick,
+}
+
+impl Phase {
+    /// Every phase, in step order.
+    pub const ALL: [Phase; 7] = [
+        Phase::Lubrication,
+        Phase::KickDrift,
+        Phase::Neighbours,
+        Phase::PairForces,
+        Phase::PlaneForces,
+        Phase::Gather,
+        Phase::Kick,
+    ];
+
+    /// A snake_case name (for tables and JSON).
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Lubrication => "lubrication",
+            Phase::KickDrift => "kick_drift",
+            Phase::Neighbours => "neighbour_rebuild",
+            Phase::PairForces => "pair_forces",
+            Phase::PlaneForces => "plane_forces",
+            Phase::Gather => "gather",
+            Phase::Kick => "kick",
+        }
+    }
+}
+
 /// A DEM world. Build it with [`World::new`], advance it with [`World::step`].
 #[derive(Clone, Debug)]
 pub struct World {
@@ -402,7 +447,7 @@ impl World {
             .neighbours
             .rebuild(&world.particles.pos_m, &world.particles.radius_m);
         // Initial forces: no displacement yet, velocities as given.
-        world.compute_forces(0.0);
+        world.compute_forces(0.0, &mut |_| {});
         Ok(world)
     }
 
@@ -475,7 +520,7 @@ impl World {
                 }
             }
         }
-        self.compute_forces(0.0);
+        self.compute_forces(0.0, &mut |_| {});
         made
     }
 
@@ -532,7 +577,7 @@ impl World {
             }
             restored += 1;
         }
-        self.compute_forces(0.0);
+        self.compute_forces(0.0, &mut |_| {});
         restored
     }
 
@@ -549,7 +594,7 @@ impl World {
             self.neighbours
                 .rebuild(&self.particles.pos_m, &self.particles.radius_m);
         }
-        self.compute_forces(0.0);
+        self.compute_forces(0.0, &mut |_| {});
     }
 
     /// Grows every radius by `factor` between two steps (mass and inertia follow), without recomputing
@@ -572,19 +617,30 @@ impl World {
 
     /// Advances the world by one time step. No I/O, no allocation unless the neighbour list is rebuilt.
     pub fn step(&mut self) {
+        self.step_observed(|_| {});
+    }
+
+    /// [`World::step`], calling `done(phase)` as each phase of the step ends (a benchmark reads its clock
+    /// there; the engine itself reads none). The results are those of `step`, bit for bit.
+    pub fn step_observed(&mut self, mut done: impl FnMut(Phase)) {
         let half = 0.5 * self.dt_s;
         if self.implicit_lubrication {
             self.lubricate(half);
+            done(Phase::Lubrication);
         }
         self.kick_drift();
+        done(Phase::KickDrift);
         if self.neighbours.needs_rebuild(&self.particles.pos_m) {
             self.neighbours
                 .rebuild(&self.particles.pos_m, &self.particles.radius_m);
+            done(Phase::Neighbours);
         }
-        self.compute_forces(self.dt_s);
+        self.compute_forces(self.dt_s, &mut done);
         self.kick();
+        done(Phase::Kick);
         if self.implicit_lubrication {
             self.lubricate(half);
+            done(Phase::Lubrication);
         }
         self.steps += 1;
         self.time_s = self.steps as f64 * self.dt_s;
@@ -637,7 +693,7 @@ impl World {
 
     /// Pair and plane forces at the current positions and predicted velocities, then each particle's sum.
     /// `increment_dt_s` scales the mid-step velocities into tangential displacement (0 at set-up).
-    fn compute_forces(&mut self, increment_dt_s: f64) {
+    fn compute_forces(&mut self, increment_dt_s: f64, done: &mut impl FnMut(Phase)) {
         let law = self.law;
         let p = &self.particles;
         let s = &self.scratch;
@@ -646,6 +702,7 @@ impl World {
             .par_iter_mut()
             .with_min_len(MIN_PAR_LEN)
             .for_each(|pair| pair_force(&law, p, s, pair, increment_dt_s));
+        done(Phase::PairForces);
 
         for (plane, state) in self.planes.iter().zip(self.plane_state.iter_mut()) {
             (
@@ -691,6 +748,7 @@ impl World {
                 });
         }
 
+        done(Phase::PlaneForces);
         let gravity = self.gravity_m_s2;
         let zeta = self.background_damping_per_s;
         let nl = &self.neighbours;
@@ -732,6 +790,7 @@ impl World {
                 *f = fk;
                 *t = tk;
             });
+        done(Phase::Gather);
     }
 
     /// Second half kick with the new forces.

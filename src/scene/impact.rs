@@ -180,7 +180,8 @@ pub enum ImpactError {
     ForeignCheckpoint(u64),
 }
 
-fn take_sample(w: &World, params: &ImpactParams, t_contact: f64, mean_d: f64) -> Sample {
+/// The time-series sample of `w` (times from `t_contact`; `mean_d` is `<d>`).
+pub fn take_sample(w: &World, params: &ImpactParams, t_contact: f64, mean_d: f64) -> Sample {
     let s = sample(w, &params.stress);
     let t = w.time_s() - t_contact;
     let p = &w.particles;
@@ -293,28 +294,34 @@ pub fn impact(
     )
 }
 
-/// How often the impact checks its particles for numerical failure (a NaN, a particle leaving the
-/// domain, a kinetic-energy blow-up) [steps].
-pub const HEALTH_EVERY_STEPS: u64 = 100;
+/// The agglomerate placed over the plane `z = 0` as the impact starts (see the module doc), with what
+/// the impact checks against.
+#[derive(Clone, Debug)]
+pub struct Placement {
+    /// The world: the agglomerate `clearance` above the plane (ballistic) or `R/2` (full drop), moving
+    /// down, its bridges and springs restored, gravity on.
+    pub world: World,
+    /// The world's parameters (the impact's time step and gravity).
+    pub params: WorldParams,
+    /// Arrival velocity `v_i = √(v0² + 2 g R/2)` [m/s].
+    pub v_i_m_s: f64,
+    /// The downward velocity every particle starts with, on top of its own [m/s] (`v_i` at the
+    /// clearance for the ballistic approach, `v0` for the full drop).
+    pub v_start_m_s: f64,
+    /// Simulated time skipped by the ballistic approach [s].
+    pub skipped_s: f64,
+    /// The box the centres must stay in (lower, upper corner) [m].
+    pub domain: (Vector3<f64>, Vector3<f64>),
+    /// The energy the scene holds [J] (arrival kinetic, potential, capillary).
+    pub available_j: f64,
+}
 
-/// Kinetic energy above this multiple of the energy available (the arrival kinetic energy, the drop's
-/// potential energy and every bridge's capillary energy) is a blow-up.
-pub const ENERGY_BLOW_UP_FACTOR: f64 = 10.0;
-
-/// [`impact`] continued from `resume` (a state handed to `checkpoints` by an earlier run of the same
-/// impact), saving its state to `checkpoints` when they are due. The result is bit for bit that of an
-/// uninterrupted run. Frames before the checkpoint are not handed to `frames` again.
-#[allow(clippy::too_many_arguments)]
-pub fn impact_resumable(
+/// Places `agglomerate` for its impact (the first part of [`impact`]).
+pub fn place(
     agglomerate: &State,
     world: &WorldParams,
     params: &ImpactParams,
-    mean_d_m: f64,
-    frames: &mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>,
-    resume: Option<ImpactCheckpoint>,
-    checkpoints: &mut dyn Checkpoints<ImpactCheckpoint>,
-    progress: Progress,
-) -> Result<ImpactRun, ImpactError> {
+) -> Result<Placement, ImpactError> {
     params.validate()?;
     let (v0, g) = (params.v0_m_s, params.gravity_m_s2);
     let mut specs = agglomerate.specs();
@@ -364,6 +371,49 @@ pub fn impact_resumable(
         Vector3::new(centre.x - reach, centre.y - reach, -d_max),
         Vector3::new(centre.x + reach, centre.y + reach, centre.z + reach),
     );
+    Ok(Placement {
+        world: w,
+        params: wp,
+        v_i_m_s: v_i,
+        v_start_m_s: v_start,
+        skipped_s: skipped,
+        domain,
+        available_j,
+    })
+}
+
+/// How often the impact checks its particles for numerical failure (a NaN, a particle leaving the
+/// domain, a kinetic-energy blow-up) [steps].
+pub const HEALTH_EVERY_STEPS: u64 = 100;
+
+/// Kinetic energy above this multiple of the energy available (the arrival kinetic energy, the drop's
+/// potential energy and every bridge's capillary energy) is a blow-up.
+pub const ENERGY_BLOW_UP_FACTOR: f64 = 10.0;
+
+/// [`impact`] continued from `resume` (a state handed to `checkpoints` by an earlier run of the same
+/// impact), saving its state to `checkpoints` when they are due. The result is bit for bit that of an
+/// uninterrupted run. Frames before the checkpoint are not handed to `frames` again.
+#[allow(clippy::too_many_arguments)]
+pub fn impact_resumable(
+    agglomerate: &State,
+    world: &WorldParams,
+    params: &ImpactParams,
+    mean_d_m: f64,
+    frames: &mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>,
+    resume: Option<ImpactCheckpoint>,
+    checkpoints: &mut dyn Checkpoints<ImpactCheckpoint>,
+    progress: Progress,
+) -> Result<ImpactRun, ImpactError> {
+    let Placement {
+        world: mut w,
+        params: wp,
+        v_i_m_s: v_i,
+        skipped_s: skipped,
+        domain,
+        available_j,
+        ..
+    } = place(agglomerate, world, params)?;
+    let v0 = params.v0_m_s;
 
     let mut raw: Vec<Sample> = Vec::new();
     let mut t_contact: Option<(f64, u64)> = None;

@@ -54,6 +54,72 @@ fn world_of(a: &Artefact) -> anyhow::Result<WorldParams> {
         .with_context(|| format!("{}: summary `world`", a.dir.display()))
 }
 
+/// An agglomerate ready for an impact: its particles and pair histories, the world parameters it was
+/// made with (bridges included when wet), and its mean diameter `<d>`.
+#[derive(Clone, Debug)]
+pub struct Agglomerate {
+    /// Particles and pairs.
+    pub state: crate::engine::State,
+    /// The world parameters (contact law, density, bridges).
+    pub world: WorldParams,
+    /// `<d>` [m].
+    pub mean_diameter_m: f64,
+}
+
+/// The agglomerate of an extract or import artefact (what the impact stage reads).
+pub fn agglomerate_of(a: &Artefact) -> anyhow::Result<Agglomerate> {
+    Ok(Agglomerate {
+        state: read_state(&a.file(STATE))?,
+        world: world_of(a)?,
+        mean_diameter_m: number(a, "mean_diameter_m")?,
+    })
+}
+
+/// The agglomerate of a CSV file (`id,x,y,z,d`, metres) with the parameters `params` (density, contact
+/// law, and the bridges of `[wet]`, formed between the particles that touch), as the import stage makes it.
+pub fn agglomerate_from_csv(
+    bytes: &[u8],
+    csv: &std::path::Path,
+    params: &crate::pipeline::StageParams,
+) -> anyhow::Result<(Agglomerate, scene::wet::Wetted)> {
+    let a = crate::io::csv::parse_agglomerate(bytes, csv)?;
+    let n = a.particles.len();
+    let mean_d = a.particles.iter().map(|p| p.diameter_m).sum::<f64>() / n as f64;
+    let state = crate::engine::State {
+        particles: a
+            .ids
+            .iter()
+            .zip(&a.particles)
+            .map(|(&id, p)| crate::engine::ParticleRecord {
+                id,
+                x_m: p.pos_m.into(),
+                d_m: p.diameter_m,
+                v_m_s: p.vel_m_s.into(),
+                w_rad_s: p.omega_rad_s.into(),
+            })
+            .collect(),
+        pairs: Vec::new(),
+    };
+    let bridge = params.wet.bridge_params(mean_d, params.pack.d_min_m)?;
+    let world = WorldParams {
+        contact: params.pack.contact,
+        density_kg_m3: params.pack.density_kg_m3,
+        ..WorldParams::default()
+    };
+    let w = scene::wet::wet(&state, &world, bridge)?;
+    Ok((
+        Agglomerate {
+            state: w.state.clone(),
+            world: WorldParams {
+                bridges: Some(bridge),
+                ..world
+            },
+            mean_diameter_m: mean_d,
+        },
+        w,
+    ))
+}
+
 fn threads() -> usize {
     rayon::current_num_threads()
 }
@@ -347,43 +413,17 @@ pub fn import(
                 csv.display()
             ));
         }
-        let a = crate::io::csv::parse_agglomerate(bytes.as_slice(), csv)?;
-        let n = a.particles.len();
-        let mean_d = a.particles.iter().map(|p| p.diameter_m).sum::<f64>() / n as f64;
-        let state = crate::engine::State {
-            particles: a
-                .ids
-                .iter()
-                .zip(&a.particles)
-                .map(|(&id, p)| crate::engine::ParticleRecord {
-                    id,
-                    x_m: p.pos_m.into(),
-                    d_m: p.diameter_m,
-                    v_m_s: p.vel_m_s.into(),
-                    w_rad_s: p.omega_rad_s.into(),
-                })
-                .collect(),
-            pairs: Vec::new(),
-        };
-        let bridge = params.wet.bridge_params(mean_d, params.pack.d_min_m)?;
-        let world = WorldParams {
-            contact: params.pack.contact,
-            density_kg_m3: params.pack.density_kg_m3,
-            ..WorldParams::default()
-        };
-        let w = scene::wet::wet(&state, &world, bridge)?;
-        write_state(&dir.join(STATE), &w.state)?;
+        let (a, w) = agglomerate_from_csv(&bytes, csv, params)?;
+        let bridge = a.world.bridges.expect("wet");
+        write_state(&dir.join(STATE), &a.state)?;
         Ok(json!({
-            "n_particles": n,
+            "n_particles": a.state.particles.len(),
             "bridges": w.bridges,
             "bridges_per_particle": w.bridges_per_particle,
             "surface_tension_n_per_m": bridge.surface_tension_n_per_m,
-            "mean_diameter_m": mean_d,
+            "mean_diameter_m": a.mean_diameter_m,
             "d_min_m": params.pack.d_min_m,
-            "world": WorldParams {
-                bridges: Some(bridge),
-                ..world
-            },
+            "world": a.world,
         }))
     })?;
     Ok(Outcome { artefact, built })
