@@ -271,7 +271,7 @@ fn bench_runs_the_impact_step_and_reports_what_a_peer_needs() {
         "pair_forces",
         "neighbour_rebuild",
         "kick_drift",
-        "gather",
+        "gather_kick",
         "sampling",
     ] {
         assert!(phases.contains_key(name), "{name} missing from {phases:?}");

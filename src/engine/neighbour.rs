@@ -57,6 +57,10 @@ pub struct Pair {
     pub lubrication_coefficient_n_s_per_m: f64,
     /// True when the two particles overlapped in the last step.
     pub in_contact: bool,
+    /// No contact and no bridge at the last force evaluation, so every force, torque and the tangential
+    /// spring of the record are zero (the pair pass then leaves it untouched).
+    #[serde(default)]
+    pub idle: bool,
 }
 
 impl Pair {
@@ -151,6 +155,18 @@ impl NeighbourList {
     /// then move less before the list must be rebuilt.
     pub fn note_growth(&mut self, growth_m: f64) {
         self.grown_m += 0.5 * growth_m.max(0.0);
+    }
+
+    /// The squared displacement beyond which a particle makes the list stale, with the positions the
+    /// list was built from; `None` when the list must be rebuilt whatever the particles did (never built,
+    /// or the radii grew by half the skin). [`NeighbourList::needs_rebuild`] is "some particle moved
+    /// further than that"; the step tests it inside its drift.
+    pub fn staleness(&self, n: usize) -> Option<(f64, &[Vector3<f64>])> {
+        if self.reference_pos_m.len() != n {
+            return None;
+        }
+        let allowance = 0.5 * self.skin_m - self.grown_m;
+        (allowance > 0.0).then_some((allowance * allowance, self.reference_pos_m.as_slice()))
     }
 
     /// True when some particle has moved more than half the skin since the last build.

@@ -241,22 +241,19 @@ pub enum Phase {
     PairForces,
     /// Particle–plane forces.
     PlaneForces,
-    /// Each particle's sum of gravity, its pairs and the planes.
+    /// Each particle's sum of gravity, its pairs and the planes, and its second half kick.
     Gather,
-    /// The second half kick.
-    Kick,
 }
 
 impl Phase {
     /// Every phase, in step order.
-    pub const ALL: [Phase; 7] = [
+    pub const ALL: [Phase; 6] = [
         Phase::Lubrication,
         Phase::KickDrift,
         Phase::Neighbours,
         Phase::PairForces,
         Phase::PlaneForces,
         Phase::Gather,
-        Phase::Kick,
     ];
 
     /// A snake_case name (for tables and JSON).
@@ -267,8 +264,7 @@ impl Phase {
             Phase::Neighbours => "neighbour_rebuild",
             Phase::PairForces => "pair_forces",
             Phase::PlaneForces => "plane_forces",
-            Phase::Gather => "gather",
-            Phase::Kick => "kick",
+            Phase::Gather => "gather_kick",
         }
     }
 }
@@ -294,7 +290,7 @@ pub struct World {
     stability: ModeLimit,
 }
 
-#[inline]
+#[inline(always)]
 fn body(p: &Particles, s: &Scratch, k: usize) -> BodyMotion {
     BodyMotion {
         pos_m: p.pos_m[k],
@@ -447,7 +443,7 @@ impl World {
             .neighbours
             .rebuild(&world.particles.pos_m, &world.particles.radius_m);
         // Initial forces: no displacement yet, velocities as given.
-        world.compute_forces(0.0, &mut |_| {});
+        world.compute_forces(0.0, None, &mut |_| {});
         Ok(world)
     }
 
@@ -520,7 +516,7 @@ impl World {
                 }
             }
         }
-        self.compute_forces(0.0, &mut |_| {});
+        self.compute_forces(0.0, None, &mut |_| {});
         made
     }
 
@@ -568,6 +564,7 @@ impl World {
             };
             let pr = &mut pairs[idx];
             pr.history.tangential_displacement_m = Vector3::from(r.tangential_m);
+            pr.idle = false;
             if let Some(b) = bridge.filter(|_| r.bridge_volume_m3 > 0.0) {
                 pr.history.bridge = b.sphere_sphere_with_volume(
                     radius[r.i as usize],
@@ -577,7 +574,7 @@ impl World {
             }
             restored += 1;
         }
-        self.compute_forces(0.0, &mut |_| {});
+        self.compute_forces(0.0, None, &mut |_| {});
         restored
     }
 
@@ -594,7 +591,7 @@ impl World {
             self.neighbours
                 .rebuild(&self.particles.pos_m, &self.particles.radius_m);
         }
-        self.compute_forces(0.0, &mut |_| {});
+        self.compute_forces(0.0, None, &mut |_| {});
     }
 
     /// Grows every radius by `factor` between two steps (mass and inertia follow), without recomputing
@@ -624,22 +621,23 @@ impl World {
     /// there; the engine itself reads none). The results are those of `step`, bit for bit.
     pub fn step_observed(&mut self, mut done: impl FnMut(Phase)) {
         let half = 0.5 * self.dt_s;
-        if self.implicit_lubrication {
-            self.lubricate(half);
+        let lubrication = self.implicit_lubrication.then_some(half);
+        if let Some(tau) = lubrication {
+            // V(Δt/2): the impulses here; each particle applies its own at the start of the drift.
+            self.lubrication_impulses(tau);
             done(Phase::Lubrication);
         }
-        self.kick_drift();
+        let stale = self.kick_drift(lubrication);
         done(Phase::KickDrift);
-        if self.neighbours.needs_rebuild(&self.particles.pos_m) {
+        if stale {
             self.neighbours
                 .rebuild(&self.particles.pos_m, &self.particles.radius_m);
             done(Phase::Neighbours);
         }
-        self.compute_forces(self.dt_s, &mut done);
-        self.kick();
-        done(Phase::Kick);
-        if self.implicit_lubrication {
-            self.lubricate(half);
+        self.compute_forces(self.dt_s, Some(half), &mut done);
+        if let Some(tau) = lubrication {
+            self.lubrication_impulses(tau);
+            self.apply_lubrication_impulses(tau);
             done(Phase::Lubrication);
         }
         self.steps += 1;
@@ -653,47 +651,73 @@ impl World {
         }
     }
 
-    /// First half kick, drift, and the predicted end-of-step velocities.
-    fn kick_drift(&mut self) {
+    /// First half kick, drift, and the predicted end-of-step velocities, in one pass; with `lubrication`
+    /// = Some(τ), each particle first applies its impulses of `V(τ)` (computed by
+    /// [`World::lubrication_impulses`]). Returns whether the neighbour list is stale after the drift.
+    fn kick_drift(&mut self, lubrication: Option<f64>) -> bool {
         let dt = self.dt_s;
         let half = 0.5 * dt;
+        let n = self.particles.len();
+        let nl = &self.neighbours;
+        let planes_geo = &self.planes;
+        let planes = &self.plane_state;
+        let staleness = nl.staleness(n);
         let p = &mut self.particles;
-        let s = &mut self.scratch;
-        (
+        let (force, inv_mass, torque, inv_inertia) = (
+            &p.force_n,
+            &p.inv_mass_per_kg,
+            &p.torque_n_m,
+            &p.inv_inertia,
+        );
+        let Scratch {
+            vel_half,
+            omega_half,
+            vel_pred,
+            omega_pred,
+            ..
+        } = &mut self.scratch;
+        let moved_far = (
             p.pos_m.par_iter_mut(),
-            s.vel_half.par_iter_mut(),
-            s.vel_pred.par_iter_mut(),
-            p.vel_m_s.par_iter(),
-            p.force_n.par_iter(),
-            p.inv_mass_per_kg.par_iter(),
-        )
-            .into_par_iter()
-            .with_min_len(MIN_PAR_LEN)
-            .for_each(|(x, vh, vp, v, f, inv_m)| {
-                let a = f * *inv_m;
-                *vh = v + a * half;
-                *vp = v + a * dt;
-                *x += *vh * dt;
-            });
-        (
-            s.omega_half.par_iter_mut(),
-            s.omega_pred.par_iter_mut(),
+            p.vel_m_s.par_iter_mut(),
+            vel_half.par_iter_mut(),
+            vel_pred.par_iter_mut(),
             p.omega_rad_s.par_iter(),
-            p.torque_n_m.par_iter(),
-            p.inv_inertia.par_iter(),
+            omega_half.par_iter_mut(),
+            omega_pred.par_iter_mut(),
         )
             .into_par_iter()
+            .enumerate()
             .with_min_len(MIN_PAR_LEN)
-            .for_each(|(wh, wp, w, t, inv_i)| {
-                let alpha = t * *inv_i;
+            .map(|(k, (x, v, vh, vp, w, wh, wp))| {
+                let inv_m = inv_mass[k];
+                if let Some(tau) = lubrication {
+                    apply_impulses(nl, planes_geo, planes, k, tau, inv_m, v);
+                }
+                let a = force[k] * inv_m;
+                *vh = *v + a * half;
+                *vp = *v + a * dt;
+                *x += *vh * dt;
+                let alpha = torque[k] * inv_inertia[k];
                 *wh = w + alpha * half;
                 *wp = w + alpha * dt;
-            });
+                staleness.is_some_and(|(limit_sq, reference)| {
+                    (*x - reference[k]).norm_squared() > limit_sq
+                })
+            })
+            .reduce(|| false, |a, b| a || b);
+        staleness.is_none() || moved_far
     }
 
     /// Pair and plane forces at the current positions and predicted velocities, then each particle's sum.
     /// `increment_dt_s` scales the mid-step velocities into tangential displacement (0 at set-up).
-    fn compute_forces(&mut self, increment_dt_s: f64, done: &mut impl FnMut(Phase)) {
+    /// With `kick` = Some(Δt/2), the gather also gives each particle its second half kick. The gather
+    /// also sums each particle's viscous load for the implicit lubrication.
+    fn compute_forces(
+        &mut self,
+        increment_dt_s: f64,
+        kick: Option<f64>,
+        done: &mut impl FnMut(Phase),
+    ) {
         let law = self.law;
         let p = &self.particles;
         let s = &self.scratch;
@@ -751,27 +775,43 @@ impl World {
         done(Phase::PlaneForces);
         let gravity = self.gravity_m_s2;
         let zeta = self.background_damping_per_s;
+        let lubricated = self.implicit_lubrication;
         let nl = &self.neighbours;
         let planes = &self.plane_state;
-        let s = &self.scratch;
+        let Scratch {
+            vel_half,
+            omega_half,
+            vel_pred,
+            omega_pred,
+            viscous_load,
+        } = &mut self.scratch;
+        let (vel_half, omega_half, vel_pred, omega_pred) =
+            (&*vel_half, &*omega_half, &*vel_pred, &*omega_pred);
         let p = &mut self.particles;
+        let (mass, inertia, inv_mass, inv_inertia) = (
+            &p.mass_kg,
+            &p.inertia_kg_m2,
+            &p.inv_mass_per_kg,
+            &p.inv_inertia,
+        );
         (
             p.force_n.par_iter_mut(),
             p.torque_n_m.par_iter_mut(),
-            p.mass_kg.par_iter(),
-            p.inertia_kg_m2.par_iter(),
-            p.inv_mass_per_kg.par_iter(),
+            p.vel_m_s.par_iter_mut(),
+            p.omega_rad_s.par_iter_mut(),
+            viscous_load.par_iter_mut(),
         )
             .into_par_iter()
             .enumerate()
             .with_min_len(MIN_PAR_LEN)
-            .for_each(|(k, (f, t, m, inertia, inv_m))| {
-                let free = *inv_m > 0.0;
-                let mut fk = if free { gravity * *m } else { Vector3::zeros() };
+            .for_each(|(k, (f, t, v, w, load))| {
+                let (m, inv_m) = (mass[k], inv_mass[k]);
+                let free = inv_m > 0.0;
+                let mut fk = if free { gravity * m } else { Vector3::zeros() };
                 let mut tk = Vector3::zeros();
                 if free && zeta > 0.0 {
-                    fk -= s.vel_pred[k] * (*m * zeta);
-                    tk -= s.omega_pred[k] * (*inertia * zeta);
+                    fk -= vel_pred[k] * (m * zeta);
+                    tk -= omega_pred[k] * (inertia[k] * zeta);
                 }
                 for (idx, is_j) in nl.incident(k) {
                     let pr = &nl.pairs[idx];
@@ -789,58 +829,31 @@ impl World {
                 }
                 *f = fk;
                 *t = tk;
+                if let Some(half) = kick {
+                    *v = vel_half[k] + fk * (half * inv_m);
+                    *w = omega_half[k] + tk * (half * inv_inertia[k]);
+                }
+                if lubricated {
+                    // The load of `V`, summed in a fixed order (pairs, then planes).
+                    let mut d = 0.0;
+                    for (idx, _) in nl.incident(k) {
+                        d += nl.pairs[idx].lubrication_coefficient_n_s_per_m;
+                    }
+                    for st in planes {
+                        d += st.lubrication_coefficient[k];
+                    }
+                    *load = d;
+                }
             });
         done(Phase::Gather);
     }
 
-    /// Second half kick with the new forces.
-    fn kick(&mut self) {
-        let half = 0.5 * self.dt_s;
-        let p = &mut self.particles;
-        let s = &self.scratch;
-        (
-            p.vel_m_s.par_iter_mut(),
-            s.vel_half.par_iter(),
-            p.force_n.par_iter(),
-            p.inv_mass_per_kg.par_iter(),
-        )
-            .into_par_iter()
-            .with_min_len(MIN_PAR_LEN)
-            .for_each(|(v, vh, f, inv_m)| *v = vh + f * (half * *inv_m));
-        (
-            p.omega_rad_s.par_iter_mut(),
-            s.omega_half.par_iter(),
-            p.torque_n_m.par_iter(),
-            p.inv_inertia.par_iter(),
-        )
-            .into_par_iter()
-            .with_min_len(MIN_PAR_LEN)
-            .for_each(|(w, wh, t, inv_i)| *w = wh + t * (half * *inv_i));
-    }
-
-    /// The implicit lubrication operator `V(τ)` (see the module doc). Uses the normals and coefficients of
-    /// the last force evaluation, which are those of the current positions.
-    fn lubricate(&mut self, tau_s: f64) {
-        let nl = &self.neighbours;
-        let planes = &self.plane_state;
+    /// The pair and plane impulses of `V(τ)` (see the module doc) from the velocities at the start of the
+    /// operator, with each particle's viscous load as the last force evaluation left it (summed in the
+    /// gather). The particles apply them in [`World::apply_lubrication_impulses`] or at the start of the
+    /// drift.
+    fn lubrication_impulses(&mut self, tau_s: f64) {
         let p = &self.particles;
-        // 1. Each particle's viscous load, summed in a fixed order.
-        self.scratch
-            .viscous_load
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(MIN_PAR_LEN)
-            .for_each(|(k, load)| {
-                let mut d = 0.0;
-                for (idx, _) in nl.incident(k) {
-                    d += nl.pairs[idx].lubrication_coefficient_n_s_per_m;
-                }
-                for st in planes {
-                    d += st.lubrication_coefficient[k];
-                }
-                *load = d;
-            });
-        // 2. Pair impulses from the velocities at the start of the operator.
         let load = &self.scratch.viscous_load;
         let reduced = |c: f64, i: usize, j: Option<usize>| {
             let s_i = tau_s * load[i] * p.inv_mass_per_kg[i];
@@ -877,7 +890,10 @@ impl World {
                     };
                 });
         }
-        // 3. Each particle applies its impulses, in a fixed order.
+    }
+
+    /// Each particle applies its impulses of `V(τ)`, in a fixed order.
+    fn apply_lubrication_impulses(&mut self, tau_s: f64) {
         let nl = &self.neighbours;
         let planes_geo = &self.planes;
         let planes = &self.plane_state;
@@ -887,23 +903,7 @@ impl World {
             .enumerate()
             .with_min_len(MIN_PAR_LEN)
             .for_each(|(k, (v, inv_m))| {
-                if *inv_m == 0.0 {
-                    return;
-                }
-                let mut impulse = Vector3::zeros();
-                for (idx, is_j) in nl.incident(k) {
-                    let pr = &nl.pairs[idx];
-                    let j = pr.normal * (pr.lubrication_force_n * tau_s);
-                    if is_j {
-                        impulse -= j;
-                    } else {
-                        impulse += j;
-                    }
-                }
-                for (plane, st) in planes_geo.iter().zip(planes) {
-                    impulse += plane.normal * (st.lubrication_force_n[k] * tau_s);
-                }
-                *v += impulse * *inv_m;
+                apply_impulses(nl, planes_geo, planes, k, tau_s, *inv_m, v)
             });
     }
 
@@ -1241,7 +1241,7 @@ impl Interaction {
 
 /// Evaluates the contact law and, if there is a bridge, its cohesion and lubrication, for kinematics
 /// `kin`; updates the tangential history.
-#[inline]
+#[inline(always)]
 fn interaction(
     law: &ContactLaw,
     kin: &PairKinematics,
@@ -1265,6 +1265,36 @@ fn interaction(
     out
 }
 
+/// Particle `k`'s impulses of `V(τ)`: its pairs in increasing pair index, then the planes.
+#[inline]
+fn apply_impulses(
+    nl: &NeighbourList,
+    planes_geo: &[Plane],
+    planes: &[PlaneContacts],
+    k: usize,
+    tau_s: f64,
+    inv_m: f64,
+    v: &mut Vector3<f64>,
+) {
+    if inv_m == 0.0 {
+        return;
+    }
+    let mut impulse = Vector3::zeros();
+    for (idx, is_j) in nl.incident(k) {
+        let pr = &nl.pairs[idx];
+        let j = pr.normal * (pr.lubrication_force_n * tau_s);
+        if is_j {
+            impulse -= j;
+        } else {
+            impulse += j;
+        }
+    }
+    for (plane, st) in planes_geo.iter().zip(planes) {
+        impulse += plane.normal * (st.lubrication_force_n[k] * tau_s);
+    }
+    *v += impulse * inv_m;
+}
+
 /// Evaluates one listed pair into its record.
 #[inline]
 fn pair_force(law: &ContactLaw, p: &Particles, s: &Scratch, pair: &mut Pair, increment_dt_s: f64) {
@@ -1277,6 +1307,11 @@ fn pair_force(law: &ContactLaw, p: &Particles, s: &Scratch, pair: &mut Pair, inc
     }
     let bridge = pair.history.bridge;
     if gap >= 0.0 && !bridge.exists() {
+        if pair.idle {
+            // Already all zeros since an earlier step: most listed pairs, most of the time.
+            return;
+        }
+        pair.idle = true;
         pair.history.tangential_displacement_m = Vector3::zeros();
         pair.force_on_i_n = Vector3::zeros();
         pair.torque_on_i_n_m = Vector3::zeros();
@@ -1288,6 +1323,7 @@ fn pair_force(law: &ContactLaw, p: &Particles, s: &Scratch, pair: &mut Pair, inc
         pair.in_contact = false;
         return;
     }
+    pair.idle = false;
     let kin = PairKinematics::sphere_sphere(&body(p, s, i), &body(p, s, j), increment_dt_s);
     let out = interaction(
         law,
