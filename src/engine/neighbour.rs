@@ -30,21 +30,29 @@ pub struct PairHistory {
     pub bridge: BridgeState,
 }
 
-/// One listed pair `(i, j)`, `i < j`: its history and the forces of the last step.
+/// One listed pair `(i, j)`, `i < j`: its history and the forces of the last step. The fields the
+/// gather reads (`idle` and the force and torques) come first, in this order (`repr(C)`), so a pair
+/// without contact or bridge costs the gather one cache line.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[repr(C)]
 pub struct Pair {
     /// Lower particle index.
     pub i: u32,
     /// Higher particle index.
     pub j: u32,
-    /// History carried across steps and rebuilds.
-    pub history: PairHistory,
+    /// No contact and no bridge at the last force evaluation, so every force, torque and the tangential
+    /// spring of the record are zero (the pair pass leaves it untouched, the gather skips it).
+    pub idle: bool,
+    /// True when the two particles overlapped in the last step.
+    pub in_contact: bool,
     /// Force on particle i [N] (particle j gets the opposite).
     pub force_on_i_n: Vector3<f64>,
     /// Torque on particle i [N m].
     pub torque_on_i_n_m: Vector3<f64>,
     /// Torque on particle j [N m].
     pub torque_on_j_n_m: Vector3<f64>,
+    /// History carried across steps and rebuilds.
+    pub history: PairHistory,
     /// Normal contact force [N] (spring + dashpot; positive: repulsive), 0 out of contact.
     pub normal_force_n: f64,
     /// Capillary force [N] along the normal on i (negative: attractive), 0 without a bridge.
@@ -55,12 +63,6 @@ pub struct Pair {
     pub normal: Vector3<f64>,
     /// Lubrication coefficient `c(h)` [N s/m] at the last force evaluation (0 without a bridge).
     pub lubrication_coefficient_n_s_per_m: f64,
-    /// True when the two particles overlapped in the last step.
-    pub in_contact: bool,
-    /// No contact and no bridge at the last force evaluation, so every force, torque and the tangential
-    /// spring of the record are zero (the pair pass then leaves it untouched).
-    #[serde(default)]
-    pub idle: bool,
 }
 
 impl Pair {

@@ -134,6 +134,8 @@ impl Default for WorldParams {
 /// Per-plane contact state, one slot per particle.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 struct PlaneContacts {
+    /// No contact and no bridge at the last evaluation: the slot's spring, force and torque are zero.
+    idle: Vec<bool>,
     history: Vec<Vector3<f64>>,
     bridge: Vec<BridgeState>,
     force_n: Vec<Vector3<f64>>,
@@ -213,6 +215,7 @@ impl WorldState {
         }
         for st in &self.plane_state {
             let lens = [
+                st.idle.len(),
                 st.history.len(),
                 st.bridge.len(),
                 st.force_n.len(),
@@ -412,6 +415,7 @@ impl World {
         let plane_state = planes
             .iter()
             .map(|_| PlaneContacts {
+                idle: vec![false; n],
                 history: vec![Vector3::zeros(); n],
                 bridge: vec![BridgeState::NONE; n],
                 force_n: vec![Vector3::zeros(); n],
@@ -730,6 +734,7 @@ impl World {
 
         for (plane, state) in self.planes.iter().zip(self.plane_state.iter_mut()) {
             (
+                state.idle.par_iter_mut(),
                 state.history.par_iter_mut(),
                 state.bridge.par_iter_mut(),
                 state.force_n.par_iter_mut(),
@@ -740,12 +745,16 @@ impl World {
                 .into_par_iter()
                 .enumerate()
                 .with_min_len(MIN_PAR_LEN)
-                .for_each(|(k, (hist, bridge, f, t, coeff, lub_force))| {
+                .for_each(|(k, (idle, hist, bridge, f, t, coeff, lub_force))| {
                     let gap = plane.gap_m(&p.pos_m[k], p.radius_m[k]);
                     if let Some(b) = law.bridge.filter(|b| b.plane_wet) {
                         b.update_life(bridge, gap, || b.new_sphere_plane(p.radius_m[k]));
                     }
                     if gap >= 0.0 && !bridge.exists() {
+                        if *idle {
+                            return;
+                        }
+                        *idle = true;
                         *hist = Vector3::zeros();
                         *f = Vector3::zeros();
                         *t = Vector3::zeros();
@@ -753,6 +762,7 @@ impl World {
                         *lub_force = 0.0;
                         return;
                     }
+                    *idle = false;
                     let kin = PairKinematics::sphere_plane(
                         &body(p, s, k),
                         &plane.point_m,
@@ -813,8 +823,13 @@ impl World {
                     fk -= vel_pred[k] * (m * zeta);
                     tk -= omega_pred[k] * (inertia[k] * zeta);
                 }
+                // Idle pairs and plane slots hold exact zeros; skipping them changes no bit (the sums
+                // start at +0 and can never be −0, so adding +0 is the identity).
                 for (idx, is_j) in nl.incident(k) {
                     let pr = &nl.pairs[idx];
+                    if pr.idle {
+                        continue;
+                    }
                     if is_j {
                         fk -= pr.force_on_i_n;
                         tk += pr.torque_on_j_n_m;
@@ -824,6 +839,9 @@ impl World {
                     }
                 }
                 for st in planes {
+                    if st.idle[k] {
+                        continue;
+                    }
                     fk += st.force_n[k];
                     tk += st.torque_n_m[k];
                 }
