@@ -195,6 +195,23 @@ def run_peer(exe, script, ranks, work, name):
     }
 
 
+def run_peers(source, work, fmt, t, wet, only, keep):
+    peers = []
+    if not wet and "lammps" in only:
+        peers.append(("lammps", "lmp", LAMMPS_DRY))
+    if "liggghts" in only:
+        peers.append(("liggghts", "liggghts", LIGGGHTS_WET if wet else LIGGGHTS_DRY))
+    for code, exe, template in peers:
+        name = f"{code}-{'wet' if wet else 'dry'}-{t}"
+        try:
+            p = run_peer(exe, (template + REPORT).format(**fmt), t, work, name)
+        except RuntimeError as e:
+            print(f"{source} {name}: {e}", file=sys.stderr)
+            continue
+        p["particle_steps_per_s"] = p["n_particles"] * p["steps"] / p["loop_s"]
+        keep((code, t, wet), dict(p, source=source, code=code, threads=t, wet=wet))
+
+
 def agglo_bench(agglo, source, threads, steps, dry, placed):
     cmd = [agglo, "--threads", str(threads), "bench", "--steps", str(steps), "--json"]
     if source.endswith(".csv"):
@@ -220,6 +237,8 @@ def main():
     ap.add_argument("--agglo", default=os.environ.get("AGGLO", "target/release/agglo"))
     ap.add_argument("--out", default="/tmp/agglo-peers/results.json")
     ap.add_argument("--only", default="agglo,lammps,liggghts", help="codes to run")
+    ap.add_argument("--repeat", type=int, default=2,
+                    help="runs of each measurement, interleaved; the fastest is kept (the host is shared)")
     args = ap.parse_args()
     ensure_peers()
     threads = [int(t) for t in args.threads.split(",")]
@@ -258,25 +277,21 @@ def main():
             xgt=GAMMA_T / GAMMA_N, mu=MU, g=G, dt=DT, v=repr(v), steps=args.steps,
             every=args.steps, max_sep=1.05, liquid=liquid_pct, gamma=SIGMA_C * mean_d, eta=VISCOSITY,
         )
-        for t in threads:
-            for wet in (False, True):
-                if "agglo" in only:
-                    r = agglo_bench(args.agglo, source, t, args.steps, not wet, None)
-                    record(dict(r, source=source, code="agglo", threads=t, wet=wet))
-                peers = []
-                if not wet and "lammps" in only:
-                    peers.append(("lammps", "lmp", LAMMPS_DRY))
-                if "liggghts" in only:
-                    peers.append(("liggghts", "liggghts", LIGGGHTS_WET if wet else LIGGGHTS_DRY))
-                for code, exe, template in peers:
-                    name = f"{code}-{'wet' if wet else 'dry'}-{t}"
-                    try:
-                        p = run_peer(exe, (template + REPORT).format(**fmt), t, work, name)
-                    except RuntimeError as e:
-                        print(f"{source} {name}: {e}", file=sys.stderr)
-                        continue
-                    p["particle_steps_per_s"] = p["n_particles"] * p["steps"] / p["loop_s"]
-                    record(dict(p, source=source, code=code, threads=t, wet=wet))
+        best = {}
+
+        def keep(key, r):
+            if key not in best or r["particle_steps_per_s"] > best[key]["particle_steps_per_s"]:
+                best[key] = r
+
+        for rep in range(args.repeat):
+            for t in threads:
+                for wet in (False, True):
+                    if "agglo" in only:
+                        r = agglo_bench(args.agglo, source, t, args.steps, not wet, None)
+                        keep(("agglo", t, wet), dict(r, source=source, code="agglo", threads=t, wet=wet))
+                    run_peers(source, work, fmt, t, wet, only, keep)
+        for key in sorted(best, key=lambda k: (k[1], k[2], k[0] != "agglo", k[0])):
+            record(best[key])
 
     print("\nratios (agglo particle-steps/s over the peer's, same cores):")
     for source in args.sources:
