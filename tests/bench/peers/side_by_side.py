@@ -140,8 +140,8 @@ fix m6 all property/global youngsModulus peratomtype 1e7
 fix m7 all property/global poissonsRatio peratomtype 0.3
 """
 
-LIGGGHTS_DRY = LIGGGHTS_COMMON + """
-pair_style gran model hooke/stiffness tangential history absolute_damping on
+# The same plane, gravity and integration for both; the pair style differs.
+LIGGGHTS_MOTION = """
 pair_coeff * *
 fix wall all wall/gran model hooke/stiffness tangential history primitive type 1 zplane 0.0 absolute_damping on
 fix grav all gravity {g} vector 0 0 -1
@@ -149,6 +149,10 @@ fix integ all nve/sphere
 timestep {dt}
 velocity all set 0 0 -{v}
 """
+
+LIGGGHTS_DRY = LIGGGHTS_COMMON + """
+pair_style gran model hooke/stiffness tangential history absolute_damping on
+""" + LIGGGHTS_MOTION
 
 LIGGGHTS_WET = LIGGGHTS_COMMON + """
 fix c1 all property/global minSeparationDistanceRatio scalar 1.01
@@ -158,14 +162,7 @@ fix c4 all property/global surfaceTension scalar {gamma}
 fix c5 all property/global fluidViscosity scalar {eta}
 fix c6 all property/global contactAngle peratomtype 0.0
 pair_style gran model hooke/stiffness tangential history cohesion easo/capillary/viscous absolute_damping on
-pair_coeff * *
-fix wall all wall/gran model hooke/stiffness tangential history primitive type 1 zplane 0.0 absolute_damping on
-fix grav all gravity {g} vector 0 0 -1
-fix integ all nve/sphere
-timestep {dt}
-velocity all set 0 0 -{v}
-"""
-
+""" + LIGGGHTS_MOTION
 
 def run_peer(exe, script, ranks, work, name):
     inp = work / f"{name}.in"
