@@ -62,15 +62,17 @@ fn source(args: &BenchArgs) -> anyhow::Result<(Agglomerate, agglo::scene::impact
             let root = store_root(args.store.clone(), &loaded.file);
             let store = Store::open(&root)?;
             let Some(a) = store.load(&k.stage, &k.key())? else {
+                let steps: Vec<String> = case.stages[..case.stages.len() - 1]
+                    .iter()
+                    .map(|s| format!("agglo {} {} --case {}", s.stage, p.display(), args.case))
+                    .collect();
                 return Err(UsageError(format!(
-                    "case {}: its agglomerate ({} {}) is not in the store {}; run `agglo {} {} --case {}` first",
+                    "case {}: its agglomerate ({} {}) is not in the store {}; make it first with `{}`",
                     args.case,
                     k.stage,
                     &k.key()[..12],
                     root.display(),
-                    k.stage,
-                    p.display(),
-                    args.case
+                    steps.join(" && ")
                 ))
                 .into());
             };
