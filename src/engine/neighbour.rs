@@ -173,19 +173,14 @@ impl NeighbourList {
 
     /// True when some particle has moved more than half the skin since the last build.
     pub fn needs_rebuild(&self, pos_m: &[Vector3<f64>]) -> bool {
-        if self.reference_pos_m.len() != pos_m.len() {
+        let Some((limit_sq, reference)) = self.staleness(pos_m.len()) else {
             return true;
-        }
-        let allowance = 0.5 * self.skin_m - self.grown_m;
-        if allowance <= 0.0 {
-            return true;
-        }
-        let half_skin_sq = allowance * allowance;
+        };
         pos_m
             .par_iter()
-            .zip(self.reference_pos_m.par_iter())
+            .zip(reference.par_iter())
             .with_min_len(1024)
-            .any(|(p, r)| (p - r).norm_squared() > half_skin_sq)
+            .any(|(p, r)| (p - r).norm_squared() > limit_sq)
     }
 
     /// The pairs that particle `k` belongs to, as `(pair index, k is the pair's j)`, in increasing pair

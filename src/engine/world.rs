@@ -823,13 +823,17 @@ impl World {
                     fk -= vel_pred[k] * (m * zeta);
                     tk -= omega_pred[k] * (inertia[k] * zeta);
                 }
-                // Idle pairs and plane slots hold exact zeros; skipping them changes no bit (the sums
-                // start at +0 and can never be −0, so adding +0 is the identity).
+                // Idle pairs and plane slots hold exact zeros (forces and lubrication coefficients);
+                // skipping them changes no bit (the sums start at +0 and can never be −0, so adding +0
+                // is the identity).
+                // The viscous load of `V` in the same pass, also in a fixed order (pairs, then planes).
+                let mut d = 0.0;
                 for (idx, is_j) in nl.incident(k) {
                     let pr = &nl.pairs[idx];
                     if pr.idle {
                         continue;
                     }
+                    d += pr.lubrication_coefficient_n_s_per_m;
                     if is_j {
                         fk -= pr.force_on_i_n;
                         tk += pr.torque_on_j_n_m;
@@ -842,6 +846,7 @@ impl World {
                     if st.idle[k] {
                         continue;
                     }
+                    d += st.lubrication_coefficient[k];
                     fk += st.force_n[k];
                     tk += st.torque_n_m[k];
                 }
@@ -852,14 +857,6 @@ impl World {
                     *w = omega_half[k] + tk * (half * inv_inertia[k]);
                 }
                 if lubricated {
-                    // The load of `V`, summed in a fixed order (pairs, then planes).
-                    let mut d = 0.0;
-                    for (idx, _) in nl.incident(k) {
-                        d += nl.pairs[idx].lubrication_coefficient_n_s_per_m;
-                    }
-                    for st in planes {
-                        d += st.lubrication_coefficient[k];
-                    }
                     *load = d;
                 }
             });
