@@ -143,6 +143,21 @@ enum Command {
         #[arg(long, value_name = "DIR", default_value = "data/runs")]
         runs: PathBuf,
     },
+    /// Copy a finished study's results into DIR, small enough to keep in git: its impacts without
+    /// their recordings (manifest and time series; `omitted.json` names what was left out) and its
+    /// analysis (tables and figures) into DIR/store, and DIR/<name>/ as `agglo run` makes
+    /// data/runs/<name>/.
+    ///
+    /// `agglo analyze PIPELINE --store DIR/store --runs DIR` then recomputes the analysis from the copy
+    /// alone (without Fig. 2, which needs the recordings). Needs every impact and the analysis in the
+    /// store (`agglo run PIPELINE` first).
+    Publish {
+        #[command(flatten)]
+        args: PipelineArgs,
+        /// The results folder (for example data/results/vo2021).
+        #[arg(long, value_name = "DIR")]
+        to: PathBuf,
+    },
     /// Time the impact's step on an agglomerate: particle-steps per second, the time of each phase
     /// (lubrication, integration, neighbour rebuilds, pair and plane forces, gather, sampling), rebuilds,
     /// pairs and bridges per particle, peak memory; `--json` for a machine-readable object.
@@ -290,6 +305,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Import { args } => execute(&args, Some("import"), None),
         Command::Impact { args } => execute(&args, Some("impact"), None),
         Command::Analyze { args, runs } => execute(&args, Some("analyze"), Some(&runs)),
+        Command::Publish { args, to } => publish(&args, &to),
     })
 }
 
@@ -467,8 +483,7 @@ struct Loaded {
 }
 
 fn load_pipeline(path: &Path) -> anyhow::Result<Loaded> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| UsageError(format!("{}: {e}", path.display())))?;
+    let text = agglo::pipeline::read_text(path).map_err(|e| UsageError(e.to_string()))?;
     let file = agglo::pipeline::parse(&text, &path.display().to_string())?;
     let base = path.parent().unwrap_or(Path::new("."));
     let plan = agglo::pipeline::plan(&file, base)?;
@@ -804,6 +819,66 @@ fn execute(
     } else {
         eprintln!("{computed} stage(s) computed");
     }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `agglo publish`: see [`Command::Publish`].
+fn publish(args: &PipelineArgs, to: &Path) -> anyhow::Result<ExitCode> {
+    let loaded = load_pipeline(&args.pipeline)?;
+    if !args.cases.is_empty() {
+        return Err(UsageError(
+            "publish takes the whole study (its analysis needs every case): leave out --case"
+                .into(),
+        )
+        .into());
+    }
+    let root = store_root(args.store.clone(), &loaded.file);
+    let store = Store::open(&root)?;
+    let mut wanted: Vec<(String, String)> = loaded
+        .plan
+        .cases
+        .iter()
+        .filter_map(|c| c.key("impact").map(|k| ("impact".to_owned(), k)))
+        .collect();
+    wanted.sort();
+    wanted.dedup();
+    wanted.push(("analyze".to_owned(), loaded.plan.analyze.key()));
+    // Everything checked before anything is copied.
+    let mut found = Vec::with_capacity(wanted.len());
+    for (stage, key) in &wanted {
+        match store.load(stage, key)? {
+            Some(a) => found.push(a),
+            None => {
+                return Err(UsageError(format!(
+                    "{stage} {} of {} is not in the store {}; run `agglo run {}` first",
+                    &key[..12],
+                    loaded.file.name,
+                    root.display(),
+                    args.pipeline.display()
+                ))
+                .into());
+            }
+        }
+    }
+    let dest = Store::open(to.join("store"))?;
+    let leave_out = [agglo::stages::RECORDING_MCAP, agglo::stages::RECORDING_RRD];
+    let mut bytes = 0;
+    for (stage, key) in &wanted {
+        let skip: &[&str] = if stage == "impact" { &leave_out } else { &[] };
+        bytes += store.publish(&dest, stage, key, skip)?;
+    }
+    let analysis = found.pop().expect("the analysis is last");
+    let analysis = dest
+        .load("analyze", &analysis.manifest.key)?
+        .expect("just published");
+    let dir = expose(to, &loaded, &dest, &analysis)?;
+    eprintln!(
+        "published {} impacts and the analysis ({:.1} MB copied) to {}; results: {}",
+        wanted.len() - 1,
+        bytes as f64 / 1e6,
+        dest.root().display(),
+        dir.display()
+    );
     Ok(ExitCode::SUCCESS)
 }
 

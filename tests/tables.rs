@@ -326,3 +326,126 @@ print(nb.cells[-1].outputs[0]["text"])
     assert_eq!(&png[1..4], b"PNG");
     assert!(png.len() > 10_000, "{} bytes", png.len());
 }
+
+/// Every file of folder `dir` (recursively, links followed) by path relative to it, with its bytes.
+fn files(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.insert(
+                    p.strip_prefix(dir).unwrap().to_path_buf(),
+                    std::fs::read(&p).unwrap(),
+                );
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_published_copy_is_small_verifies_and_reanalyses_to_the_same_tables() {
+    let run = analysed();
+    let base = run.parent().unwrap().parent().unwrap();
+    let results = base.join("published");
+    let _ = std::fs::remove_dir_all(&results);
+    let agglo = || Command::new(env!("CARGO_BIN_EXE_agglo"));
+    succeeded(
+        agglo()
+            .args(["publish", "tests/data/micro_sweep.toml", "--store"])
+            .arg(base.join("store"))
+            .arg("--to")
+            .arg(&results)
+            .output()
+            .unwrap(),
+    );
+    let store = results.join("store");
+    // Impacts without their recordings, each saying so; the analysis whole; nothing upstream.
+    let copied = files(&store.join("objects"));
+    assert!(copied.keys().all(|p| {
+        let s = p.to_string_lossy();
+        s.starts_with("impact/") || s.starts_with("analyze/")
+    }));
+    assert!(!copied.keys().any(|p| {
+        let e = p.extension().map(|e| e.to_string_lossy().into_owned());
+        matches!(e.as_deref(), Some("mcap" | "rrd"))
+    }));
+    let omitted = copied
+        .keys()
+        .filter(|p| p.ends_with(agglo::store::OMITTED))
+        .count();
+    assert_eq!(omitted, 6, "one omitted.json per impact");
+    succeeded(
+        agglo()
+            .arg("verify")
+            .arg("--store")
+            .arg(&store)
+            .output()
+            .unwrap(),
+    );
+    // The results folder is the runs folder of the copy: its tables are the run's, byte for byte.
+    let published = results.join("micro_sweep");
+    for table in [
+        "impacts.csv",
+        "runs.parquet",
+        "fit.parquet",
+        "collapse.parquet",
+        "timeseries.parquet",
+    ] {
+        assert_eq!(
+            std::fs::read(published.join(table)).unwrap(),
+            std::fs::read(run.join(table)).unwrap(),
+            "{table}"
+        );
+    }
+    // The analysis recomputed from the copy alone (its own analysis removed) gives the same tables and
+    // figures, except the network figure (Fig. 2), which needs a recording.
+    let analysis = std::fs::canonicalize(published.join("analysis")).unwrap();
+    std::fs::remove_dir_all(&analysis).unwrap();
+    let again = base.join("reanalysed");
+    let _ = std::fs::remove_dir_all(&again);
+    let out = agglo()
+        .args(["analyze", "tests/data/micro_sweep.toml", "--store"])
+        .arg(&store)
+        .arg("--runs")
+        .arg(&again)
+        .output()
+        .unwrap();
+    succeeded(out);
+    let original = files(&std::fs::canonicalize(run.join("analysis")).unwrap());
+    let recomputed = files(&std::fs::canonicalize(again.join("micro_sweep/analysis")).unwrap());
+    let figure2 = |p: &PathBuf| p.to_string_lossy().contains("fig2");
+    assert!(original.keys().any(figure2), "the run drew Fig. 2");
+    assert!(!recomputed.keys().any(figure2));
+    let without = |m: &std::collections::BTreeMap<PathBuf, Vec<u8>>| {
+        m.iter()
+            .filter(|(p, _)| !figure2(p) && !p.ends_with("manifest.json"))
+            .map(|(p, b)| (p.clone(), b.clone()))
+            .collect::<std::collections::BTreeMap<_, _>>()
+    };
+    let (a, b) = (without(&original), without(&recomputed));
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+    for (p, bytes) in &a {
+        assert!(bytes == &b[p], "{} differs", p.display());
+    }
+    // Publishing a study whose impacts are not all in the store is refused, naming the command.
+    let empty = base.join("empty-store");
+    let out = agglo()
+        .args(["publish", "tests/data/micro_sweep.toml", "--store"])
+        .arg(&empty)
+        .arg("--to")
+        .arg(base.join("nowhere"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("agglo run tests/data/micro_sweep.toml"),
+        "{err}"
+    );
+    assert!(!base.join("nowhere").exists());
+}

@@ -2,7 +2,7 @@
 //! strength `σ_t^p/σ_c` and the dimensionless numbers of the paper (eq. 3-6), computed from the values the
 //! impact artefacts record. Pure: rows in, rows out (the analyze stage writes them).
 //!
-//! `γ̇ = v_i/<d>`, `σ_i = ρ <d>² γ̇²`, `σ_v = η γ̇`, `σ_c = γ_s/<d>`, `St = σ_i/σ_v`, `Ca = σ_v/σ_c`,
+//! `γ̇ = v_i/<d>` (or `v0/<d>`: [`ImpactRate`]), `σ_i = ρ <d>² γ̇²`, `σ_v = η γ̇`, `σ_c = γ_s/<d>`, `St = σ_i/σ_v`, `Ca = σ_v/σ_c`,
 //! `I_n = √((σ_i + α σ_v)/σ_c)`.
 
 pub mod fit;
@@ -15,11 +15,48 @@ use serde::{Deserialize, Serialize};
 pub struct AnalyzeParams {
     /// `α` of the inertial number `I_n = √((σ_i + α σ_v)/σ_c)`. Paper: 0.113.
     pub alpha: f64,
+    /// The velocity of the impact rate `γ̇` (the paper names `γ̇` without defining it).
+    pub impact_rate: ImpactRate,
 }
 
 impl Default for AnalyzeParams {
     fn default() -> Self {
-        Self { alpha: 0.113 }
+        Self {
+            alpha: 0.113,
+            impact_rate: ImpactRate::default(),
+        }
+    }
+}
+
+/// Which velocity makes the impact rate `γ̇ = v/<d>`. The paper calls `γ̇` "the impact rate" and plots
+/// the strength against `v_i` (Fig. 6), so PHYSICS.md takes `v_i`; `v0` is the other reading. A constant
+/// factor on `γ̇` (say `<d>` replaced by the agglomerate's diameter) needs no option: `γ̇ → c γ̇` gives
+/// `I_n(α) → c I_n(α/c)`, the same collapse at `α/c` (REPRODUCTION.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImpactRate {
+    /// `γ̇ = v_i/<d>`, `v_i` the velocity at the first contact with the plane (PHYSICS.md).
+    #[default]
+    ArrivalVelocity,
+    /// `γ̇ = v0/<d>`, `v0` the velocity given at the drop height.
+    InitialVelocity,
+}
+
+impl ImpactRate {
+    /// The velocity [m/s] of `γ̇` for an impact dropped at `v0_m_s` that arrives at `v_i_m_s`.
+    pub fn velocity_m_s(self, v0_m_s: f64, v_i_m_s: f64) -> f64 {
+        match self {
+            ImpactRate::ArrivalVelocity => v_i_m_s,
+            ImpactRate::InitialVelocity => v0_m_s,
+        }
+    }
+
+    /// The name of the column that holds that velocity in the runs table.
+    pub fn column(self) -> &'static str {
+        match self {
+            ImpactRate::ArrivalVelocity => "v_i_m_s",
+            ImpactRate::InitialVelocity => "v0_m_s",
+        }
     }
 }
 
@@ -77,7 +114,7 @@ pub struct ImpactRow {
     pub t_peak_s: f64,
     /// Tensile strength `σ_t^p/σ_c`.
     pub strength: f64,
-    /// `γ̇ = v_i/<d>` [1/s].
+    /// `γ̇ = v_i/<d>` (or `v0/<d>`) [1/s].
     pub impact_rate_per_s: f64,
     /// `σ_i = ρ <d>² γ̇²` [Pa].
     pub sigma_i_pa: f64,
@@ -94,7 +131,7 @@ pub struct ImpactRow {
 /// The row of one impact.
 pub fn row(x: &ImpactInput, p: &AnalyzeParams) -> ImpactRow {
     let d = x.mean_diameter_m;
-    let rate = x.v_i_m_s / d;
+    let rate = p.impact_rate.velocity_m_s(x.v0_m_s, x.v_i_m_s) / d;
     let sigma_c = x.surface_tension_n_per_m / d;
     let sigma_i = x.density_kg_m3 * d * d * rate * rate;
     let sigma_v = x.viscosity_pa_s * rate;
@@ -141,7 +178,13 @@ mod tests {
             sigma_t_peak_pa: 100.0,
             t_peak_s: 1e-4,
         };
-        let r = row(&x, &AnalyzeParams { alpha: 0.5 });
+        let r = row(
+            &x,
+            &AnalyzeParams {
+                alpha: 0.5,
+                ..Default::default()
+            },
+        );
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs();
         assert!(close(r.impact_rate_per_s, 2000.0));
         assert!(close(r.sigma_i_pa, 1e4), "{}", r.sigma_i_pa);
@@ -151,5 +194,47 @@ mod tests {
         assert!(close(r.strength, 2.0));
         // I_n = √((1e4 + 0.5 × 1000)/50) = √210 = √(Ca (St + α)) = √(20 × 10.5).
         assert!(close(r.inertial_number, 210f64.sqrt()));
+    }
+
+    #[test]
+    fn the_initial_velocity_rate_is_a_rescaled_collapse() {
+        // γ̇ = v0/<d> = 1900/s here; a factor c = v0/v_i on γ̇ gives I_n(α) = c I_n(α/c) exactly.
+        let x = ImpactInput {
+            case: 0,
+            impact_key: "k".into(),
+            n_particles: 10,
+            mean_diameter_m: 1e-3,
+            density_kg_m3: 2500.0,
+            surface_tension_n_per_m: 0.05,
+            viscosity_pa_s: 0.5,
+            v0_m_s: 1.9,
+            v_i_m_s: 2.0,
+            sigma_t_peak_pa: 100.0,
+            t_peak_s: 1e-4,
+        };
+        let alpha = 0.113;
+        let by_v0 = row(
+            &x,
+            &AnalyzeParams {
+                alpha,
+                impact_rate: ImpactRate::InitialVelocity,
+            },
+        );
+        assert!((by_v0.impact_rate_per_s - 1900.0).abs() < 1e-9);
+        let c = 1.9 / 2.0;
+        let by_vi = row(
+            &x,
+            &AnalyzeParams {
+                alpha: alpha / c,
+                impact_rate: ImpactRate::ArrivalVelocity,
+            },
+        );
+        let expected = c * by_vi.inertial_number;
+        assert!(
+            (by_v0.inertial_number - expected).abs() <= 1e-12 * expected,
+            "{} vs {expected}",
+            by_v0.inertial_number
+        );
+        assert_eq!(by_v0.strength, by_vi.strength);
     }
 }

@@ -313,6 +313,83 @@ impl Case {
     }
 }
 
+/// The text of the pipeline file at `path` with its `extends = "base.toml"` resolved: the base's
+/// tables (each stage's, recursively) with this file's keys over them, this file's `sweep` (if any)
+/// instead of the base's, and its own `name` (required: results go to `data/runs/<name>/`). A file
+/// without `extends` is returned as it is. The result is what [`parse`] reads, what a run records as
+/// `pipeline.toml`, and what a Slurm submission hashes, so an edit to the base counts as an edit.
+pub fn read_text(path: &Path) -> Result<String, PipelineError> {
+    read_extended(path, 0)
+}
+
+fn read_extended(path: &Path, depth: usize) -> Result<String, PipelineError> {
+    let at = path.display().to_string();
+    let error = |message: String| PipelineError::Parse {
+        path: at.clone(),
+        message,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| error(e.to_string()))?;
+    let mut table: toml::Table = match toml::from_str(&text) {
+        Ok(t) => t,
+        // Not TOML: `parse` gives the parser's message with its line.
+        Err(_) => return Ok(text),
+    };
+    let Some(base) = table.remove("extends") else {
+        return Ok(text);
+    };
+    let base = base
+        .as_str()
+        .ok_or_else(|| error("extends must be a file name (extends = \"vo2021.toml\")".into()))?;
+    if depth >= 8 {
+        return Err(error(format!(
+            "extends = {base:?}: more than 8 files deep (a file that extends itself?)"
+        )));
+    }
+    if !table.contains_key("name") {
+        return Err(error(format!(
+            "extends = {base:?}: give this pipeline its own `name` (its results go to data/runs/<name>/)"
+        )));
+    }
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let base_path = dir.join(base);
+    let base_text = read_extended(&base_path, depth + 1)?;
+    let mut merged: toml::Table = toml::from_str(&base_text).map_err(|e| PipelineError::Parse {
+        path: base_path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    for relative in ["store", "agglomerate_csv"] {
+        if merged.contains_key(relative)
+            && !table.contains_key(relative)
+            && base_path.parent() != Some(dir)
+        {
+            return Err(error(format!(
+                "extends = {base:?}: its `{relative}` is a path relative to another folder; \
+                 give `{relative}` in this file"
+            )));
+        }
+    }
+    if table.contains_key("sweep") {
+        merged.remove("sweep");
+    }
+    merge_tables(&mut merged, table);
+    let body = toml::to_string(&merged).map_err(|e| error(e.to_string()))?;
+    Ok(format!(
+        "# {at}, with `extends = {base:?}` resolved (what agglo reads)\n{body}"
+    ))
+}
+
+/// `over`'s keys into `base`, tables merged key by key.
+fn merge_tables(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
 /// Parses a pipeline file's text; `path` names it in errors.
 pub fn parse(text: &str, path: &str) -> Result<PipelineFile, PipelineError> {
     let error = |message: String| PipelineError::Parse {
@@ -722,6 +799,72 @@ n_particles = 100
         for stage in ["wet", "extract", "impact"] {
             assert_ne!(a[0].key(stage), b[0].key(stage), "{stage}");
         }
+    }
+
+    #[test]
+    fn a_file_that_extends_another_overrides_its_keys_and_keeps_the_rest() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("base.toml"), QUICK).unwrap();
+        let child = dir.path().join("child.toml");
+        std::fs::write(
+            &child,
+            "extends = \"base.toml\"\nname = \"child\"\n[analyze]\nimpact_rate = \"initial_velocity\"\n",
+        )
+        .unwrap();
+        let text = read_text(&child).unwrap();
+        let (base, child_file) = (
+            parse(QUICK, "base").unwrap(),
+            parse(&text, "child").unwrap(),
+        );
+        assert_eq!(child_file.name, "child");
+        assert_eq!(
+            child_file.stages.analyze.impact_rate,
+            crate::analysis::ImpactRate::InitialVelocity
+        );
+        // Everything else, the sweep included, is the base's: the same stage keys up to the analysis.
+        assert_eq!(child_file.sweep, base.sweep);
+        assert_eq!(child_file.stages.impact, base.stages.impact);
+        let (a, b) = (plan_of(&base).unwrap(), plan_of(&child_file).unwrap());
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.stages, y.stages);
+        }
+        // A sweep in the child replaces the base's; a stage table is merged key by key.
+        std::fs::write(
+            &child,
+            "extends = \"base.toml\"\nname = \"c2\"\n[impact]\nv0_m_s = 3.0\n[sweep]\ncases = [{ \"wet.viscosity_pa_s\" = 0.5 }]\n",
+        )
+        .unwrap();
+        let c2 = parse(&read_text(&child).unwrap(), "c2").unwrap();
+        assert_eq!(c2.sweep.cases.len(), 1);
+        assert!(c2.sweep.grid.is_empty());
+        assert_eq!(c2.stages.impact.v0_m_s, 3.0);
+        assert_eq!(
+            c2.stages.impact.duration_d_p,
+            base.stages.impact.duration_d_p
+        );
+        // No own name, a cycle, a missing base: refused with the reason.
+        std::fs::write(&child, "extends = \"base.toml\"\n").unwrap();
+        assert!(
+            read_text(&child)
+                .unwrap_err()
+                .to_string()
+                .contains("own `name`")
+        );
+        std::fs::write(&child, "extends = \"child.toml\"\nname = \"x\"\n").unwrap();
+        assert!(
+            read_text(&child)
+                .unwrap_err()
+                .to_string()
+                .contains("8 files deep")
+        );
+        std::fs::write(&child, "extends = \"nope.toml\"\nname = \"x\"\n").unwrap();
+        assert!(
+            read_text(&child)
+                .unwrap_err()
+                .to_string()
+                .contains("nope.toml")
+        );
     }
 
     #[test]

@@ -44,6 +44,11 @@ pub const NUMERICS_VERSION: u32 = 1;
 /// The name of the manifest file in every artefact folder.
 pub const MANIFEST: &str = "manifest.json";
 
+/// In a published (slim) copy of an artefact ([`Store::publish`]): the JSON list of the manifest's files
+/// left out of the copy (an impact's recordings). The manifest itself is unchanged, so the key and the
+/// hashes of the files kept are still checked; a file named here may be absent, nothing else may.
+pub const OMITTED: &str = "omitted.json";
+
 /// Errors of the store. Each names the path involved.
 #[derive(Debug, Error)]
 pub enum StoreError {
@@ -456,6 +461,61 @@ impl Store {
         Ok(problems)
     }
 
+    /// Copies artefact `stage`/`key` (checked first) into `dest` without the files named in `leave_out`,
+    /// which [`OMITTED`] then lists: a copy small enough to keep in git that still loads, verifies and
+    /// feeds the stages that do not read the files left out (the analysis reads no recording). Built
+    /// beside and renamed into place; an artefact already in `dest` is left as it is. Returns the bytes
+    /// copied.
+    pub fn publish(
+        &self,
+        dest: &Store,
+        stage: &str,
+        key: &str,
+        leave_out: &[&str],
+    ) -> Result<u64, StoreError> {
+        let a = self.load(stage, key)?.ok_or_else(|| StoreError::Corrupt {
+            path: self.artefact_dir(stage, key),
+            reason: "not in the store".into(),
+        })?;
+        let target = dest.artefact_dir(stage, key);
+        if target.join(MANIFEST).is_file() {
+            return Ok(0);
+        }
+        let tmp = dest
+            .root
+            .join("tmp")
+            .join(format!("publish-{stage}-{key}-{}", std::process::id()));
+        if tmp.exists() {
+            fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
+        }
+        fs::create_dir_all(&tmp).map_err(io(&tmp))?;
+        let mut bytes = 0;
+        let mut omitted = Vec::new();
+        for name in a
+            .manifest
+            .files
+            .keys()
+            .map(String::as_str)
+            .chain([MANIFEST])
+        {
+            if leave_out.contains(&name) {
+                omitted.push(name.to_owned());
+                continue;
+            }
+            let (from, to) = (a.file(name), tmp.join(name));
+            bytes += fs::copy(&from, &to).map_err(io(&from))?;
+        }
+        if !omitted.is_empty() {
+            let path = tmp.join(OMITTED);
+            let text = serde_json::to_string_pretty(&omitted).expect("names serialise");
+            fs::write(&path, text + "\n").map_err(io(&path))?;
+        }
+        let parent = target.parent().expect("an objects folder");
+        fs::create_dir_all(parent).map_err(io(parent))?;
+        fs::rename(&tmp, &target).map_err(io(&target))?;
+        Ok(bytes)
+    }
+
     /// Removes every artefact not in `keep` (as `(stage, key)`) and every abandoned build folder; with
     /// `dry_run`, only reports what it would remove.
     pub fn gc(
@@ -553,19 +613,33 @@ fn check_artefact(dir: &Path, stage: &str, key: &str) -> Vec<Problem> {
         Ok(m) => m,
         Err(e) => return vec![problem(dir.join(MANIFEST), e.to_string())],
     };
-    let mut out = Vec::new();
+    let mut out_key = Vec::new();
     if manifest.key != key || manifest.key_inputs.key() != key || manifest.key_inputs.stage != stage
     {
-        out.push(problem(
+        out_key.push(problem(
             dir.join(MANIFEST),
             "the manifest's key inputs do not hash to the folder's key".into(),
+        ));
+    }
+    let omitted: BTreeSet<String> = match fs::read(dir.join(OMITTED)) {
+        Ok(bytes) => match serde_json::from_slice::<Vec<String>>(&bytes) {
+            Ok(names) => names.into_iter().collect(),
+            Err(e) => return vec![problem(dir.join(OMITTED), e.to_string())],
+        },
+        Err(_) => BTreeSet::new(),
+    };
+    let mut out = out_key;
+    for name in omitted.difference(&manifest.files.keys().cloned().collect()) {
+        out.push(problem(
+            dir.join(OMITTED),
+            format!("names {name}, which is not a file of the manifest"),
         ));
     }
     let mut seen = BTreeSet::new();
     if let Ok(entries) = fs::read_dir(dir) {
         for e in entries.flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
-            if name != MANIFEST && !manifest.files.contains_key(&name) {
+            if name != MANIFEST && name != OMITTED && !manifest.files.contains_key(&name) {
                 out.push(problem(e.path(), "file not listed in the manifest".into()));
             }
             seen.insert(name);
@@ -574,7 +648,9 @@ fn check_artefact(dir: &Path, stage: &str, key: &str) -> Vec<Problem> {
     for (name, rec) in &manifest.files {
         let path = dir.join(name);
         if !seen.contains(name) {
-            out.push(problem(path, "listed in the manifest but missing".into()));
+            if !omitted.contains(name) {
+                out.push(problem(path, "listed in the manifest but missing".into()));
+            }
             continue;
         }
         match hash_file(&path) {
@@ -689,5 +765,49 @@ mod tests {
         assert_eq!(r.removed, vec![format!("pack/{}", inputs(2.0).key())]);
         assert_eq!(r.removed_tmp, 1);
         assert!(store.contains("pack", &inputs(1.0).key()));
+    }
+
+    #[test]
+    fn a_published_copy_loads_without_the_files_left_out_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path().join("a")).unwrap();
+        let key = inputs(1.0).key();
+        store
+            .get_or_build(&inputs(1.0), 1, |out| {
+                fs::write(out.join("big.bin"), vec![7u8; 1000])?;
+                fs::write(out.join("small.csv"), "t,x\n0,1\n")?;
+                Ok(serde_json::Value::Null)
+            })
+            .unwrap();
+        let dest = Store::open(dir.path().join("b")).unwrap();
+        let copied = store.publish(&dest, "pack", &key, &["big.bin"]).unwrap();
+        assert!(copied > 0 && copied < 1000, "{copied}");
+        let slim = dest.load("pack", &key).unwrap().expect("published");
+        assert!(slim.file("small.csv").is_file() && !slim.file("big.bin").exists());
+        assert!(dest.verify().unwrap().is_empty());
+        assert_eq!(
+            store.publish(&dest, "pack", &key, &[]).unwrap(),
+            0,
+            "kept as it is"
+        );
+        // A file kept is still checked; a file missing that is not in omitted.json is still refused.
+        let adir = dest.artefact_dir("pack", &key);
+        fs::write(adir.join("small.csv"), "t,x\n0,2\n").unwrap();
+        assert!(
+            dest.load("pack", &key)
+                .unwrap_err()
+                .to_string()
+                .contains("small.csv")
+        );
+        fs::remove_file(adir.join("small.csv")).unwrap();
+        let err = dest.load("pack", &key).unwrap_err().to_string();
+        assert!(
+            err.contains("small.csv") && err.contains("missing"),
+            "{err}"
+        );
+        // omitted.json may only name the manifest's files.
+        fs::write(adir.join(OMITTED), r#"["big.bin", "small.csv", "other"]"#).unwrap();
+        let err = dest.load("pack", &key).unwrap_err().to_string();
+        assert!(err.contains("other"), "{err}");
     }
 }

@@ -166,7 +166,7 @@ pub fn runs(
                 .alias("t_peak_s"),
         ]);
     let d = col("mean_d_m");
-    let rate = col("v_i_m_s") / d.clone();
+    let rate = col(params.impact_rate.column()) / d.clone();
     let sigma_c = col("surface_tension_n_m") / d.clone();
     let sigma_i = col("density_kg_m3") * d.clone() * d * rate.clone() * rate.clone();
     let sigma_v = col("viscosity_pa_s") * rate.clone();
