@@ -449,3 +449,18 @@ fn a_published_copy_is_small_verifies_and_reanalyses_to_the_same_tables() {
     );
     assert!(!base.join("nowhere").exists());
 }
+
+#[test]
+fn cases_that_share_an_impact_are_one_point_of_the_fit() {
+    let runs = read(&analysed().join("runs.parquet"));
+    let twice = runs.vstack(&runs).unwrap();
+    let (once, _, _) = agglo::tables::fits(&runs).unwrap();
+    let (doubled, _, _) = agglo::tables::fits(&twice).unwrap();
+    assert_eq!(
+        doubled.column("n_runs").unwrap().u32().unwrap().get(0),
+        Some(6)
+    );
+    for c in ["alpha", "a", "a_se", "beta", "beta_se", "b", "b_se", "r2"] {
+        assert_eq!(f64s(&once, c), f64s(&doubled, c), "{c}");
+    }
+}

@@ -27,7 +27,7 @@ pub const STAGE_VERSIONS: [(&str, u32); 6] = [
     ("extract", 1),
     ("import", 1),
     ("impact", 4),
-    ("analyze", 2),
+    ("analyze", 3),
 ];
 
 fn stage_version(stage: &str) -> u32 {

@@ -239,7 +239,12 @@ pub fn fits(
     let [si, sv, sc, strength] =
         ["sigma_i_pa", "sigma_v_pa", "sigma_c_pa", "strength"].map(|c| f64_column(runs, c));
     let (si, sv, sc, strength) = (si?, sv?, sc?, strength?);
+    // One point per impact: cases that coincide (a study's figures share some runs) are one run, not
+    // several equal points weighing more in the fit.
+    let keys = runs.column("impact_key")?.str()?.clone();
+    let mut seen = std::collections::BTreeSet::new();
     let points: Vec<CollapsePoint> = (0..runs.height())
+        .filter(|&k| seen.insert(keys.get(k)))
         .map(|k| CollapsePoint {
             sigma_i_pa: si[k],
             sigma_v_pa: sv[k],
