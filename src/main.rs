@@ -144,8 +144,9 @@ enum Command {
         runs: PathBuf,
     },
     /// Copy a finished study's results into DIR, small enough to keep in git: its impacts without
-    /// their recordings (manifest and time series; `omitted.json` names what was left out) and its
-    /// analysis (tables and figures) into DIR/store, and DIR/<name>/ as `agglo run` makes
+    /// their recordings and final state (manifest and time series; `omitted.json` names what was left out) and its
+    /// analysis (tables and figures; the network figure as PNG only) into DIR/store, and DIR/<name>/
+    /// as `agglo run` makes
     /// data/runs/<name>/.
     ///
     /// `agglo analyze PIPELINE --store DIR/store --runs DIR` then recomputes the analysis from the copy
@@ -861,10 +862,21 @@ fn publish(args: &PipelineArgs, to: &Path) -> anyhow::Result<ExitCode> {
         }
     }
     let dest = Store::open(to.join("store"))?;
-    let leave_out = [agglo::stages::RECORDING_MCAP, agglo::stages::RECORDING_RRD];
+    // What the analysis does not read: the recordings and the final state (`agglo run` remakes them).
+    let leave_out = [
+        agglo::stages::RECORDING_MCAP,
+        agglo::stages::RECORDING_RRD,
+        agglo::stages::STATE,
+    ];
+    // The network figure's SVG draws every bridge (10 MB at 31,470 particles); its PNG stays.
+    let analysis_leave_out = ["fig2_tensile_network.svg"];
     let mut bytes = 0;
     for (stage, key) in &wanted {
-        let skip: &[&str] = if stage == "impact" { &leave_out } else { &[] };
+        let skip: &[&str] = if stage == "impact" {
+            &leave_out
+        } else {
+            &analysis_leave_out
+        };
         bytes += store.publish(&dest, stage, key, skip)?;
     }
     let analysis = found.pop().expect("the analysis is last");

@@ -374,11 +374,26 @@ fn a_published_copy_is_small_verifies_and_reanalyses_to_the_same_tables() {
         let e = p.extension().map(|e| e.to_string_lossy().into_owned());
         matches!(e.as_deref(), Some("mcap" | "rrd"))
     }));
-    let omitted = copied
-        .keys()
-        .filter(|p| p.ends_with(agglo::store::OMITTED))
-        .count();
-    assert_eq!(omitted, 6, "one omitted.json per impact");
+    assert!(!copied.keys().any(|p| p.ends_with(agglo::stages::STATE)));
+    let omitted = |stage: &str| {
+        copied
+            .keys()
+            .filter(|p| p.starts_with(stage) && p.ends_with(agglo::store::OMITTED))
+            .count()
+    };
+    assert_eq!(omitted("impact"), 6, "one omitted.json per impact");
+    // The analysis keeps the network figure as PNG only.
+    assert_eq!(omitted("analyze"), 1);
+    assert!(
+        !copied
+            .keys()
+            .any(|p| p.ends_with("fig2_tensile_network.svg"))
+    );
+    assert!(
+        copied
+            .keys()
+            .any(|p| p.ends_with("fig2_tensile_network.png"))
+    );
     succeeded(
         agglo()
             .arg("verify")

@@ -1,0 +1,492 @@
+//! The committed results of the paper's study (`data/results/vo2021/`, issue 9):
+//!
+//! - the analysis recomputed by `agglo analyze` from the committed impacts alone (each study's analysis
+//!   artefact removed from a copy of the committed store) gives the committed tables byte for byte;
+//! - every block of numbers `REPRODUCTION.md` quotes is the one made here from those tables (between
+//!   `<!-- results:NAME -->` and `<!-- /results -->`), so the text cannot drift from the data.
+//!   `AGGLO_WRITE_RESULTS=1 cargo test --release --test results` rewrites the blocks in place.
+#![cfg(feature = "tables")]
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::succeeded;
+use polars::prelude::*;
+
+const RESULTS: &str = "data/results/vo2021";
+const DOC: &str = "REPRODUCTION.md";
+/// The committed studies: the results folder's name is the pipeline's.
+const STUDIES: [&str; 6] = [
+    "vo2021_reduced",
+    "vo2021_reduced_long",
+    "vo2021_reduced_rate_v0",
+    "vo2021_reduced_delta_max",
+    "vo2021_full_subset",
+    "vo2021_small_subset",
+];
+const TABLES: [&str; 5] = [
+    "impacts.csv",
+    "runs.parquet",
+    "fit.parquet",
+    "collapse.parquet",
+    "timeseries.parquet",
+];
+
+fn read(path: &Path) -> DataFrame {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    ParquetReader::new(file).finish().unwrap()
+}
+
+fn f64s(df: &DataFrame, name: &str) -> Vec<f64> {
+    let c = df.column(name).unwrap().cast(&DataType::Float64).unwrap();
+    c.f64().unwrap().iter().map(|v| v.unwrap()).collect()
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        let (src, dst) = (e.path(), to.join(e.file_name()));
+        if src.is_dir() {
+            copy_dir(&src, &dst);
+        } else {
+            std::fs::copy(&src, &dst).unwrap();
+        }
+    }
+}
+
+#[test]
+fn every_committed_study_reanalyses_from_its_impacts_to_its_tables() {
+    let tmp = Path::new(env!("CARGO_TARGET_TMPDIR")).join("results-reanalysis");
+    for study in STUDIES {
+        let published = Path::new(RESULTS).join(study);
+        let _ = std::fs::remove_dir_all(&tmp);
+        let store = tmp.join("store");
+        copy_dir(&Path::new(RESULTS).join("store"), &store);
+        // The study's own analysis goes; the impacts stay (without their recordings).
+        let analysis = std::fs::canonicalize(published.join("analysis")).unwrap();
+        let key = analysis.file_name().unwrap();
+        std::fs::remove_dir_all(store.join("objects/analyze").join(key)).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_agglo"))
+            .arg("analyze")
+            .arg(published.join("pipeline.toml"))
+            .arg("--store")
+            .arg(&store)
+            .arg("--runs")
+            .arg(tmp.join("runs"))
+            .output()
+            .unwrap();
+        succeeded(out);
+        let again = tmp.join("runs").join(study);
+        assert_eq!(
+            std::fs::canonicalize(again.join("analysis"))
+                .unwrap()
+                .file_name(),
+            Some(key),
+            "{study}: the committed pipeline plans the committed analysis key"
+        );
+        for table in TABLES {
+            let (a, b) = (published.join(table), again.join(table));
+            assert!(
+                std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+                "{study}: {table} recomputed differs from the committed one"
+            );
+        }
+    }
+}
+
+/// The numbers of one study: its runs table and the cases' labels.
+struct Study {
+    runs: DataFrame,
+    fit: DataFrame,
+    labels: Vec<String>,
+    /// Mean σ_t [Pa] of each case's samples before the first contact (the relaxed agglomerate's).
+    before: BTreeMap<u32, f64>,
+    /// Largest σ_t [Pa] of each case for 0 ≤ D_p ≤ 0.3 (the first maximum, after the contact).
+    early: BTreeMap<u32, f64>,
+}
+
+fn study(name: &str) -> Study {
+    let dir = Path::new(RESULTS).join(name);
+    let mut r = csv::Reader::from_path(dir.join("cases.csv")).unwrap();
+    let labels = r
+        .records()
+        .map(|row| row.unwrap().get(1).unwrap().to_owned())
+        .collect();
+    let ts = read(&dir.join("timeseries.parquet"));
+    let case = ts.column("case_id").unwrap().u32().unwrap().clone();
+    let (d_p, sigma) = (f64s(&ts, "d_p"), f64s(&ts, "sigma_t_pa"));
+    let mut sums: BTreeMap<u32, (f64, f64)> = BTreeMap::new();
+    let mut early: BTreeMap<u32, f64> = BTreeMap::new();
+    for k in 0..ts.height() {
+        if (0.0..=0.3).contains(&d_p[k]) {
+            let e = early.entry(case.get(k).unwrap()).or_insert(f64::MIN);
+            *e = e.max(sigma[k]);
+        }
+        if d_p[k] < 0.0 {
+            let e = sums.entry(case.get(k).unwrap()).or_default();
+            *e = (e.0 + sigma[k], e.1 + 1.0);
+        }
+    }
+    Study {
+        runs: read(&dir.join("runs.parquet")),
+        fit: read(&dir.join("fit.parquet")),
+        labels,
+        before: sums.into_iter().map(|(c, (s, n))| (c, s / n)).collect(),
+        early,
+    }
+}
+
+/// One impact's numbers, by (σ_c, η, v0).
+#[derive(Clone, Copy)]
+struct Run {
+    /// σ_t before the impact / σ_c.
+    before: f64,
+    /// Largest σ_t for D_p ≤ 0.3 [kPa].
+    early_kpa: f64,
+    peak_kpa: f64,
+    strength: f64,
+    t_peak_us: f64,
+    i_n: f64,
+}
+
+fn by_case(s: &Study) -> BTreeMap<(u64, u64, u64), Run> {
+    let (sc, eta, v0) = (
+        f64s(&s.runs, "sigma_c_pa"),
+        f64s(&s.runs, "viscosity_pa_s"),
+        f64s(&s.runs, "v0_m_s"),
+    );
+    let (peak, strength, t, i_n) = (
+        f64s(&s.runs, "sigma_t_peak_pa"),
+        f64s(&s.runs, "strength"),
+        f64s(&s.runs, "t_peak_s"),
+        f64s(&s.runs, "i_n"),
+    );
+    let case = s.runs.column("case_id").unwrap().u32().unwrap().clone();
+    (0..sc.len())
+        .map(|k| {
+            (
+                // σ_c to the pascal: <d> differs between agglomerates, γ_s = σ_c <d> keeps σ_c.
+                (sc[k].round() as u64, eta[k].to_bits(), v0[k].to_bits()),
+                Run {
+                    before: s.before[&case.get(k).unwrap()] / sc[k],
+                    early_kpa: s.early[&case.get(k).unwrap()] * 1e-3,
+                    peak_kpa: peak[k] * 1e-3,
+                    strength: strength[k],
+                    t_peak_us: t[k] * 1e6,
+                    i_n: i_n[k],
+                },
+            )
+        })
+        .collect()
+}
+
+fn fits_block(names: &[&str]) -> String {
+    let mut s =
+        String::from("| study | α | A | β | B | R² | runs |\n|---|---|---|---|---|---|---|\n");
+    for name in names {
+        let f = study(name).fit;
+        let choice = f.column("alpha_choice").unwrap().str().unwrap().clone();
+        let edge = f
+            .column("alpha_on_scan_edge")
+            .unwrap()
+            .bool()
+            .unwrap()
+            .clone();
+        let n = f.column("n_runs").unwrap().u32().unwrap().clone();
+        let col = |c: &str| f64s(&f, c);
+        let (alpha, a, a_se, beta, beta_se, b, b_se, r2) = (
+            col("alpha"),
+            col("a"),
+            col("a_se"),
+            col("beta"),
+            col("beta_se"),
+            col("b"),
+            col("b_se"),
+            col("r2"),
+        );
+        for k in 0..f.height() {
+            let which = match choice.get(k) {
+                Some("paper") => format!("{:.3} (paper's)", alpha[k]),
+                _ if edge.get(k) == Some(true) => {
+                    format!("{:.3} (best; scan edge: not identified)", alpha[k])
+                }
+                _ => format!("{:.3} (best collapse)", alpha[k]),
+            };
+            writeln!(
+                s,
+                "| `{name}` | {which} | {:.2} ± {:.2} | {:.2} ± {:.2} | {:.3} ± {:.3} | {:.4} | {} |",
+                a[k],
+                a_se[k],
+                beta[k],
+                beta_se[k],
+                b[k],
+                b_se[k],
+                r2[k],
+                n.get(k).unwrap()
+            )
+            .unwrap();
+        }
+    }
+    s
+}
+
+/// In kPa (as printed).
+const SIGMA_CS_KPA: [f64; 7] = [4.0, 11.6, 23.2, 34.8, 46.4, 58.0, 74.0];
+const ETAS: [f64; 7] = [0.001, 0.01, 0.1, 0.5, 1.0, 2.0, 3.0];
+const V0S: [f64; 7] = [0.3, 0.5, 1.0, 2.0, 3.0, 4.0, 5.0];
+
+fn key(sigma_c: f64, eta: f64, v0: f64) -> (u64, u64, u64) {
+    (sigma_c.round() as u64, eta.to_bits(), v0.to_bits())
+}
+
+/// Fig. 3 (v0 at σ_c = 46.4 kPa, η = 1 Pa s): reduced and full size side by side.
+fn fig3_block() -> String {
+    let reduced = by_case(&study("vo2021_reduced"));
+    let full = by_case(&study("vo2021_full_subset"));
+    let mut s = String::from(
+        "| v0 (m/s) | first maximum, D_p ≤ 0.3 (kPa), 4,000 | 31,470 | σ_t^p, D_p ≤ 1 (kPa), 4,000 | 31,470 | σ_t^p/σ_c, 4,000 | 31,470 | t_peak (µs), 4,000 | 31,470 |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for v0 in V0S {
+        let k = key(46.4e3, 1.0, v0);
+        let Some(r) = reduced.get(&k) else { continue };
+        let f = full.get(&k);
+        let or = |x: Option<f64>, p: usize| x.map_or("not run".to_owned(), |v| format!("{v:.p$}"));
+        writeln!(
+            s,
+            "| {v0} | {:.1} | {} | {:.1} | {} | {:.3} | {} | {:.0} | {} |",
+            r.early_kpa,
+            or(f.map(|f| f.early_kpa), 1),
+            r.peak_kpa,
+            or(f.map(|f| f.peak_kpa), 1),
+            r.strength,
+            or(f.map(|f| f.strength), 3),
+            r.t_peak_us,
+            or(f.map(|f| f.t_peak_us), 0),
+        )
+        .unwrap();
+    }
+    s
+}
+
+/// Figs. 4 and 5: σ_t^p/σ_c per σ_c (η = 1 Pa s) or per η (σ_c = 46.4 kPa), at v0 = 1, 3, 5 m/s.
+fn sweep_block(by_sigma_c: bool) -> String {
+    let reduced = by_case(&study("vo2021_reduced"));
+    let (head, values) = if by_sigma_c {
+        ("σ_c (kPa)", SIGMA_CS_KPA)
+    } else {
+        ("η (Pa s)", ETAS)
+    };
+    let mut s = format!(
+        "| {head} | σ_t/σ_c before the impact | σ_t^p (kPa), v0 = 1 | 3 | 5 | σ_t^p/σ_c, v0 = 1 | 3 | 5 | I_n, v0 = 1 | 3 | 5 |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+    );
+    for x in values {
+        let runs: Vec<Run> = [1.0, 3.0, 5.0]
+            .iter()
+            .map(|&v0| {
+                let k = if by_sigma_c {
+                    key(x * 1e3, 1.0, v0)
+                } else {
+                    key(46.4e3, x, v0)
+                };
+                reduced[&k]
+            })
+            .collect();
+        write!(s, "| {x} | {:.3} |", runs[0].before).unwrap();
+        for r in &runs {
+            write!(s, " {:.1} |", r.peak_kpa).unwrap();
+        }
+        for r in &runs {
+            write!(s, " {:.3} |", r.strength).unwrap();
+        }
+        for r in &runs {
+            write!(s, " {:.3} |", r.i_n).unwrap();
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// The same cases at 2,000, 4,000 and 31,470 particles.
+fn size_block() -> String {
+    let sizes = [
+        "vo2021_small_subset",
+        "vo2021_reduced",
+        "vo2021_full_subset",
+    ]
+    .map(|n| {
+        let st = study(n);
+        let n_particles = f64s(&st.runs, "n_particles")[0];
+        (n_particles, by_case(&st))
+    });
+    let mut s = String::from("| v0 (m/s) |");
+    for what in ["σ_t/σ_c before the impact", "σ_t^p/σ_c", "t_peak (µs)"] {
+        for (n, _) in &sizes {
+            write!(s, " {what}, {n} |").unwrap();
+        }
+    }
+    s.push('\n');
+    s.push_str(&"|---".repeat(1 + 3 * sizes.len()));
+    s.push_str("|\n");
+    for v0 in [1.0, 3.0, 5.0] {
+        let k = key(46.4e3, 1.0, v0);
+        write!(s, "| {v0} |").unwrap();
+        for (_, runs) in &sizes {
+            write!(s, " {:.3} |", runs[&k].before).unwrap();
+        }
+        for (_, runs) in &sizes {
+            write!(s, " {:.3} |", runs[&k].strength).unwrap();
+        }
+        for (_, runs) in &sizes {
+            write!(s, " {:.0} |", runs[&k].t_peak_us).unwrap();
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// The window: the same impacts to D_p = 1 and to D_p = 4.
+fn window_block() -> String {
+    let short = by_case(&study("vo2021_reduced"));
+    let long = by_case(&study("vo2021_reduced_long"));
+    let mut s = String::from(
+        "| v0 (m/s) | σ_t^p/σ_c to D_p = 1 | D_p at the peak | σ_t^p/σ_c to D_p = 4 | D_p at the peak |\n|---|---|---|---|---|\n",
+    );
+    // D_p = v0 t/<d>; <d> of this agglomerate from its runs table.
+    let d = f64s(&study("vo2021_reduced_long").runs, "mean_d_m")[0];
+    for v0 in [1.0, 3.0, 5.0] {
+        let k = key(46.4e3, 1.0, v0);
+        let (a, b) = (short[&k], long[&k]);
+        let d_p = |r: Run| v0 * r.t_peak_us * 1e-6 / d;
+        writeln!(
+            s,
+            "| {v0} | {:.3} | {:.2} | {:.3} | {:.2} |",
+            a.strength,
+            d_p(a),
+            b.strength,
+            d_p(b)
+        )
+        .unwrap();
+    }
+    s
+}
+
+/// δ_max = 0.025, 0.05, 0.1 d_min at σ_c = 46.4 kPa, η = 1 Pa s.
+fn delta_max_block() -> String {
+    let st = study("vo2021_reduced_delta_max");
+    let (v0, peak, strength) = (
+        f64s(&st.runs, "v0_m_s"),
+        f64s(&st.runs, "sigma_t_peak_pa"),
+        f64s(&st.runs, "strength"),
+    );
+    let mut rows: BTreeMap<(u64, u64), (f64, f64)> = BTreeMap::new();
+    for (k, label) in st.labels.iter().enumerate() {
+        let delta: f64 = label
+            .split(", ")
+            .find_map(|p| p.strip_prefix("wet.rupture_distance_per_d_min="))
+            .expect("the label names δ_max")
+            .parse()
+            .unwrap();
+        rows.insert(
+            (delta.to_bits(), v0[k].to_bits()),
+            (peak[k] * 1e-3, strength[k]),
+        );
+    }
+    let mut s = String::from(
+        "| δ_max/d_min | V_b (m³) | σ_t^p/σ_c, v0 = 1 | 3 | 5 | relative to δ_max = 0.05 d_min, v0 = 1 | 3 | 5 |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for delta in [0.025f64, 0.05, 0.1] {
+        let strength = |d: f64, v: f64| rows[&(d.to_bits(), v.to_bits())].1;
+        write!(s, "| {delta} | {:.2e} |", (delta * 600e-6).powi(3)).unwrap();
+        for v in [1.0, 3.0, 5.0] {
+            write!(s, " {:.3} |", strength(delta, v)).unwrap();
+        }
+        for v in [1.0, 3.0, 5.0] {
+            write!(s, " {:.2} |", strength(delta, v) / strength(0.05, v)).unwrap();
+        }
+        s.push('\n');
+    }
+    s
+}
+
+fn blocks() -> Vec<(&'static str, String)> {
+    vec![
+        // The studies that vary σ_c, η and v0 (the others hold two of them, or mix δ_max).
+        (
+            "fits",
+            fits_block(&["vo2021_reduced", "vo2021_reduced_rate_v0"]),
+        ),
+        ("fig3", fig3_block()),
+        ("fig4", sweep_block(true)),
+        ("fig5", sweep_block(false)),
+        ("size", size_block()),
+        ("window", window_block()),
+        ("delta_max", delta_max_block()),
+    ]
+}
+
+#[test]
+fn reproduction_md_quotes_the_committed_tables() {
+    let doc_path = PathBuf::from(DOC);
+    let mut doc = std::fs::read_to_string(&doc_path).unwrap();
+    let write = std::env::var_os("AGGLO_WRITE_RESULTS").is_some();
+    let mut stale = Vec::new();
+    for (name, block) in blocks() {
+        let open = format!("<!-- results:{name} -->\n");
+        let close = "<!-- /results -->";
+        let start = doc
+            .find(&open)
+            .unwrap_or_else(|| panic!("{DOC} has no {open:?}"))
+            + open.len();
+        let end = start
+            + doc[start..]
+                .find(close)
+                .unwrap_or_else(|| panic!("{DOC}: {open:?} is not closed"));
+        if doc[start..end] != block {
+            stale.push(format!("{name}:\n{block}"));
+            doc.replace_range(start..end, &block);
+        }
+    }
+    if write {
+        std::fs::write(&doc_path, &doc).unwrap();
+    } else {
+        assert!(
+            stale.is_empty(),
+            "{DOC} quotes numbers that are not the committed tables' (rewrite with \
+             AGGLO_WRITE_RESULTS=1); they are:\n{}",
+            stale.join("\n")
+        );
+    }
+}
+
+#[test]
+fn reproduction_md_links_to_files_that_exist() {
+    let doc = std::fs::read_to_string(DOC).unwrap();
+    let mut checked = 0;
+    for (k, _) in doc.match_indices("](") {
+        let rest = &doc[k + 2..];
+        let target = &rest[..rest.find(')').unwrap()];
+        if target.starts_with("http") || target.starts_with('#') {
+            continue;
+        }
+        let path = Path::new(target);
+        assert!(
+            path.exists(),
+            "{DOC} links to {target}, which does not exist"
+        );
+        // Images are real files, not links into the store (a web view does not follow links).
+        if target.ends_with(".png") {
+            let real = std::fs::canonicalize(path).unwrap();
+            assert_eq!(
+                real,
+                std::fs::canonicalize(".").unwrap().join(path),
+                "{DOC}: the image {target} goes through a symbolic link; link the file in the store"
+            );
+        }
+        checked += 1;
+    }
+    assert!(checked > 10, "only {checked} links checked");
+}
