@@ -161,11 +161,9 @@ pub fn row(x: &ImpactInput, p: &AnalyzeParams) -> ImpactRow {
 mod tests {
     use super::*;
 
-    #[test]
-    fn dimensionless_numbers_follow_eq_3_to_6() {
-        // <d> = 1 mm, v_i = 2 m/s: γ̇ = 2000/s; ρ = 2500: σ_i = 2500 × 1e-6 × 4e6 = 1e4 Pa;
-        // η = 0.5: σ_v = 1000 Pa; γ_s = 0.05: σ_c = 50 Pa... St = 10, Ca = 20.
-        let x = ImpactInput {
+    /// <d> = 1 mm, v0 = 1.9 m/s, v_i = 2 m/s, ρ = 2500, η = 0.5, γ_s = 0.05, σ_t^p = 100 Pa.
+    fn input() -> ImpactInput {
+        ImpactInput {
             case: 0,
             impact_key: "k".into(),
             n_particles: 10,
@@ -177,7 +175,14 @@ mod tests {
             v_i_m_s: 2.0,
             sigma_t_peak_pa: 100.0,
             t_peak_s: 1e-4,
-        };
+        }
+    }
+
+    #[test]
+    fn dimensionless_numbers_follow_eq_3_to_6() {
+        // <d> = 1 mm, v_i = 2 m/s: γ̇ = 2000/s; ρ = 2500: σ_i = 2500 × 1e-6 × 4e6 = 1e4 Pa;
+        // η = 0.5: σ_v = 1000 Pa; γ_s = 0.05: σ_c = 50 Pa... St = 10, Ca = 20.
+        let x = input();
         let r = row(
             &x,
             &AnalyzeParams {
@@ -199,19 +204,7 @@ mod tests {
     #[test]
     fn the_initial_velocity_rate_is_a_rescaled_collapse() {
         // γ̇ = v0/<d> = 1900/s here; a factor c = v0/v_i on γ̇ gives I_n(α) = c I_n(α/c) exactly.
-        let x = ImpactInput {
-            case: 0,
-            impact_key: "k".into(),
-            n_particles: 10,
-            mean_diameter_m: 1e-3,
-            density_kg_m3: 2500.0,
-            surface_tension_n_per_m: 0.05,
-            viscosity_pa_s: 0.5,
-            v0_m_s: 1.9,
-            v_i_m_s: 2.0,
-            sigma_t_peak_pa: 100.0,
-            t_peak_s: 1e-4,
-        };
+        let x = input();
         let alpha = 0.113;
         let by_v0 = row(
             &x,
