@@ -144,10 +144,9 @@ enum Command {
         runs: PathBuf,
     },
     /// Copy a finished study's results into DIR, small enough to keep in git: its impacts without
-    /// their recordings and final state (manifest and time series; `omitted.json` names what was left out) and its
-    /// analysis (tables and figures; the network figure as PNG only) into DIR/store, and DIR/<name>/
-    /// as `agglo run` makes
-    /// data/runs/<name>/.
+    /// their recordings and final state (manifest and time series; `omitted.json` names what was
+    /// left out) and its analysis (tables and figures; the network figure as PNG only) into
+    /// DIR/store, and DIR/<name>/ as `agglo run` makes data/runs/<name>/.
     ///
     /// `agglo analyze PIPELINE --store DIR/store --runs DIR` then recomputes the analysis from the copy
     /// alone (without Fig. 2, which needs the recordings). Needs every impact and the analysis in the
