@@ -20,9 +20,10 @@ use polars::prelude::*;
 const RESULTS: &str = "data/results/vo2021";
 const DOC: &str = "REPRODUCTION.md";
 /// The committed studies: the results folder's name is the pipeline's.
-const STUDIES: [&str; 6] = [
+const STUDIES: [&str; 7] = [
     "vo2021_reduced",
     "vo2021_reduced_long",
+    "vo2021_full_long",
     "vo2021_reduced_rate_v0",
     "vo2021_reduced_delta_max",
     "vo2021_full_subset",
@@ -348,28 +349,34 @@ fn size_block() -> String {
     s
 }
 
-/// The window: the same impacts to D_p = 1 and to D_p = 4.
+/// The window: the same impacts to D_p = 1 and to a longer D_p (4 at 4,000 particles, 3 at 31,470).
 fn window_block() -> String {
-    let short = by_case(&study("vo2021_reduced"));
-    let long = by_case(&study("vo2021_reduced_long"));
     let mut s = String::from(
-        "| v0 (m/s) | σ_t^p/σ_c to D_p = 1 | D_p at the peak | σ_t^p/σ_c to D_p = 4 | D_p at the peak |\n|---|---|---|---|---|\n",
+        "| particles | v0 (m/s) | σ_t^p/σ_c to D_p = 1 | D_p at the peak | longer window | σ_t^p/σ_c | D_p at the peak |\n|---|---|---|---|---|---|---|\n",
     );
-    // D_p = v0 t/<d>; <d> of this agglomerate from its runs table.
-    let d = f64s(&study("vo2021_reduced_long").runs, "mean_d_m")[0];
-    for v0 in [1.0, 3.0, 5.0] {
-        let k = key(46.4e3, 1.0, v0);
-        let (a, b) = (short[&k], long[&k]);
-        let d_p = |r: Run| v0 * r.t_peak_us * 1e-6 / d;
-        writeln!(
-            s,
-            "| {v0} | {:.3} | {:.2} | {:.3} | {:.2} |",
-            a.strength,
-            d_p(a),
-            b.strength,
-            d_p(b)
-        )
-        .unwrap();
+    for (short, long, window, v0s) in [
+        ("vo2021_reduced", "vo2021_reduced_long", 4, &[1.0, 3.0, 5.0][..]),
+        ("vo2021_full_subset", "vo2021_full_long", 3, &[5.0][..]),
+    ] {
+        let (a_runs, b_study) = (by_case(&study(short)), study(long));
+        // D_p = v0 t/<d>; <d> of this agglomerate from its runs table.
+        let d = f64s(&b_study.runs, "mean_d_m")[0];
+        let n = f64s(&b_study.runs, "n_particles")[0];
+        let b_runs = by_case(&b_study);
+        for &v0 in v0s {
+            let k = key(46.4e3, 1.0, v0);
+            let (a, b) = (a_runs[&k], b_runs[&k]);
+            let d_p = |r: Run| v0 * r.t_peak_us * 1e-6 / d;
+            writeln!(
+                s,
+                "| {n} | {v0} | {:.3} | {:.2} | D_p ≤ {window} | {:.3} | {:.2} |",
+                a.strength,
+                d_p(a),
+                b.strength,
+                d_p(b)
+            )
+            .unwrap();
+        }
     }
     s
 }
