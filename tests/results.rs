@@ -355,7 +355,12 @@ fn window_block() -> String {
         "| particles | v0 (m/s) | σ_t^p/σ_c to D_p = 1 | D_p at the peak | longer window | σ_t^p/σ_c | D_p at the peak |\n|---|---|---|---|---|---|---|\n",
     );
     for (short, long, window, v0s) in [
-        ("vo2021_reduced", "vo2021_reduced_long", 4, &[1.0, 3.0, 5.0][..]),
+        (
+            "vo2021_reduced",
+            "vo2021_reduced_long",
+            4,
+            &[1.0, 3.0, 5.0][..],
+        ),
         ("vo2021_full_subset", "vo2021_full_long", 3, &[5.0][..]),
     ] {
         let (a_runs, b_study) = (by_case(&study(short)), study(long));
