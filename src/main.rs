@@ -67,6 +67,11 @@ enum Command {
         /// List the groups and exit.
         #[arg(long)]
         list: bool,
+        /// Also draw the curves of the Chung & Ooi benchmarks (engine, reference integration, gross
+        /// sliding against the normalised incident angle) as SVG and PNG into DIR.
+        #[cfg(feature = "tables")]
+        #[arg(long, value_name = "DIR")]
+        figures: Option<PathBuf>,
     },
     /// Read an agglomerate CSV (header `id,x,y,z,d`, metres) and summarise it.
     CsvInfo {
@@ -262,7 +267,22 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     // The command runs on a worker of the pool, so the engine's parallel loops start without the cost of
     // handing each one over from a foreign thread.
     pool.install(|| match cli.command {
-        Command::Validate { json, only, list } => validate(json, &only, list),
+        Command::Validate {
+            json,
+            only,
+            list,
+            #[cfg(feature = "tables")]
+            figures,
+        } => {
+            #[cfg(feature = "tables")]
+            if let Some(dir) = &figures {
+                let curves = agglo::validate::benchmarks::curves();
+                for name in agglo::tables::benchmarks::write(dir, &curves)? {
+                    eprintln!("wrote {}", dir.join(format!("{name}.png")).display());
+                }
+            }
+            validate(json, &only, list)
+        }
         Command::CsvInfo { file } => csv_info(&file),
         Command::Status { args, runs } => status(&args, &runs),
         Command::Verify { store } => verify(&store),

@@ -126,7 +126,7 @@ fn wet_clusters_of_two_thousand_relax_at_every_corner_of_the_parameter_box() {
 }
 
 #[test]
-fn wet_runs_are_bit_identical_on_one_and_two_threads() {
+fn wet_runs_are_bit_identical_on_one_to_four_threads() {
     let run = |threads| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -143,7 +143,10 @@ fn wet_runs_are_bit_identical_on_one_and_two_threads() {
                     .collect::<Vec<_>>()
             })
     };
-    assert!(run(1) == run(2));
+    let one = run(1);
+    for threads in 2..=4 {
+        assert!(run(threads) == one, "{threads} threads differ from 1");
+    }
 }
 
 #[test]

@@ -58,6 +58,50 @@ fn validate_table_ends_with_the_counts() {
 }
 
 #[test]
+fn validate_benchmarks_passes_and_draws_one_figure_per_oblique_benchmark() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = agglo()
+        .args(["validate", "--only", "benchmarks", "--figures"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains("PASS  benchmark4_oblique_plane_constant_speed_e_t_theta_45deg"),
+        "{text}"
+    );
+    assert!(text.lines().last().unwrap().contains(" passed, 0 failed"));
+    for n in 4..=8 {
+        let png: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().into_string().unwrap())
+            .filter(|f| f.starts_with(&format!("benchmark{n}_")) && f.ends_with(".png"))
+            .collect();
+        assert_eq!(png.len(), 1, "benchmark {n}: {png:?}");
+        let bytes = std::fs::read(dir.path().join(&png[0])).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        // The committed figures of the README are the ones this version draws.
+        let committed = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("viz/benchmarks")
+            .join(png[0].replace(".png", ".svg"));
+        let drawn =
+            std::fs::read_to_string(dir.path().join(png[0].replace(".png", ".svg"))).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&committed).unwrap(),
+            drawn,
+            "{} is stale: run agglo validate --only benchmarks --figures viz/benchmarks",
+            committed.display()
+        );
+    }
+}
+
+#[test]
 fn unknown_group_is_a_usage_error_naming_the_groups() {
     let out = agglo()
         .args(["validate", "--only", "nope"])

@@ -193,13 +193,18 @@ fn state_after(threads: usize, skin_m: Option<f64>, steps: u64) -> (World, Vec<u
 }
 
 #[test]
-fn one_and_two_threads_give_identical_bits() {
+fn one_to_four_threads_give_identical_bits() {
     // A small skin so that the parallel rebuild is exercised too.
     let (w1, one) = state_after(1, Some(1e-5), 4000);
-    let (_, two) = state_after(2, Some(1e-5), 4000);
     assert!(w1.contact_count() > 500, "contacts {}", w1.contact_count());
     assert!(w1.neighbour_builds() > 1);
-    assert!(one == two, "states differ between 1 and 2 threads");
+    for threads in 2..=4 {
+        let (_, other) = state_after(threads, Some(1e-5), 4000);
+        assert!(
+            one == other,
+            "states differ between 1 and {threads} threads"
+        );
+    }
 }
 
 #[test]

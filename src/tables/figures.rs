@@ -182,6 +182,39 @@ pub fn write(dir: &Path, f: &Figure) -> anyhow::Result<()> {
     write_png(&dir.join(format!("{}.png", f.name)), (w, h), &rgb)
 }
 
+fn draw_row<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    figures: &[Figure],
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    for (area, f) in root
+        .split_evenly((1, figures.len()))
+        .into_iter()
+        .zip(figures)
+    {
+        draw(area, f)?;
+    }
+    Ok(())
+}
+
+/// Writes `figures` side by side as `<dir>/<name>.svg` and `<dir>/<name>.png`, each panel of [`SIZE`].
+pub fn write_row(dir: &Path, name: &str, figures: &[Figure]) -> anyhow::Result<()> {
+    register_font();
+    let size = (SIZE.0 * figures.len().max(1) as u32, SIZE.1);
+    draw_row(
+        SVGBackend::new(&dir.join(format!("{name}.svg")), size).into_drawing_area(),
+        figures,
+    )?;
+    let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
+    draw_row(
+        BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area(),
+        figures,
+    )?;
+    write_png(&dir.join(format!("{name}.png")), size, &rgb)
+}
+
 /// One panel of the tensile network: a title and the frame.
 pub struct NetworkPanel<'a> {
     /// Panel title.

@@ -12,6 +12,7 @@
 //! numbers of eq. 3-6 as column expressions. The fit is [`crate::analysis::fit`]. Files are written with
 //! zstd and full column statistics.
 
+pub mod benchmarks;
 pub mod figures;
 
 use std::collections::BTreeMap;

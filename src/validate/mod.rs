@@ -6,6 +6,7 @@
 
 use serde::Serialize;
 
+pub mod benchmarks;
 pub mod capillary;
 pub mod collision;
 pub mod convergence;
@@ -115,6 +116,11 @@ pub const CASES: &[Case] = &[
         name: "friction",
         summary: "Coulomb cap while sliding, sliding time, 5/7 rolling speed",
         run: friction::run,
+    },
+    Case {
+        name: "benchmarks",
+        summary: "Chung & Ooi (2011) particle-impact benchmarks 1–8: normal, oblique, spin, two spheres",
+        run: benchmarks::run,
     },
     Case {
         name: "free_fall",
