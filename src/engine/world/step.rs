@@ -1,0 +1,373 @@
+//! The time step: the half kick and drift, the pair and plane forces, the gather with the final kick
+//! (see the module doc of `engine::world` and ARCHITECTURE.md).
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+use super::lubrication::apply_impulses;
+use super::{MIN_PAR_LEN, Phase, Scratch, World, body};
+use crate::engine::neighbour::Pair;
+use crate::engine::particles::Particles;
+use crate::physics::bridge::{BridgeState, LubricationScheme};
+use crate::physics::kinematics::PairKinematics;
+use crate::physics::{ContactForce, ContactLaw};
+
+impl World {
+    /// Advances the world by one time step. No I/O, no allocation unless the neighbour list is rebuilt.
+    pub fn step(&mut self) {
+        self.step_observed(|_| {});
+    }
+
+    /// [`World::step`], calling `done(phase)` as each phase of the step ends (a benchmark reads its clock
+    /// there; the engine itself reads none). The results are those of `step`, bit for bit.
+    pub fn step_observed(&mut self, mut done: impl FnMut(Phase)) {
+        let half = 0.5 * self.dt_s;
+        let lubrication = self.implicit_lubrication.then_some(half);
+        if let Some(tau) = lubrication {
+            // V(Δt/2): the impulses here; each particle applies its own at the start of the drift.
+            self.lubrication_impulses(tau);
+            done(Phase::Lubrication);
+        }
+        let stale = self.kick_drift(lubrication);
+        done(Phase::KickDrift);
+        if stale {
+            self.neighbours
+                .rebuild(&self.particles.pos_m, &self.particles.radius_m);
+            done(Phase::Neighbours);
+        }
+        self.compute_forces(self.dt_s, Some(half), &mut done);
+        if let Some(tau) = lubrication {
+            self.lubrication_impulses(tau);
+            self.apply_lubrication_impulses(tau);
+            done(Phase::Lubrication);
+        }
+        self.steps += 1;
+        self.time_s = self.steps as f64 * self.dt_s;
+    }
+
+    /// Advances the world by `n` steps.
+    pub fn run(&mut self, n: u64) {
+        for _ in 0..n {
+            self.step();
+        }
+    }
+
+    /// First half kick, drift, and the predicted end-of-step velocities, in one pass; with `lubrication`
+    /// = Some(τ), each particle first applies its impulses of `V(τ)` (computed by
+    /// [`World::lubrication_impulses`]). Returns whether the neighbour list is stale after the drift.
+    fn kick_drift(&mut self, lubrication: Option<f64>) -> bool {
+        let dt = self.dt_s;
+        let half = 0.5 * dt;
+        let n = self.particles.len();
+        let nl = &self.neighbours;
+        let planes_geo = &self.planes;
+        let planes = &self.plane_state;
+        let staleness = nl.staleness(n);
+        let p = &mut self.particles;
+        let (force, inv_mass, torque, inv_inertia) = (
+            &p.force_n,
+            &p.inv_mass_per_kg,
+            &p.torque_n_m,
+            &p.inv_inertia,
+        );
+        let Scratch {
+            vel_half,
+            omega_half,
+            vel_pred,
+            omega_pred,
+            ..
+        } = &mut self.scratch;
+        let moved_far = (
+            p.pos_m.par_iter_mut(),
+            p.vel_m_s.par_iter_mut(),
+            vel_half.par_iter_mut(),
+            vel_pred.par_iter_mut(),
+            p.omega_rad_s.par_iter(),
+            omega_half.par_iter_mut(),
+            omega_pred.par_iter_mut(),
+        )
+            .into_par_iter()
+            .enumerate()
+            .with_min_len(MIN_PAR_LEN)
+            .map(|(k, (x, v, vh, vp, w, wh, wp))| {
+                let inv_m = inv_mass[k];
+                if let Some(tau) = lubrication {
+                    apply_impulses(nl, planes_geo, planes, k, tau, inv_m, v);
+                }
+                let a = force[k] * inv_m;
+                *vh = *v + a * half;
+                *vp = *v + a * dt;
+                *x += *vh * dt;
+                let alpha = torque[k] * inv_inertia[k];
+                *wh = w + alpha * half;
+                *wp = w + alpha * dt;
+                staleness.is_some_and(|(limit_sq, reference)| {
+                    (*x - reference[k]).norm_squared() > limit_sq
+                })
+            })
+            .reduce(|| false, |a, b| a || b);
+        staleness.is_none() || moved_far
+    }
+
+    /// Pair and plane forces at the current positions and predicted velocities, then each particle's sum.
+    /// `increment_dt_s` scales the mid-step velocities into tangential displacement (0 at set-up).
+    /// With `kick` = Some(Δt/2), the gather also gives each particle its second half kick. The gather
+    /// also sums each particle's viscous load for the implicit lubrication.
+    pub(super) fn compute_forces(
+        &mut self,
+        increment_dt_s: f64,
+        kick: Option<f64>,
+        done: &mut impl FnMut(Phase),
+    ) {
+        let law = self.law;
+        let p = &self.particles;
+        let s = &self.scratch;
+        self.neighbours
+            .pairs
+            .par_iter_mut()
+            .with_min_len(MIN_PAR_LEN)
+            .for_each(|pair| pair_force(&law, p, s, pair, increment_dt_s));
+        done(Phase::PairForces);
+
+        for (plane, state) in self.planes.iter().zip(self.plane_state.iter_mut()) {
+            (
+                state.idle.par_iter_mut(),
+                state.history.par_iter_mut(),
+                state.bridge.par_iter_mut(),
+                state.force_n.par_iter_mut(),
+                state.torque_n_m.par_iter_mut(),
+                state.lubrication_coefficient.par_iter_mut(),
+                state.lubrication_force_n.par_iter_mut(),
+            )
+                .into_par_iter()
+                .enumerate()
+                .with_min_len(MIN_PAR_LEN)
+                .for_each(|(k, (idle, hist, bridge, f, t, coeff, lub_force))| {
+                    let gap = plane.gap_m(&p.pos_m[k], p.radius_m[k]);
+                    if let Some(b) = law.bridge.filter(|b| b.plane_wet) {
+                        b.update_life(bridge, gap, || b.new_sphere_plane(p.radius_m[k]));
+                    }
+                    if gap >= 0.0 && !bridge.exists() {
+                        if *idle {
+                            return;
+                        }
+                        *idle = true;
+                        *hist = Vector3::zeros();
+                        *f = Vector3::zeros();
+                        *t = Vector3::zeros();
+                        *coeff = 0.0;
+                        *lub_force = 0.0;
+                        return;
+                    }
+                    *idle = false;
+                    let kin = PairKinematics::sphere_plane(
+                        &body(p, s, k),
+                        &plane.point_m,
+                        &plane.normal,
+                        increment_dt_s,
+                    );
+                    let out = interaction(&law, &kin, hist, bridge);
+                    *coeff = out.coefficient_n_s_per_m;
+                    if law
+                        .bridge
+                        .is_some_and(|b| b.scheme == LubricationScheme::Explicit)
+                    {
+                        *lub_force = out.lubrication_n;
+                    }
+                    *f = out.force_on_i_n(&kin.normal);
+                    *t = -kin.normal.cross(&out.contact.tangential_n) * kin.arm_i_m;
+                });
+        }
+
+        done(Phase::PlaneForces);
+        let gravity = self.gravity_m_s2;
+        let zeta = self.background_damping_per_s;
+        let lubricated = self.implicit_lubrication;
+        let nl = &self.neighbours;
+        let planes = &self.plane_state;
+        let Scratch {
+            vel_half,
+            omega_half,
+            vel_pred,
+            omega_pred,
+            viscous_load,
+        } = &mut self.scratch;
+        let (vel_half, omega_half, vel_pred, omega_pred) =
+            (&*vel_half, &*omega_half, &*vel_pred, &*omega_pred);
+        let p = &mut self.particles;
+        let (mass, inertia, inv_mass, inv_inertia) = (
+            &p.mass_kg,
+            &p.inertia_kg_m2,
+            &p.inv_mass_per_kg,
+            &p.inv_inertia,
+        );
+        (
+            p.force_n.par_iter_mut(),
+            p.torque_n_m.par_iter_mut(),
+            p.vel_m_s.par_iter_mut(),
+            p.omega_rad_s.par_iter_mut(),
+            viscous_load.par_iter_mut(),
+        )
+            .into_par_iter()
+            .enumerate()
+            .with_min_len(MIN_PAR_LEN)
+            .for_each(|(k, (f, t, v, w, load))| {
+                let (m, inv_m) = (mass[k], inv_mass[k]);
+                let free = inv_m > 0.0;
+                let mut fk = if free { gravity * m } else { Vector3::zeros() };
+                let mut tk = Vector3::zeros();
+                if free && zeta > 0.0 {
+                    fk -= vel_pred[k] * (m * zeta);
+                    tk -= omega_pred[k] * (inertia[k] * zeta);
+                }
+                // Idle pairs and plane slots hold exact zeros (forces and lubrication coefficients);
+                // skipping them changes no bit (the sums start at +0 and can never be −0, so adding +0
+                // is the identity).
+                // The viscous load of `V` in the same pass, also in a fixed order (pairs, then planes).
+                let mut d = 0.0;
+                for (idx, is_j) in nl.incident(k) {
+                    let pr = &nl.pairs[idx];
+                    if pr.idle {
+                        continue;
+                    }
+                    d += pr.lubrication_coefficient_n_s_per_m;
+                    if is_j {
+                        fk -= pr.force_on_i_n;
+                        tk += pr.torque_on_j_n_m;
+                    } else {
+                        fk += pr.force_on_i_n;
+                        tk += pr.torque_on_i_n_m;
+                    }
+                }
+                for st in planes {
+                    if st.idle[k] {
+                        continue;
+                    }
+                    d += st.lubrication_coefficient[k];
+                    fk += st.force_n[k];
+                    tk += st.torque_n_m[k];
+                }
+                *f = fk;
+                *t = tk;
+                if let Some(half) = kick {
+                    *v = vel_half[k] + fk * (half * inv_m);
+                    *w = omega_half[k] + tk * (half * inv_inertia[k]);
+                }
+                if lubricated {
+                    *load = d;
+                }
+            });
+        done(Phase::Gather);
+    }
+}
+
+/// What one interaction (pair or sphere–plane) exerts on body i.
+struct Interaction {
+    /// Contact force (normal spring–dashpot and tangential).
+    contact: ContactForce,
+    /// Capillary force along the normal [N].
+    cohesion_n: f64,
+    /// Explicit lubrication force along the normal [N] (0 with the implicit scheme).
+    lubrication_n: f64,
+    /// Lubrication coefficient `c(h)` [N s/m].
+    coefficient_n_s_per_m: f64,
+}
+
+impl Interaction {
+    /// Force on body i [N], without the implicit lubrication.
+    fn force_on_i_n(&self, normal: &Vector3<f64>) -> Vector3<f64> {
+        normal * (self.contact.normal_n + self.cohesion_n + self.lubrication_n)
+            + self.contact.tangential_n
+    }
+}
+
+/// Evaluates the contact law and, if there is a bridge, its cohesion and lubrication, for kinematics
+/// `kin`; updates the tangential history.
+#[inline(always)]
+fn interaction(
+    law: &ContactLaw,
+    kin: &PairKinematics,
+    tangential_history: &mut Vector3<f64>,
+    bridge: &BridgeState,
+) -> Interaction {
+    let contact = law.dry.evaluate(kin, tangential_history);
+    let mut out = Interaction {
+        contact,
+        cohesion_n: 0.0,
+        lubrication_n: 0.0,
+        coefficient_n_s_per_m: 0.0,
+    };
+    if let Some(b) = law.bridge.as_ref().filter(|_| bridge.exists()) {
+        out.cohesion_n = bridge.capillary.force_n(kin.gap_m);
+        out.coefficient_n_s_per_m = b.lubrication_coefficient(bridge, kin.gap_m);
+        if b.scheme == LubricationScheme::Explicit {
+            out.lubrication_n = -out.coefficient_n_s_per_m * kin.gap_rate_m_s;
+        }
+    }
+    out
+}
+
+/// Evaluates one listed pair into its record.
+#[inline]
+fn pair_force(law: &ContactLaw, p: &Particles, s: &Scratch, pair: &mut Pair, increment_dt_s: f64) {
+    let (i, j) = (pair.i as usize, pair.j as usize);
+    if pair.idle && !pair.history.bridge.exists() {
+        // Most listed pairs, most of the time: apart and already zeroed. Their gap
+        // `fl(√s) − (R_i + R_j)` is ≥ 0 whenever the squared distance `s` is at least `(R_i + R_j)²`
+        // (the square root and the difference are correctly rounded and monotonic), which the margin
+        // of 2⁻⁵⁰ over the rounded square guarantees; such a pair is skipped without its square root,
+        // exactly as the test below would skip it. A pair without a bridge forms none while apart.
+        let r = p.radius_m[i] + p.radius_m[j];
+        let dist_sq = (p.pos_m[i] - p.pos_m[j]).norm_squared();
+        if dist_sq > r * r * (1.0 + 4.0 * f64::EPSILON) {
+            return;
+        }
+    }
+    let (_, gap) = p.pair_gap_m(i, j);
+    if let Some(b) = &law.bridge {
+        b.update_life(&mut pair.history.bridge, gap, || {
+            b.new_sphere_sphere(p.radius_m[i], p.radius_m[j])
+        });
+    }
+    let bridge = pair.history.bridge;
+    if gap >= 0.0 && !bridge.exists() {
+        if pair.idle {
+            // Already all zeros since an earlier step: most listed pairs, most of the time.
+            return;
+        }
+        pair.idle = true;
+        pair.history.tangential_displacement_m = Vector3::zeros();
+        pair.force_on_i_n = Vector3::zeros();
+        pair.torque_on_i_n_m = Vector3::zeros();
+        pair.torque_on_j_n_m = Vector3::zeros();
+        pair.normal_force_n = 0.0;
+        pair.cohesion_force_n = 0.0;
+        pair.lubrication_force_n = 0.0;
+        pair.lubrication_coefficient_n_s_per_m = 0.0;
+        pair.in_contact = false;
+        return;
+    }
+    pair.idle = false;
+    let kin = PairKinematics::sphere_sphere(&body(p, s, i), &body(p, s, j), increment_dt_s);
+    let out = interaction(
+        law,
+        &kin,
+        &mut pair.history.tangential_displacement_m,
+        &bridge,
+    );
+    let n_cross_ft = kin.normal.cross(&out.contact.tangential_n);
+    pair.normal = kin.normal;
+    pair.force_on_i_n = out.force_on_i_n(&kin.normal);
+    pair.torque_on_i_n_m = -n_cross_ft * kin.arm_i_m;
+    pair.torque_on_j_n_m = -n_cross_ft * kin.arm_j_m;
+    pair.normal_force_n = out.contact.normal_n;
+    pair.cohesion_force_n = out.cohesion_n;
+    pair.lubrication_coefficient_n_s_per_m = out.coefficient_n_s_per_m;
+    if law
+        .bridge
+        .is_some_and(|b| b.scheme == LubricationScheme::Explicit)
+    {
+        pair.lubrication_force_n = out.lubrication_n;
+    }
+    pair.in_contact = gap < 0.0;
+}
