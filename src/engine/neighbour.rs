@@ -110,6 +110,11 @@ pub struct NeighbourList {
     pub builds: u64,
     /// Part of the half skin used up by particle growth since the last build [m].
     grown_m: f64,
+    /// `pairs[k].idle` for every k, as one dense column: the gather reads it for each incident pair and
+    /// touches the record only when the pair is active (a few bytes per pair instead of a cache line).
+    /// Kept by the rebuild and the pair pass; not saved, rebuilt from the records on resume.
+    #[serde(skip)]
+    pub(crate) pair_idle: Vec<bool>,
 }
 
 impl NeighbourList {
@@ -124,7 +129,15 @@ impl NeighbourList {
             range_m,
             builds: 0,
             grown_m: 0.0,
+            pair_idle: Vec::new(),
         }
+    }
+
+    /// Copies each record's `idle` flag into the dense column [`NeighbourList::pair_idle`] (after a
+    /// rebuild, a resume, or a change of the records' flags outside the pair pass).
+    pub(crate) fn sync_pair_idle(&mut self) {
+        self.pair_idle.clear();
+        self.pair_idle.extend(self.pairs.iter().map(|p| p.idle));
     }
 
     /// Checks a restored list against `n` particles: reference positions and CSR offsets of the right
@@ -282,6 +295,7 @@ impl NeighbourList {
             }
         }
         self.pairs = pairs;
+        self.sync_pair_idle();
 
         // Incidence lists (CSR), each in increasing pair index.
         let mut counts = vec![0u32; n + 1];

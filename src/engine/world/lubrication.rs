@@ -86,6 +86,11 @@ pub(super) fn apply_impulses(
     }
     let mut impulse = Vector3::zeros();
     for (idx, is_j) in nl.incident(k) {
+        // An idle pair's impulse is ±0, and adding ±0 to a sum that starts at +0 (and so is never −0)
+        // changes no bit.
+        if nl.pair_idle[idx] {
+            continue;
+        }
         let pr = &nl.pairs[idx];
         let j = pr.normal * (pr.lubrication_force_n * tau_s);
         if is_j {

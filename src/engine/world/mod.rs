@@ -455,6 +455,7 @@ impl World {
         world.time_s = state.time_s;
         world.steps = state.steps;
         world.neighbours = state.neighbours;
+        world.neighbours.sync_pair_idle();
         world.scratch = state.scratch;
         Ok(world)
     }

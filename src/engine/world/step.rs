@@ -122,11 +122,15 @@ impl World {
         let law = self.law;
         let p = &self.particles;
         let s = &self.scratch;
-        self.neighbours
-            .pairs
+        let nl = &mut self.neighbours;
+        nl.pairs
             .par_iter_mut()
+            .zip(nl.pair_idle.par_iter_mut())
             .with_min_len(MIN_PAR_LEN)
-            .for_each(|pair| pair_force(&law, p, s, pair, increment_dt_s));
+            .for_each(|(pair, idle)| {
+                pair_force(&law, p, s, pair, increment_dt_s);
+                *idle = pair.idle;
+            });
         done(Phase::PairForces);
 
         for (plane, state) in self.planes.iter().zip(self.plane_state.iter_mut()) {
@@ -226,10 +230,10 @@ impl World {
                 // The viscous load of `V` in the same pass, also in a fixed order (pairs, then planes).
                 let mut d = 0.0;
                 for (idx, is_j) in nl.incident(k) {
-                    let pr = &nl.pairs[idx];
-                    if pr.idle {
+                    if nl.pair_idle[idx] {
                         continue;
                     }
+                    let pr = &nl.pairs[idx];
                     d += pr.lubrication_coefficient_n_s_per_m;
                     if is_j {
                         fk -= pr.force_on_i_n;
