@@ -166,20 +166,28 @@ fn register_font() {
     });
 }
 
+/// Draws `$draw(area, args…)` (generic over the plotters backend) into `<dir>/<name>.svg` and, through an
+/// RGB buffer, `<dir>/<name>.png`, both of `size` pixels.
+macro_rules! write_svg_and_png {
+    ($dir:expr, $name:expr, $size:expr, $draw:ident($($arg:expr),*)) => {{
+        register_font();
+        let (dir, name, size): (&Path, &str, (u32, u32)) = ($dir, $name, $size);
+        $draw(
+            SVGBackend::new(&dir.join(format!("{name}.svg")), size).into_drawing_area(),
+            $($arg),*
+        )?;
+        let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
+        $draw(
+            BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area(),
+            $($arg),*
+        )?;
+        write_png(&dir.join(format!("{name}.png")), size, &rgb)
+    }};
+}
+
 /// Writes `f` as `<dir>/<name>.svg` and `<dir>/<name>.png`.
 pub fn write(dir: &Path, f: &Figure) -> anyhow::Result<()> {
-    register_font();
-    draw(
-        SVGBackend::new(&dir.join(format!("{}.svg", f.name)), SIZE).into_drawing_area(),
-        f,
-    )?;
-    let (w, h) = SIZE;
-    let mut rgb = vec![0u8; (w * h * 3) as usize];
-    draw(
-        BitMapBackend::with_buffer(&mut rgb, SIZE).into_drawing_area(),
-        f,
-    )?;
-    write_png(&dir.join(format!("{}.png", f.name)), (w, h), &rgb)
+    write_svg_and_png!(dir, &f.name, SIZE, draw(f))
 }
 
 fn draw_row<DB: DrawingBackend>(
@@ -201,18 +209,8 @@ where
 
 /// Writes `figures` side by side as `<dir>/<name>.svg` and `<dir>/<name>.png`, each panel of [`SIZE`].
 pub fn write_row(dir: &Path, name: &str, figures: &[Figure]) -> anyhow::Result<()> {
-    register_font();
     let size = (SIZE.0 * figures.len().max(1) as u32, SIZE.1);
-    draw_row(
-        SVGBackend::new(&dir.join(format!("{name}.svg")), size).into_drawing_area(),
-        figures,
-    )?;
-    let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
-    draw_row(
-        BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area(),
-        figures,
-    )?;
-    write_png(&dir.join(format!("{name}.png")), size, &rgb)
+    write_svg_and_png!(dir, name, size, draw_row(figures))
 }
 
 /// One panel of the tensile network: a title and the frame.
@@ -293,21 +291,8 @@ where
 
 /// Writes the tensile network of `panels` as `<dir>/fig2_tensile_network.{svg,png}`.
 pub fn write_network(dir: &Path, title: &str, panels: &[NetworkPanel]) -> anyhow::Result<()> {
-    let name = "fig2_tensile_network";
     let size = (SIZE.0 * 3 / 2, SIZE.1);
-    register_font();
-    draw_network(
-        SVGBackend::new(&dir.join(format!("{name}.svg")), size).into_drawing_area(),
-        title,
-        panels,
-    )?;
-    let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
-    draw_network(
-        BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area(),
-        title,
-        panels,
-    )?;
-    write_png(&dir.join(format!("{name}.png")), size, &rgb)
+    write_svg_and_png!(dir, "fig2_tensile_network", size, draw_network(title, panels))
 }
 
 fn write_png(path: &Path, (w, h): (u32, u32), rgb: &[u8]) -> anyhow::Result<()> {
