@@ -115,6 +115,11 @@ pub struct NeighbourList {
     /// Kept by the rebuild and the pair pass; not saved, rebuilt from the records on resume.
     #[serde(skip)]
     pub(crate) pair_idle: Vec<bool>,
+    /// `(pairs[k].i, pairs[k].j)` for every k, as one dense column beside `pair_idle`: the pair pass
+    /// tests an idle pair's distance from these two columns alone, without touching its record. Kept
+    /// and rebuilt with `pair_idle`.
+    #[serde(skip)]
+    pub(crate) pair_ends: Vec<(u32, u32)>,
 }
 
 impl NeighbourList {
@@ -130,14 +135,18 @@ impl NeighbourList {
             builds: 0,
             grown_m: 0.0,
             pair_idle: Vec::new(),
+            pair_ends: Vec::new(),
         }
     }
 
-    /// Copies each record's `idle` flag into the dense column [`NeighbourList::pair_idle`] (after a
-    /// rebuild, a resume, or a change of the records' flags outside the pair pass).
+    /// Copies each record's `idle` flag and ends into the dense columns [`NeighbourList::pair_idle`] and
+    /// [`NeighbourList::pair_ends`] (after a rebuild, a resume, or a change of the records' flags outside
+    /// the pair pass).
     pub(crate) fn sync_pair_idle(&mut self) {
         self.pair_idle.clear();
         self.pair_idle.extend(self.pairs.iter().map(|p| p.idle));
+        self.pair_ends.clear();
+        self.pair_ends.extend(self.pairs.iter().map(|p| (p.i, p.j)));
     }
 
     /// Checks a restored list against `n` particles: reference positions and CSR offsets of the right

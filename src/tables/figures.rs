@@ -292,7 +292,12 @@ where
 /// Writes the tensile network of `panels` as `<dir>/fig2_tensile_network.{svg,png}`.
 pub fn write_network(dir: &Path, title: &str, panels: &[NetworkPanel]) -> anyhow::Result<()> {
     let size = (SIZE.0 * 3 / 2, SIZE.1);
-    write_svg_and_png!(dir, "fig2_tensile_network", size, draw_network(title, panels))
+    write_svg_and_png!(
+        dir,
+        "fig2_tensile_network",
+        size,
+        draw_network(title, panels)
+    )
 }
 
 fn write_png(path: &Path, (w, h): (u32, u32), rgb: &[u8]) -> anyhow::Result<()> {

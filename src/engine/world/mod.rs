@@ -475,6 +475,8 @@ impl World {
             let (_, gap) = p.pair_gap_m(i, j);
             if gap <= reach && !pair.history.bridge.exists() {
                 pair.history.bridge = bridge.new_sphere_sphere(p.radius_m[i], p.radius_m[j]);
+                // An idle pair has no bridge (the pair pass relies on it): this one is active now.
+                pair.idle = false;
                 made += 1;
             }
         }
@@ -489,6 +491,7 @@ impl World {
                 }
             }
         }
+        self.neighbours.sync_pair_idle();
         self.compute_forces(0.0, None, &mut |_| {});
         made
     }
@@ -547,6 +550,7 @@ impl World {
             }
             restored += 1;
         }
+        self.neighbours.sync_pair_idle();
         self.compute_forces(0.0, None, &mut |_| {});
         restored
     }

@@ -126,8 +126,15 @@ impl World {
         nl.pairs
             .par_iter_mut()
             .zip(nl.pair_idle.par_iter_mut())
+            .zip(nl.pair_ends.par_iter())
             .with_min_len(MIN_PAR_LEN)
-            .for_each(|(pair, idle)| {
+            .for_each(|((pair, idle), &(i, j))| {
+                if *idle && apart(p, i as usize, j as usize) {
+                    // Most listed pairs, most of the time: apart and already zeroed (an idle pair has
+                    // no bridge, and forms none while apart), so its record is not even read.
+                    debug_assert!(pair.idle && !pair.history.bridge.exists());
+                    return;
+                }
                 pair_force(&law, p, s, pair, increment_dt_s);
                 *idle = pair.idle;
             });
@@ -311,22 +318,21 @@ fn interaction(
     out
 }
 
+/// True when particles `i` and `j` surely do not touch, decided without a square root: their gap
+/// `fl(√s) − (R_i + R_j)` (as [`pair_force`] computes it) is ≥ 0 whenever the squared distance `s` is at
+/// least `(R_i + R_j)²`, the square root and the difference being correctly rounded and monotonic; the
+/// margin of 2⁻⁵⁰ over the rounded square guarantees that. Where this says false, [`pair_force`] decides
+/// exactly as before.
+#[inline(always)]
+fn apart(p: &Particles, i: usize, j: usize) -> bool {
+    let r = p.radius_m[i] + p.radius_m[j];
+    (p.pos_m[i] - p.pos_m[j]).norm_squared() > r * r * (1.0 + 4.0 * f64::EPSILON)
+}
+
 /// Evaluates one listed pair into its record.
 #[inline]
 fn pair_force(law: &ContactLaw, p: &Particles, s: &Scratch, pair: &mut Pair, increment_dt_s: f64) {
     let (i, j) = (pair.i as usize, pair.j as usize);
-    if pair.idle && !pair.history.bridge.exists() {
-        // Most listed pairs, most of the time: apart and already zeroed. Their gap
-        // `fl(√s) − (R_i + R_j)` is ≥ 0 whenever the squared distance `s` is at least `(R_i + R_j)²`
-        // (the square root and the difference are correctly rounded and monotonic), which the margin
-        // of 2⁻⁵⁰ over the rounded square guarantees; such a pair is skipped without its square root,
-        // exactly as the test below would skip it. A pair without a bridge forms none while apart.
-        let r = p.radius_m[i] + p.radius_m[j];
-        let dist_sq = (p.pos_m[i] - p.pos_m[j]).norm_squared();
-        if dist_sq > r * r * (1.0 + 4.0 * f64::EPSILON) {
-            return;
-        }
-    }
     let (_, gap) = p.pair_gap_m(i, j);
     if let Some(b) = &law.bridge {
         b.update_life(&mut pair.history.bridge, gap, || {
