@@ -83,6 +83,14 @@ fn sliding_sphere_sits_on_the_coulomb_cap_then_rolls_at_five_sevenths() {
 }
 
 #[test]
+fn a_sphere_rolls_off_a_fixed_sphere_where_cos_theta_is_ten_seventeenths_of_cos_theta0() {
+    // The contact normal turns by 0.67 rad while the tangential spring holds the sphere.
+    let measured = friction::roll_off_angle_rad();
+    let expected = (10.0 / 17.0 * friction::ROLL_OFF_START_RAD.cos()).acos();
+    assert_rel(measured, expected, 5e-4, "roll-off angle");
+}
+
+#[test]
 fn free_fall_follows_the_parabola() {
     let params = WorldParams::default();
     let x0 = Vector3::new(0.1, 0.2, 0.3);

@@ -6,11 +6,18 @@
 //! `t* = 2 v0/(7 μ g)`, and the sphere then rolls at `5/7 v0` (angular momentum about the contact point is
 //! conserved). The engine's tangential spring and dashpot must reproduce these, with the force exactly at
 //! the cap while sliding.
+//!
+//! Rolling off a sphere: a 1.2 mm sphere released at rest on top of a fixed one of the same size, at
+//! `θ0` from the vertical, rolls without slipping (μ = 100) and leaves the surface where
+//! `cos θ = (10/17) cos θ0` (energy, `(7/10) m v² = m g (R_a + R_b)(cos θ0 − cos θ)`, and the normal force
+//! vanishing, `g cos θ = v²/(R_a + R_b)`). The contact normal turns by 0.67 rad while the spring holds the
+//! sphere: the case fails if the spring is not turned with the contact.
 
 use nalgebra::Vector3;
 
 use super::{CaseResult, Tolerance};
 use crate::engine::{ParticleSpec, Plane, World, WorldParams};
+use crate::physics::ContactParams;
 
 /// Initial sliding speed [m/s].
 pub const V0_M_S: f64 = 0.05;
@@ -80,10 +87,67 @@ pub fn slide_then_roll() -> SlideRoll {
     }
 }
 
+/// Start angle of the sphere rolling off the fixed one [rad].
+pub const ROLL_OFF_START_RAD: f64 = 0.3;
+
+/// The angle from the vertical [rad] at which a sphere released at [`ROLL_OFF_START_RAD`] on a fixed
+/// sphere leaves it (the gap opens), interpolated between steps; NaN if it never does.
+pub fn roll_off_angle_rad() -> f64 {
+    let params = WorldParams {
+        contact: ContactParams {
+            friction_coefficient: 100.0,
+            ..ContactParams::default()
+        },
+        ..WorldParams::default()
+    };
+    let g = -params.gravity_m_s2[2];
+    let r = 0.5 * DIAMETER_M;
+    let mass = params.density_kg_m3 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let th0 = ROLL_OFF_START_RAD;
+    // At the static overlap under the normal part of the weight, so that it does not bounce.
+    let dist = 2.0 * r - mass * g * th0.cos() / params.contact.normal_stiffness_n_per_m;
+    let specs = [
+        ParticleSpec::at_rest(Vector3::zeros(), DIAMETER_M).fixed(),
+        ParticleSpec::at_rest(
+            Vector3::new(dist * th0.sin(), 0.0, dist * th0.cos()),
+            DIAMETER_M,
+        ),
+    ];
+    let mut world = World::new(&params, &specs, &[]).expect("valid scene");
+    let angle = |w: &World| {
+        let d = w.particles.pos_m[1] - w.particles.pos_m[0];
+        d.x.atan2(d.z)
+    };
+    let (mut prev_gap, mut prev_angle) = (world.particles.pair_gap_m(0, 1).1, th0);
+    for _ in 0..10_000_000u64 {
+        world.step();
+        let gap = world.particles.pair_gap_m(0, 1).1;
+        let a = angle(&world);
+        if gap > 0.0 {
+            return prev_angle + (a - prev_angle) * (-prev_gap) / (gap - prev_gap);
+        }
+        (prev_gap, prev_angle) = (gap, a);
+    }
+    f64::NAN
+}
+
 /// All friction cases.
 pub fn run() -> Vec<CaseResult> {
     let m = slide_then_roll();
+    let expected_roll_off = (10.0 / 17.0 * ROLL_OFF_START_RAD.cos()).acos();
     vec![
+        CaseResult::new(
+            "rolling_off_a_sphere_angle",
+            format!(
+                "angle from the vertical where a sphere rolling off a fixed one from rest at {ROLL_OFF_START_RAD} rad \
+                 leaves it, vs cos θ = (10/17) cos θ0"
+            ),
+            "rad",
+            roll_off_angle_rad(),
+            expected_roll_off,
+            5e-4,
+            Tolerance::Relative,
+        ),
         CaseResult::new(
             "sliding_limit_ft_over_mu_fn",
             "mean |f_t|/(μ f_n) of the plane contact while the sphere slides, vs the Coulomb cap 1",

@@ -114,7 +114,7 @@ pub const CASES: &[Case] = &[
     },
     Case {
         name: "friction",
-        summary: "Coulomb cap while sliding, sliding time, 5/7 rolling speed",
+        summary: "Coulomb cap while sliding, sliding time, 5/7 rolling speed, rolling off a sphere",
         run: friction::run,
     },
     Case {

@@ -15,7 +15,7 @@
 //!
 //! Every impact runs the real engine ([`engine`]) at `Δt` = [`DT_S`] from touching bodies to their
 //! separation, without gravity. The oblique ones are compared with [`reference::integrate`], an
-//! independent integration of the same model a hundred times finer, and where the sphere slides through
+//! independent integration of the same model some fifty times finer, and where the sphere slides through
 //! the whole contact also with the closed form of gross sliding: the friction impulse is `μ J₊`, with
 //! `J₊ = ∫ max(f_n, 0) dt` (the dashpot pulls at the end of a damped contact, and the cap uses only the
 //! push), so `Δv_t = μ J₊/m` and `Δω = μ J₊ R/I` (`μ (1 + e) v_n` and `5 μ (1 + e) v_n/(2R)` when nothing

@@ -1,6 +1,6 @@
 //! The reference the benchmarks are judged by: the equations of motion of two bodies (two spheres, or a
 //! sphere and the plane `z = 0`) under the linear spring–dashpot and Coulomb law, integrated with a step
-//! a hundred times finer than the engine's and written from scratch: plain scalars in the x–z plane of
+//! some fifty times finer than the engine's and written from scratch: plain scalars in the x–z plane of
 //! the impact, no code shared with `engine` or `physics` (only the parameter values of `ContactParams`).
 //!
 //! The model (the same one the engine implements, stated here in continuous time):
