@@ -22,11 +22,16 @@ impl World {
             let s_j = j.map_or(0.0, |j| tau_s * load[j] * p.inv_mass_per_kg[j]);
             c / (1.0 + s_i.max(s_j))
         };
-        self.neighbours
-            .pairs
+        let nl = &mut self.neighbours;
+        nl.pairs
             .par_iter_mut()
+            .zip(nl.pair_idle.par_iter())
             .with_min_len(MIN_PAR_LEN)
-            .for_each(|pair| {
+            .for_each(|(pair, &idle)| {
+                if idle {
+                    // Its coefficient and force are already 0 (zeroed when it went idle).
+                    return;
+                }
                 let c = pair.lubrication_coefficient_n_s_per_m;
                 if c == 0.0 {
                     pair.lubrication_force_n = 0.0;
