@@ -2,6 +2,9 @@
 
 use std::process::Command;
 
+mod common;
+use common::succeeded;
+
 fn agglo() -> Command {
     Command::new(env!("CARGO_BIN_EXE_agglo"))
 }
@@ -60,15 +63,12 @@ fn validate_table_ends_with_the_counts() {
 #[test]
 fn validate_benchmarks_passes_and_draws_one_figure_per_oblique_benchmark() {
     let dir = tempfile::tempdir().unwrap();
-    let out = agglo()
-        .args(["validate", "--only", "benchmarks", "--figures"])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out = succeeded(
+        agglo()
+            .args(["validate", "--only", "benchmarks", "--figures"])
+            .arg(dir.path())
+            .output()
+            .unwrap(),
     );
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(
@@ -117,14 +117,11 @@ fn unknown_group_is_a_usage_error_naming_the_groups() {
 
 #[test]
 fn csv_info_reads_the_agglomerate_format() {
-    let out = agglo()
-        .args(["csv-info", "tests/data/two_spheres.csv"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out = succeeded(
+        agglo()
+            .args(["csv-info", "tests/data/two_spheres.csv"])
+            .output()
+            .unwrap(),
     );
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("particles          2"), "{text}");

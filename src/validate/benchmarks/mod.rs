@@ -821,7 +821,7 @@ pub fn curve_results(c: &Curves) -> Vec<CaseResult> {
             out.push(CaseResult::new(
                 format!("{}_{}_{point}", c.name, o.name),
                 format!(
-                    "{} at Ψ1 = {:.3}, vs the reference integration (tolerance {} {})",
+                    "{} at Ψ1 = {:.3}, vs the reference integration (tolerance {:.3} {})",
                     o.label, c.psi1[k], o.tolerance, o.unit
                 ),
                 o.unit,
