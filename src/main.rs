@@ -68,7 +68,8 @@ enum Command {
         #[arg(long)]
         list: bool,
         /// Also draw the curves of the Chung & Ooi benchmarks (engine, reference integration, gross
-        /// sliding against the normalised incident angle) as SVG and PNG into DIR.
+        /// sliding against the normalised incident angle) as SVG and PNG into DIR (when the benchmarks
+        /// group runs).
         #[cfg(feature = "tables")]
         #[arg(long, value_name = "DIR")]
         figures: Option<PathBuf>,
@@ -275,7 +276,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             figures,
         } => {
             #[cfg(feature = "tables")]
-            if let Some(dir) = &figures {
+            if let Some(dir) = figures
+                .as_ref()
+                .filter(|_| !list && (only.is_empty() || only.iter().any(|o| o == "benchmarks")))
+            {
                 let curves = agglo::validate::benchmarks::curves();
                 for name in agglo::tables::benchmarks::write(dir, &curves)? {
                     eprintln!("wrote {}", dir.join(format!("{name}.png")).display());

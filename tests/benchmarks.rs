@@ -140,36 +140,43 @@ fn the_reference_gives_the_closed_forms_of_the_normal_law_and_of_gross_sliding()
         reference::SUBSTEPS_PER_CONTACT,
     );
     assert!((o.vel_a_m_s[2] - 1.0).abs() < 1e-4);
-    // Gross sliding at a grazing incidence (the contact point slows by 3.5 μ J₊/m < 5 m/s): the friction impulse is μ J₊ (J₊ the push of the normal
-    // force), the spin μ J₊ R/I, to the lever's δ/R.
+    // Gross sliding at a grazing incidence (the contact point slows by 3.5 μ J₊/m < 5 m/s): the friction
+    // impulse is μ J₊ (J₊ the push of the normal force), the spin μ (R J₊ − L₊)/I (the lever R − δ).
     let impact = Impact::on_plane(a, law, 5.0, 1.0, 0.0);
     let o = reference::integrate(&impact, reference::SUBSTEPS_PER_CONTACT);
     assert!(o.sliding_throughout);
-    let j = law.friction_coefficient * cf.push_impulse_n_s(1.0);
+    let mu = law.friction_coefficient;
+    let (j, l) = (
+        mu * cf.push_impulse_n_s(1.0),
+        mu * cf.push_lever_loss_n_m_s(1.0),
+    );
     let dv = 5.0 - o.vel_a_m_s[0];
     assert!(
         (dv - j / a.mass_kg).abs() < 1e-4 * dv,
         "{dv} vs {}",
         j / a.mass_kg
     );
-    let w = j * a.radius_m / a.inertia_kg_m2;
+    let w = (j * a.radius_m - l) / a.inertia_kg_m2;
     assert!(
-        (o.omega_a_rad_s - w).abs() < 5e-3 * w,
+        (o.omega_a_rad_s - w).abs() < 1e-4 * w,
         "{} vs {w}",
         o.omega_a_rad_s
     );
-    // Without damping J₊ = m (1 + e) v_n: Δv_t = μ (1 + e) v_n and Δω = 5 μ (1 + e) v_n/(2R).
+    // The rigid lever alone would be off by about δ/R, well beyond the reference's error.
+    assert!((j * a.radius_m / a.inertia_kg_m2 - o.omega_a_rad_s).abs() > 1e-3 * w);
+    // Without damping J₊ = m (1 + e) v_n: Δv_t = μ (1 + e) v_n and, for a rigid lever,
+    // Δω = 5 μ (1 + e) v_n/(2R).
     let impact = Impact::on_plane(a, elastic, 5.0, 1.0, 0.0);
     let o = reference::integrate(&impact, reference::SUBSTEPS_PER_CONTACT);
     assert!(o.sliding_throughout);
-    let mu = law.friction_coefficient;
     assert!((5.0 - o.vel_a_m_s[0] - mu * 2.0).abs() < 1e-4);
-    let w = 5.0 * mu * 2.0 / (2.0 * a.radius_m);
-    assert!((o.omega_a_rad_s - w).abs() < 5e-3 * w);
+    let rigid = 5.0 * mu * 2.0 / (2.0 * a.radius_m);
+    let lever = mu * impact.normal().push_lever_loss_n_m_s(1.0) / a.inertia_kg_m2;
+    assert!((o.omega_a_rad_s - (rigid - lever)).abs() < 1e-4 * rigid);
 }
 
 #[test]
-fn the_closed_forms_of_the_push_impulse_and_the_peak_force_are_right() {
+fn the_closed_forms_of_the_push_impulse_its_lever_loss_and_the_peak_force_are_right() {
     // Check the closed forms themselves by quadrature of f_n(t) = m*(ω0² δ + 2β δ').
     let a = Body::sphere(DIAMETER_M, DENSITY_KG_M3);
     for gamma in [0.0, 0.2, 0.5, 1.5] {
@@ -181,13 +188,14 @@ fn the_closed_forms_of_the_push_impulse_and_the_peak_force_are_right() {
         let (w0, b, wd) = (cf.omega0_rad_s, cf.beta_per_s, cf.omega_d_rad_s);
         let n = 1_000_000;
         let dt = cf.duration_s() / n as f64;
-        let (mut push, mut peak) = (0.0, 0.0f64);
+        let (mut push, mut lever, mut peak) = (0.0, 0.0, 0.0f64);
         for k in 0..n {
             let t = (k as f64 + 0.5) * dt;
             let d = (-b * t).exp() * (wd * t).sin() / wd;
             let dd = (-b * t).exp() * ((wd * t).cos() - b / wd * (wd * t).sin());
             let f = cf.effective_mass_kg * (w0 * w0 * d + 2.0 * b * dd);
             push += f.max(0.0) * dt;
+            lever += f.max(0.0) * d * dt;
             peak = peak.max(f);
         }
         assert!(
@@ -197,6 +205,11 @@ fn the_closed_forms_of_the_push_impulse_and_the_peak_force_are_right() {
         assert!(
             (peak - cf.max_force_n(1.0)).abs() < 1e-6 * peak,
             "γ {gamma}"
+        );
+        let l = cf.push_lever_loss_n_m_s(1.0);
+        assert!(
+            (lever - l).abs() < 1e-6 * lever,
+            "γ {gamma}: L₊ {lever:e} vs {l:e}"
         );
     }
 }

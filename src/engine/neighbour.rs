@@ -31,8 +31,8 @@ pub struct PairHistory {
 }
 
 /// One listed pair `(i, j)`, `i < j`: its history and the forces of the last step. The fields the
-/// gather reads (`idle` and the force and torques) come first, in this order (`repr(C)`), so a pair
-/// without contact or bridge costs the gather one cache line.
+/// gather reads (the force and torques) come first, in this order (`repr(C)`); an idle pair is not read
+/// at all (its flag and ends are also kept as dense columns of the [`NeighbourList`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[repr(C)]
 pub struct Pair {

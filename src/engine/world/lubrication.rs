@@ -23,6 +23,7 @@ impl World {
             c / (1.0 + s_i.max(s_j))
         };
         let nl = &mut self.neighbours;
+        debug_assert_eq!(nl.pair_idle.len(), nl.pairs.len());
         nl.pairs
             .par_iter_mut()
             .zip(nl.pair_idle.par_iter())

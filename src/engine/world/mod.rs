@@ -455,6 +455,13 @@ impl World {
         world.time_s = state.time_s;
         world.steps = state.steps;
         world.neighbours = state.neighbours;
+        // A pair with a bridge is never idle (the pair pass skips idle pairs unread); a saved state
+        // always keeps this, and a damaged one must not make a bridge vanish.
+        for pair in &mut world.neighbours.pairs {
+            if pair.has_bridge() {
+                pair.idle = false;
+            }
+        }
         world.neighbours.sync_pair_idle();
         world.scratch = state.scratch;
         Ok(world)

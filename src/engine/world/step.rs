@@ -123,6 +123,7 @@ impl World {
         let p = &self.particles;
         let s = &self.scratch;
         let nl = &mut self.neighbours;
+        debug_assert!(nl.pair_idle.len() == nl.pairs.len() && nl.pair_ends.len() == nl.pairs.len());
         nl.pairs
             .par_iter_mut()
             .zip(nl.pair_idle.par_iter_mut())

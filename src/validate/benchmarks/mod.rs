@@ -8,7 +8,7 @@
 //! | 2 | normal impact of a sphere on the plane, two densities, elastic and damped | the same |
 //! | 3 | the same at restitution coefficients 0.1 … 1 (γ_n from `e`) | `e` |
 //! | 4 | oblique impact on the plane at 1 m/s, incident angles 0–89° | reference integration; gross-sliding closed form |
-//! | 5 | oblique impact at `v_n` = 1 m/s, `v_t` = 0.2 m/s, top spin `R ω` = 0 … 2 m/s | the same |
+//! | 5 | oblique impact at `v_n` = 1 m/s, `v_t` = 0.2 m/s, top spin `R ω` = 0 … 4 m/s | the same |
 //! | 6 | the same with back spin | the same |
 //! | 7 | two identical spheres, `v_n` = 1 m/s, tangential velocities `tan θ` m/s, θ = 5–85° | reference integration |
 //! | 8 | spheres of 1.2 mm (2600 kg/m³) and 0.6 mm (7800 kg/m³): normal and oblique | closed forms; reference integration |
@@ -18,8 +18,8 @@
 //! independent integration of the same model some fifty times finer, and where the sphere slides through
 //! the whole contact also with the closed form of gross sliding: the friction impulse is `μ J₊`, with
 //! `J₊ = ∫ max(f_n, 0) dt` (the dashpot pulls at the end of a damped contact, and the cap uses only the
-//! push), so `Δv_t = μ J₊/m` and `Δω = μ J₊ R/I` (`μ (1 + e) v_n` and `5 μ (1 + e) v_n/(2R)` when nothing
-//! pulls).
+//! push), so `Δv_t = μ J₊/m` and `Δω = μ (R J₊ − L₊)/I` with `L₊ = ∫ max(f_n, 0) δ dt`, the lever
+//! being `R − δ` (`μ (1 + e) v_n` and `5 μ (1 + e) v_n/(2R)` for a rigid lever when nothing pulls).
 //!
 //! Outputs, as the benchmark names them (relative to body b, in the lab frame of the first contact, whose
 //! normal is `+z`): the tangential restitution coefficient `e_t = v_ct2/v_ct1` of the contact point
@@ -29,8 +29,8 @@
 //! angle `Ψ2 = 2 v_ct2/(μ (1 + e) v_n1)` in place of `e_t`).
 //!
 //! Tolerances: 1 % for the closed forms of the normal impacts; along the oblique curves, 2e-3 on `e_t`,
-//! 5e-3 on `Ψ2`, 0.05° on the rebound angle and 1e-3 `v_n1/R` on the angular velocity. That is five to
-//! ten times the largest deviation from the reference at `Δt` = 1e-9 s, which is first order in `Δt`
+//! 5e-3 on `Ψ2`, 0.05° on the rebound angle and 1e-3 (1 m/s)/R on the angular velocity. That is five
+//! to twelve times the largest deviation from the reference at `Δt` = 1e-9 s, which is first order in `Δt`
 //! (the contact starts and ends inside a step; `tests/benchmarks.rs` shows it halving with `Δt`), and
 //! small enough that a broken tangential law fails (the spring not turned with the contact, its history
 //! not reset to the cap while sliding, the torque's lever or sign wrong).
@@ -285,14 +285,42 @@ impl NormalClosedForm {
         self.effective_mass_kg * v_m_s * w0 * w0 / wd * (-b * t).exp() * (wd * t + phi).sin()
     }
 
-    /// `J₊ = ∫ max(f_n, 0) dt` [N s] at approach speed `v`: the push lasts until `f_n = 0`, at
-    /// `ω_d t* = π − φ`, and `J₊ = m* (v − δ'(t*))`.
-    pub fn push_impulse_n_s(&self, v_m_s: f64) -> f64 {
+    /// The end of the push, `t*` [s], where `f_n = 0`: `ω_d t* = π − φ`.
+    fn push_end_s(&self) -> f64 {
         let (w0, b, wd) = (self.omega0_rad_s, self.beta_per_s, self.omega_d_rad_s);
         let phi = (2.0 * b * wd).atan2(w0 * w0 - 2.0 * b * b);
-        let t = (std::f64::consts::PI - phi) / wd;
+        (std::f64::consts::PI - phi) / wd
+    }
+
+    /// `J₊ = ∫ max(f_n, 0) dt` [N s] at approach speed `v`: the push lasts until `t*`, and
+    /// `J₊ = m* (v − δ'(t*))`.
+    pub fn push_impulse_n_s(&self, v_m_s: f64) -> f64 {
+        let (b, wd) = (self.beta_per_s, self.omega_d_rad_s);
+        let t = self.push_end_s();
         let rate = v_m_s / wd * (-b * t).exp() * (wd * (wd * t).cos() - b * (wd * t).sin());
         self.effective_mass_kg * (v_m_s - rate)
+    }
+
+    /// `L₊ = ∫ max(f_n, 0) δ dt` [N m s] at approach speed `v`: what the push loses in lever when the
+    /// contact point sits `δ` inside the sphere (`∫ f (R − δ) dt = R J₊ − L₊`).
+    /// `L₊ = m* (ω_0² ∫δ² dt + β δ(t*)²)` over `[0, t*]`, with
+    /// `∫δ² = (v/ω_d)²/2 [(1 − e^{−aT})/a − (e^{−aT}(c sin cT − a cos cT) + a)/(a² + c²)]`, `a = 2β`,
+    /// `c = 2ω_d`, `T = t*` (`a → 0`: `T/2 − sin(cT)/(2c)` times `(v/ω_d)²`).
+    pub fn push_lever_loss_n_m_s(&self, v_m_s: f64) -> f64 {
+        let (w0, b, wd) = (self.omega0_rad_s, self.beta_per_s, self.omega_d_rad_s);
+        let t = self.push_end_s();
+        let (a, c) = (2.0 * b, 2.0 * wd);
+        let amp_sq = (v_m_s / wd).powi(2);
+        let int_sq = if a == 0.0 {
+            amp_sq * (0.5 * t - (c * t).sin() / (2.0 * c))
+        } else {
+            let e = (-a * t).exp();
+            let plain = (1.0 - e) / a;
+            let wave = (e * (c * (c * t).sin() - a * (c * t).cos()) + a) / (a * a + c * c);
+            0.5 * amp_sq * (plain - wave)
+        };
+        let delta_end = v_m_s / wd * (-b * t).exp() * (wd * t).sin();
+        self.effective_mass_kg * (w0 * w0 * int_sq + b * delta_end * delta_end)
     }
 }
 
@@ -522,16 +550,18 @@ fn curves_of(
             }
             out
         };
-        // Gross sliding on the plane: Δv_x = −μ J₊/m sign(v_ct1), Δω = μ J₊ R/I sign(v_ct1), with the
-        // rigid lever R (the contact point sits δ closer: a relative error below δ_max/R).
+        // Gross sliding on the plane: Δv_x = −μ J₊/m sign(v_ct1), Δω = μ (R J₊ − L₊)/I sign(v_ct1)
+        // (the contact point sits δ inside the sphere, so the lever is R − δ).
         let gross = if plane && by_reference.sliding_throughout {
-            let j = impact.law.friction_coefficient * impact.normal().push_impulse_n_s(v_n1);
+            let mu = impact.law.friction_coefficient;
+            let cf = impact.normal();
+            let (j, l) = (cf.push_impulse_n_s(v_n1), cf.push_lever_loss_n_m_s(v_n1));
             let a = &impact.a;
             let s = v_ct1.signum();
             let mut o = impact.incoming();
-            o.vel_a_m_s[0] -= s * j / a.mass_kg;
-            o.vel_a_m_s[2] = impact.normal().restitution() * v_n1;
-            o.omega_a_rad_s += s * j * a.radius_m / a.inertia_kg_m2;
+            o.vel_a_m_s[0] -= s * mu * j / a.mass_kg;
+            o.vel_a_m_s[2] = cf.restitution() * v_n1;
+            o.omega_a_rad_s += s * mu * (a.radius_m * j - l) / a.inertia_kg_m2;
             values(&o)
         } else {
             vec![f64::NAN; outputs.len()]
@@ -603,7 +633,9 @@ pub fn test4() -> Curves {
 }
 
 /// Surface speeds `R|ω|` of tests 5 and 6 [m/s].
-const SPIN_M_S: [f64; 11] = [0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0];
+const SPIN_M_S: [f64; 17] = [
+    0.0, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0, 3.25, 3.5, 3.75, 4.0,
+];
 
 fn spin_test(name: &'static str, title: &'static str, sense: f64) -> Curves {
     let a = Body::sphere(DIAMETER_M, DENSITY_KG_M3);
@@ -620,7 +652,8 @@ fn spin_test(name: &'static str, title: &'static str, sense: f64) -> Curves {
 }
 
 /// Test 5: oblique impact on the plane at `v_n` = 1 m/s and `v_t` = 0.2 m/s with top spin `R ω` from
-/// 0 to 2 m/s (the contact point's velocity `v_t − R ω` falls from 0.2 to −1.8 m/s).
+/// 0 to 4 m/s (the contact point's velocity `v_t − R ω` falls from 0.2 to −3.8 m/s: from sticking to
+/// gross sliding backwards).
 pub fn test5() -> Curves {
     spin_test(
         "benchmark5_oblique_plane_top_spin",
@@ -629,7 +662,7 @@ pub fn test5() -> Curves {
     )
 }
 
-/// Test 6: the same with back spin (`v_t − R ω` from 0.2 to 2.2 m/s).
+/// Test 6: the same with back spin (`v_t − R ω` from 0.2 to 4.2 m/s).
 pub fn test6() -> Curves {
     spin_test(
         "benchmark6_oblique_plane_back_spin",

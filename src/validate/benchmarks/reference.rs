@@ -11,7 +11,8 @@
 //! v_c = (v_a + ω_a ŷ × (−a_a n)) − (v_b + ω_b ŷ × (a_b n)),   v_n = v_c·n,   v_t = v_c·t
 //! f_n = k_n δ − γ_n v_n                       (not clamped: the dashpot may pull at the end)
 //! ds/dt = v_t,   f_t = −(k_t s + γ_t v_t),   |f_t| ≤ μ max(f_n, 0)   (on the cap: s = −(f_t + γ_t v_t)/k_t)
-//! m_a dv_a/dt = f_n n + f_t t,   I_a dω_a/dt = [(−a_a n) × (f_n n + f_t t)]_y,   and the opposite on b
+//! m_a dv_a/dt = f_n n + f_t t,   I_a dω_a/dt = [(−a_a n) × (f_n n + f_t t)]_y
+//! m_b dv_b/dt = −(f_n n + f_t t),  I_b dω_b/dt = [(a_b n) × (−(f_n n + f_t t))]_y   (the same sense as a's)
 //! ```
 //!
 //! The tangential spring `s` is a scalar in the turning contact frame `(n, t)`: in a planar impact that is
@@ -19,8 +20,9 @@
 //! projecting the spring onto the new tangent plane and restoring its length.
 //!
 //! Integration: semi-implicit Euler with [`SUBSTEPS_PER_CONTACT`] steps per contact duration (first
-//! order; the tests show that halving the step moves every benchmark output by less than 1e-4 of its
-//! scale). The impact starts with the bodies touching and ends when they separate.
+//! order; `tests/benchmarks.rs` shows that halving the step moves the outputs of five sample impacts,
+//! stick, slip and two spheres among them, by less than 1e-4 m/s). The impact starts with the bodies
+//! touching and ends when they separate.
 
 use super::{Body, Impact, Outcome, Partner};
 
