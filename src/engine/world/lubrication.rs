@@ -43,6 +43,19 @@ impl World {
                 pair.lubrication_force_n = -reduced(c, i, Some(j)) * u;
             });
         for (plane, st) in self.planes.iter().zip(self.plane_state.iter_mut()) {
+            if st.candidates.len() < MIN_PAR_LEN {
+                // The others' coefficients and forces are 0 (see `PlaneContacts::candidates`).
+                for &k in &st.candidates {
+                    let k = k as usize;
+                    let c = st.lubrication_coefficient[k];
+                    st.lubrication_force_n[k] = if c == 0.0 {
+                        0.0
+                    } else {
+                        -reduced(c, k, None) * p.vel_m_s[k].dot(&plane.normal)
+                    };
+                }
+                continue;
+            }
             (
                 st.lubrication_force_n.par_iter_mut(),
                 st.lubrication_coefficient.par_iter(),

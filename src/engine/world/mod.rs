@@ -390,6 +390,7 @@ impl World {
                 torque_n_m: vec![Vector3::zeros(); n],
                 lubrication_coefficient: vec![0.0; n],
                 lubrication_force_n: vec![0.0; n],
+                candidates: (0..n as u32).collect(),
             })
             .collect();
         let implicit_lubrication = law.bridge.is_some_and(|b| {
@@ -414,8 +415,9 @@ impl World {
         world
             .neighbours
             .rebuild(&world.particles.pos_m, &world.particles.radius_m);
-        // Initial forces: no displacement yet, velocities as given.
+        // Initial forces: no displacement yet, velocities as given (every plane slot evaluated once).
         world.compute_forces(0.0, None, &mut |_| {});
+        world.refresh_plane_candidates();
         Ok(world)
     }
 
@@ -464,6 +466,7 @@ impl World {
         }
         world.neighbours.sync_pair_idle();
         world.scratch = state.scratch;
+        world.refresh_plane_candidates();
         Ok(world)
     }
 
@@ -575,7 +578,12 @@ impl World {
             self.neighbours
                 .rebuild(&self.particles.pos_m, &self.particles.radius_m);
         }
+        // Every slot again: the positions may have been scaled.
+        for st in &mut self.plane_state {
+            st.candidates = (0..self.particles.len() as u32).collect();
+        }
         self.compute_forces(0.0, None, &mut |_| {});
+        self.refresh_plane_candidates();
     }
 
     /// Grows every radius by `factor` between two steps (mass and inertia follow), without recomputing
@@ -594,6 +602,7 @@ impl World {
     /// not see the wall's velocity.
     pub fn set_plane(&mut self, k: usize, plane: Plane) {
         self.planes[k] = plane;
+        self.refresh_plane_candidates();
     }
 
     /// Simulated time [s] since the world was built.

@@ -50,9 +50,31 @@ pub(super) struct PlaneContacts {
     pub(super) torque_n_m: Vec<Vector3<f64>>,
     pub(super) lubrication_coefficient: Vec<f64>,
     pub(super) lubrication_force_n: Vec<f64>,
+    /// The particles that may touch or stay bridged to the plane before the candidates are listed
+    /// again: those within `range + skin` of it, and those whose slot is not idle. Every other slot is
+    /// idle (zeros) and stays so: until the next listing a particle moves less than the skin (half of
+    /// it since the neighbour list's reference positions, at most twice that from any instant), so its
+    /// gap stays above `range` ≥ 0, where no contact and no bridge can be. Listed at every neighbour
+    /// rebuild, at set-up and resume, and when a plane moves; not saved.
+    #[serde(skip)]
+    pub(super) candidates: Vec<u32>,
 }
 
 impl World {
+    /// Lists each plane's [`PlaneContacts::candidates`] at the current positions.
+    pub(super) fn refresh_plane_candidates(&mut self) {
+        let reach = self.neighbours.range_m + self.neighbours.skin_m;
+        let p = &self.particles;
+        for (plane, st) in self.planes.iter().zip(self.plane_state.iter_mut()) {
+            st.candidates.clear();
+            st.candidates.extend(
+                (0..p.len())
+                    .filter(|&k| !st.idle[k] || plane.gap_m(&p.pos_m[k], p.radius_m[k]) < reach)
+                    .map(|k| k as u32),
+            );
+        }
+    }
+
     /// Force of plane `plane` on particle `k` in the last step [N], lubrication included.
     pub fn plane_force_on_particle_n(&self, plane: usize, k: usize) -> Vector3<f64> {
         let st = &self.plane_state[plane];

@@ -5,6 +5,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 
 use super::lubrication::apply_impulses;
+use super::plane::{Plane, PlaneContacts};
 use super::{MIN_PAR_LEN, Phase, Scratch, World, body};
 use crate::engine::neighbour::Pair;
 use crate::engine::particles::Particles;
@@ -33,6 +34,7 @@ impl World {
         if stale {
             self.neighbours
                 .rebuild(&self.particles.pos_m, &self.particles.radius_m);
+            self.refresh_plane_candidates();
             done(Phase::Neighbours);
         }
         self.compute_forces(self.dt_s, Some(half), &mut done);
@@ -142,6 +144,39 @@ impl World {
         done(Phase::PairForces);
 
         for (plane, state) in self.planes.iter().zip(self.plane_state.iter_mut()) {
+            let slot = |k: usize, slot: PlaneSlot| {
+                plane_slot(&law, p, s, plane, k, increment_dt_s, slot);
+            };
+            if state.candidates.len() < MIN_PAR_LEN {
+                // Few particles can reach the plane (the others' slots are idle and stay so until the
+                // candidates are listed again): a plain loop over those, without waking the workers.
+                let PlaneContacts {
+                    idle,
+                    history,
+                    bridge,
+                    force_n,
+                    torque_n_m,
+                    lubrication_coefficient,
+                    lubrication_force_n,
+                    candidates,
+                } = state;
+                for &k in candidates.iter() {
+                    let k = k as usize;
+                    slot(
+                        k,
+                        PlaneSlot {
+                            idle: &mut idle[k],
+                            history: &mut history[k],
+                            bridge: &mut bridge[k],
+                            force_n: &mut force_n[k],
+                            torque_n_m: &mut torque_n_m[k],
+                            coefficient: &mut lubrication_coefficient[k],
+                            lubrication_force_n: &mut lubrication_force_n[k],
+                        },
+                    );
+                }
+                continue;
+            }
             (
                 state.idle.par_iter_mut(),
                 state.history.par_iter_mut(),
@@ -154,41 +189,22 @@ impl World {
                 .into_par_iter()
                 .enumerate()
                 .with_min_len(MIN_PAR_LEN)
-                .for_each(|(k, (idle, hist, bridge, f, t, coeff, lub_force))| {
-                    let gap = plane.gap_m(&p.pos_m[k], p.radius_m[k]);
-                    if let Some(b) = law.bridge.filter(|b| b.plane_wet) {
-                        b.update_life(bridge, gap, || b.new_sphere_plane(p.radius_m[k]));
-                    }
-                    if gap >= 0.0 && !bridge.exists() {
-                        if *idle {
-                            return;
-                        }
-                        *idle = true;
-                        *hist = Vector3::zeros();
-                        *f = Vector3::zeros();
-                        *t = Vector3::zeros();
-                        *coeff = 0.0;
-                        *lub_force = 0.0;
-                        return;
-                    }
-                    *idle = false;
-                    let kin = PairKinematics::sphere_plane(
-                        &body(p, s, k),
-                        &plane.point_m,
-                        &plane.normal,
-                        increment_dt_s,
-                    );
-                    let out = interaction(&law, &kin, hist, bridge);
-                    *coeff = out.coefficient_n_s_per_m;
-                    if law
-                        .bridge
-                        .is_some_and(|b| b.scheme == LubricationScheme::Explicit)
-                    {
-                        *lub_force = out.lubrication_n;
-                    }
-                    *f = out.force_on_i_n(&kin.normal);
-                    *t = -kin.normal.cross(&out.contact.tangential_n) * kin.arm_i_m;
-                });
+                .for_each(
+                    |(k, (idle, history, bridge, force_n, torque_n_m, coefficient, lub))| {
+                        slot(
+                            k,
+                            PlaneSlot {
+                                idle,
+                                history,
+                                bridge,
+                                force_n,
+                                torque_n_m,
+                                coefficient,
+                                lubrication_force_n: lub,
+                            },
+                        )
+                    },
+                );
         }
 
         done(Phase::PlaneForces);
@@ -381,4 +397,70 @@ fn pair_force(law: &ContactLaw, p: &Particles, s: &Scratch, pair: &mut Pair, inc
         pair.lubrication_force_n = out.lubrication_n;
     }
     pair.in_contact = gap < 0.0;
+}
+
+/// One particle's contact slot of one plane, borrowed.
+struct PlaneSlot<'a> {
+    idle: &'a mut bool,
+    history: &'a mut Vector3<f64>,
+    bridge: &'a mut BridgeState,
+    force_n: &'a mut Vector3<f64>,
+    torque_n_m: &'a mut Vector3<f64>,
+    coefficient: &'a mut f64,
+    lubrication_force_n: &'a mut f64,
+}
+
+/// Evaluates particle `k` against `plane` into its slot.
+#[inline]
+fn plane_slot(
+    law: &ContactLaw,
+    p: &Particles,
+    s: &Scratch,
+    plane: &Plane,
+    k: usize,
+    increment_dt_s: f64,
+    slot: PlaneSlot,
+) {
+    let PlaneSlot {
+        idle,
+        history: hist,
+        bridge,
+        force_n: f,
+        torque_n_m: t,
+        coefficient: coeff,
+        lubrication_force_n: lub_force,
+    } = slot;
+    let gap = plane.gap_m(&p.pos_m[k], p.radius_m[k]);
+    if let Some(b) = law.bridge.filter(|b| b.plane_wet) {
+        b.update_life(bridge, gap, || b.new_sphere_plane(p.radius_m[k]));
+    }
+    if gap >= 0.0 && !bridge.exists() {
+        if *idle {
+            return;
+        }
+        *idle = true;
+        *hist = Vector3::zeros();
+        *f = Vector3::zeros();
+        *t = Vector3::zeros();
+        *coeff = 0.0;
+        *lub_force = 0.0;
+        return;
+    }
+    *idle = false;
+    let kin = PairKinematics::sphere_plane(
+        &body(p, s, k),
+        &plane.point_m,
+        &plane.normal,
+        increment_dt_s,
+    );
+    let out = interaction(law, &kin, hist, bridge);
+    *coeff = out.coefficient_n_s_per_m;
+    if law
+        .bridge
+        .is_some_and(|b| b.scheme == LubricationScheme::Explicit)
+    {
+        *lub_force = out.lubrication_n;
+    }
+    *f = out.force_on_i_n(&kin.normal);
+    *t = -kin.normal.cross(&out.contact.tangential_n) * kin.arm_i_m;
 }
