@@ -1,4 +1,4 @@
-//! The architecture's boundary (CONVENTIONS.md 1 and 14): the physics, the engine, the measurements and
+//! The architecture's boundary: the physics, the engine, the measurements and
 //! the scene builders do no I/O. Their
 //! sources must not open files, print, or import an output crate; stage drivers and sinks do that.
 

@@ -1,4 +1,4 @@
-//! Particles as columns (struct of arrays, CONVENTIONS.md 4): one `Vec` per quantity, indexed by the
+//! Particles as columns (struct of arrays): one `Vec` per quantity, indexed by the
 //! particle's position in the columns. SI units throughout.
 
 use nalgebra::Vector3;

@@ -1,6 +1,6 @@
 //! Contact laws: the physics of one pair, with no knowledge of the engine, of I/O or of threads.
 //!
-//! A contact law is composed, not multiplied (CONVENTIONS.md 3): the per-pair kinematics record
+//! A contact law is composed, not multiplied: the per-pair kinematics record
 //! ([`kinematics::PairKinematics`]) is computed once per pair per step and handed to each sub-law,
 //! each a small struct in a file of its own whose doc gives the formula, its parameters with units and
 //! its source:

@@ -1,5 +1,5 @@
 //! Physical parameters as the user gives them, with units in their names, and their validation into the
-//! laws the engine trusts (CONVENTIONS.md 7 and 10: parse, then validate once).
+//! laws the engine trusts (parse, then validate once).
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -134,7 +134,7 @@ impl ContactParams {
 }
 
 /// Liquid-bridge parameters. The paper's choices are the defaults; where it is silent, the default is
-/// PHYSICS.md's and says so.
+/// MODEL.md's and says so.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BridgeParams {
@@ -149,7 +149,7 @@ pub struct BridgeParams {
     /// Smallest particle diameter `d_min` [m] that the lengths below are scaled by. Paper: 600 µm.
     pub d_min_m: f64,
     /// Rupture distance `δ_max` in units of `d_min`; sets `V_b = (δ_max/(1 + θ/2))³`. The paper gives
-    /// no value; PHYSICS.md: 0.05 (`V_b ≈ 2.7e-14 m³`). Ignored when `bridge_volume_m3` is set.
+    /// no value; MODEL.md: 0.05 (`V_b ≈ 2.7e-14 m³`). Ignored when `bridge_volume_m3` is set.
     pub rupture_distance_per_d_min: f64,
     /// Bridge volume `V_b` [m³]; when set, overrides `rupture_distance_per_d_min`.
     pub bridge_volume_m3: Option<f64>,
@@ -157,11 +157,11 @@ pub struct BridgeParams {
     pub falloff_prefactor: f64,
     /// Roughness length `δ_0` of the lubrication force in units of `d_min`. Paper: 5e-4.
     pub roughness_per_d_min: f64,
-    /// When bridges form after wetting. Default (PHYSICS.md): whenever two particles touch.
+    /// When bridges form after wetting. Default (MODEL.md): whenever two particles touch.
     pub formation: BridgeFormation,
     /// Integration of the lubrication term. Default: implicit (stable over the paper's whole range).
     pub lubrication_scheme: LubricationScheme,
-    /// Whether particles form bridges with the plane. Default (PHYSICS.md): no, the plane is dry.
+    /// Whether particles form bridges with the plane. Default (MODEL.md): no, the plane is dry.
     pub plane_wet: bool,
 }
 
@@ -217,7 +217,7 @@ impl BridgeParams {
                 let ratio = require_positive(
                     "rupture_distance_per_d_min",
                     self.rupture_distance_per_d_min,
-                    "PHYSICS.md uses 0.05",
+                    "MODEL.md uses 0.05",
                 )?;
                 (ratio * d_min / (1.0 + 0.5 * theta)).powi(3)
             }

@@ -1,7 +1,7 @@
 //! Pipelines: a study described in TOML (shared parameters per stage and a sweep), expanded into cases,
 //! and each case into the chain of stage keys pack → wet → extract → impact (or import → impact when the
 //! agglomerate comes from a CSV file), plus one analyze key over all impacts. This module is the one
-//! place that knows the stage order (CONVENTIONS.md 2). Planning reads no store and runs nothing (it
+//! place that knows the stage order. Planning reads no store and runs nothing (it
 //! reads and hashes an agglomerate CSV), so what a run would recompute is known before any work starts.
 //!
 //! A sweep overrides parameters by dotted path (`impact.v0_m_s`, `pack.contact.friction_coefficient`),

@@ -1,4 +1,4 @@
-//! Recordings of an impact: full frames handed by the impact loop to sinks (CONVENTIONS.md 1: the step
+//! Recordings of an impact: full frames handed by the impact loop to sinks (the step
 //! does no I/O; `scene::impact` calls a sink every `impact.frame_every_steps` from first contact on).
 //!
 //! [`Frame`] is the borrowed world turned into plain columns (positions, radii, velocities as `f32`, which

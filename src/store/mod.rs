@@ -1,4 +1,4 @@
-//! The content-addressed artefact store: the only channel between stages (CONVENTIONS.md 2 and 11).
+//! The content-addressed artefact store: the only channel between stages.
 //!
 //! Layout under the store's root:
 //!
