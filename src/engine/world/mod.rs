@@ -602,7 +602,7 @@ impl World {
     /// not see the wall's velocity.
     pub fn set_plane(&mut self, k: usize, plane: Plane) {
         self.planes[k] = plane;
-        self.refresh_plane_candidates();
+        self.refresh_candidates_of_plane(k);
     }
 
     /// Simulated time [s] since the world was built.

@@ -63,16 +63,21 @@ pub(super) struct PlaneContacts {
 impl World {
     /// Lists each plane's [`PlaneContacts::candidates`] at the current positions.
     pub(super) fn refresh_plane_candidates(&mut self) {
-        let reach = self.neighbours.range_m + self.neighbours.skin_m;
-        let p = &self.particles;
-        for (plane, st) in self.planes.iter().zip(self.plane_state.iter_mut()) {
-            st.candidates.clear();
-            st.candidates.extend(
-                (0..p.len())
-                    .filter(|&k| !st.idle[k] || plane.gap_m(&p.pos_m[k], p.radius_m[k]) < reach)
-                    .map(|k| k as u32),
-            );
+        for k in 0..self.planes.len() {
+            self.refresh_candidates_of_plane(k);
         }
+    }
+
+    /// Lists plane `k`'s [`PlaneContacts::candidates`] at the current positions.
+    pub(super) fn refresh_candidates_of_plane(&mut self, k: usize) {
+        let reach = self.neighbours.range_m + self.neighbours.skin_m;
+        let (p, plane, st) = (&self.particles, &self.planes[k], &mut self.plane_state[k]);
+        st.candidates.clear();
+        st.candidates.extend(
+            (0..p.len())
+                .filter(|&i| !st.idle[i] || plane.gap_m(&p.pos_m[i], p.radius_m[i]) < reach)
+                .map(|i| i as u32),
+        );
     }
 
     /// Force of plane `plane` on particle `k` in the last step [N], lubrication included.
