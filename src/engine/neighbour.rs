@@ -120,6 +120,12 @@ pub struct NeighbourList {
     /// and rebuilt with `pair_idle`.
     #[serde(skip)]
     pub(crate) pair_ends: Vec<(u32, u32)>,
+    /// Each active pair's impulse `J n` of the lubrication operator `V(τ)` running now, on i (j takes
+    /// the opposite): written by the operator's pair pass, read by each particle, which so reads 24
+    /// bytes per bridge instead of two fields of the record (a cache miss each). Only meaningful for
+    /// pairs that are not idle, between the two passes of one operator; not saved.
+    #[serde(skip)]
+    pub(crate) pair_impulse: Vec<Vector3<f64>>,
 }
 
 impl NeighbourList {
@@ -136,6 +142,7 @@ impl NeighbourList {
             grown_m: 0.0,
             pair_idle: Vec::new(),
             pair_ends: Vec::new(),
+            pair_impulse: Vec::new(),
         }
     }
 
@@ -147,6 +154,8 @@ impl NeighbourList {
         self.pair_idle.extend(self.pairs.iter().map(|p| p.idle));
         self.pair_ends.clear();
         self.pair_ends.extend(self.pairs.iter().map(|p| (p.i, p.j)));
+        self.pair_impulse.clear();
+        self.pair_impulse.resize(self.pairs.len(), Vector3::zeros());
     }
 
     /// Checks a restored list against `n` particles: reference positions and CSR offsets of the right

@@ -24,23 +24,27 @@ impl World {
         };
         let nl = &mut self.neighbours;
         debug_assert_eq!(nl.pair_idle.len(), nl.pairs.len());
+        debug_assert_eq!(nl.pair_impulse.len(), nl.pairs.len());
         nl.pairs
             .par_iter_mut()
             .zip(nl.pair_idle.par_iter())
+            .zip(nl.pair_impulse.par_iter_mut())
             .with_min_len(MIN_PAR_LEN)
-            .for_each(|(pair, &idle)| {
+            .for_each(|((pair, &idle), impulse)| {
                 if idle {
-                    // Its coefficient and force are already 0 (zeroed when it went idle).
+                    // Its coefficient and force are already 0 (zeroed when it went idle), and the
+                    // particles skip it.
                     return;
                 }
                 let c = pair.lubrication_coefficient_n_s_per_m;
-                if c == 0.0 {
-                    pair.lubrication_force_n = 0.0;
-                    return;
-                }
-                let (i, j) = (pair.i as usize, pair.j as usize);
-                let u = (p.vel_m_s[i] - p.vel_m_s[j]).dot(&pair.normal);
-                pair.lubrication_force_n = -reduced(c, i, Some(j)) * u;
+                pair.lubrication_force_n = if c == 0.0 {
+                    0.0
+                } else {
+                    let (i, j) = (pair.i as usize, pair.j as usize);
+                    let u = (p.vel_m_s[i] - p.vel_m_s[j]).dot(&pair.normal);
+                    -reduced(c, i, Some(j)) * u
+                };
+                *impulse = pair.normal * (pair.lubrication_force_n * tau_s);
             });
         for (plane, st) in self.planes.iter().zip(self.plane_state.iter_mut()) {
             if st.candidates.len() < MIN_PAR_LEN {
@@ -110,8 +114,7 @@ pub(super) fn apply_impulses(
         if nl.pair_idle[idx] {
             continue;
         }
-        let pr = &nl.pairs[idx];
-        let j = pr.normal * (pr.lubrication_force_n * tau_s);
+        let j = nl.pair_impulse[idx];
         if is_j {
             impulse -= j;
         } else {
