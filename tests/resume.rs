@@ -23,7 +23,7 @@ impl Checkpoints<ImpactCheckpoint> for At {
     }
     fn save(&mut self, state: &ImpactCheckpoint) -> Result<(), SinkError> {
         let path = self.dir.path().join("c.ckpt");
-        agglo::io::checkpoint::write(&path, "test", state)?;
+        agglo::io::checkpoint::write::<ImpactCheckpoint>(&path, "test", state)?;
         let back = agglo::io::checkpoint::read(&path, "test")?.expect("just written");
         self.saved.push(back);
         Ok(())
@@ -434,7 +434,7 @@ impl<S: serde::Serialize + serde::de::DeserializeOwned> Checkpoints<S> for AtCal
     }
     fn save(&mut self, state: &S) -> Result<(), SinkError> {
         let path = self.dir.path().join("c.ckpt");
-        agglo::io::checkpoint::write(&path, "test", state)?;
+        agglo::io::checkpoint::write::<S>(&path, "test", state)?;
         self.saved
             .push(agglo::io::checkpoint::read(&path, "test")?.expect("just written"));
         Ok(())

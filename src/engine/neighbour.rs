@@ -31,7 +31,8 @@ pub struct PairHistory {
 }
 
 /// One listed pair `(i, j)`, `i < j`: its history and the forces of the last step. The fields the
-/// gather reads (the force and torques) come first, in this order (`repr(C)`); an idle pair is not read
+/// gather reads (the force, the torques and the lubrication coefficient) come first, in this order
+/// (`repr(C)`), so that it touches two cache lines of the record; an idle pair is not read
 /// at all (its flag and ends are also kept as dense columns of the [`NeighbourList`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[repr(C)]
@@ -51,6 +52,8 @@ pub struct Pair {
     pub torque_on_i_n_m: Vector3<f64>,
     /// Torque on particle j [N m].
     pub torque_on_j_n_m: Vector3<f64>,
+    /// Lubrication coefficient `c(h)` [N s/m] at the last force evaluation (0 without a bridge).
+    pub lubrication_coefficient_n_s_per_m: f64,
     /// History carried across steps and rebuilds.
     pub history: PairHistory,
     /// Normal contact force [N] (spring + dashpot; positive: repulsive), 0 out of contact.
@@ -61,8 +64,6 @@ pub struct Pair {
     pub lubrication_force_n: f64,
     /// Unit normal from j to i at the last force evaluation (set while a bridge or contact exists).
     pub normal: Vector3<f64>,
-    /// Lubrication coefficient `c(h)` [N s/m] at the last force evaluation (0 without a bridge).
-    pub lubrication_coefficient_n_s_per_m: f64,
 }
 
 impl Pair {

@@ -1,9 +1,12 @@
 //! Checkpoint files and the frame log: what lets a killed stage resume exactly.
 //!
-//! A checkpoint file is `MAGIC`, the payload's length (u64, little endian), the payload's blake3 hash
-//! (32 bytes) and the payload: the postcard encoding of `(owner, value)`, where `owner` names the
-//! artefact key the checkpoint belongs to. Postcard writes every `f64` as its 8 bytes, so a state comes
-//! back bit for bit. The file is written beside its final name, synced, then renamed over it (and the
+//! A checkpoint file is `MAGIC`, the layout fingerprint of the saved type (8 bytes, [`layout`]), the
+//! payload's length (u64, little endian), the payload's blake3 hash (32 bytes) and the payload: the
+//! postcard encoding of `(owner, value)`, where `owner` names the artefact key the checkpoint belongs
+//! to. Postcard writes every `f64` as its 8 bytes, so a state comes back bit for bit. Postcard is not
+//! self-describing: a field added, removed, retyped or moved in a checkpointed type (a new build whose
+//! artefact keys did not change) could still decode, into garbage; the fingerprint, a hash of the
+//! type's shape as serde sees it, makes such a file be refused as of another layout. The file is written beside its final name, synced, then renamed over it (and the
 //! folder synced): a crash leaves the previous checkpoint or the new one, never half of one. Reading
 //! checks the magic, the length, the hash and the owner; any mismatch is an error naming the reason, and
 //! the caller starts the stage afresh.
@@ -19,15 +22,43 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-/// First bytes of a checkpoint file (format version 1).
-pub const MAGIC: &[u8; 8] = b"AGGLOCP1";
+/// First bytes of a checkpoint file (format version 2: with the layout fingerprint).
+pub const MAGIC: &[u8; 8] = b"AGGLOCP2";
 
-/// Writes `value` of `owner` to `path` atomically (see the module doc).
-pub fn write<T: Serialize>(path: &Path, owner: &str, value: &T) -> anyhow::Result<()> {
+/// The layout fingerprint of `T`: the first 8 bytes of the blake3 hash of its serde shape (every
+/// container's name, its fields' names, order and formats, every enum's variants), traced by
+/// `serde-reflection` from `T`'s `Deserialize`. Two builds give the same fingerprint exactly when they
+/// encode `T` alike.
+pub fn layout<T: DeserializeOwned>() -> anyhow::Result<[u8; 8]> {
+    use serde_reflection::{Samples, Tracer, TracerConfig};
+    let mut tracer = Tracer::new(TracerConfig::default());
+    let samples = Samples::new();
+    let (format, _) = tracer
+        .trace_type::<T>(&samples)
+        .map_err(|e| anyhow::anyhow!("tracing the checkpoint's layout: {e}"))?;
+    let registry = tracer
+        .registry()
+        .map_err(|e| anyhow::anyhow!("tracing the checkpoint's layout: {e}"))?;
+    let shape = serde_json::to_vec(&(format, registry))?;
+    let mut out = [0; 8];
+    out.copy_from_slice(&blake3::hash(&shape).as_bytes()[..8]);
+    Ok(out)
+}
+
+/// Writes `value` of `owner` to `path` atomically (see the module doc), under the layout of `L`, the
+/// type [`read`] will decode it as (`value`'s own type, or one that serialises alike, such as a struct
+/// of references to its fields).
+pub fn write<L: DeserializeOwned>(
+    path: &Path,
+    owner: &str,
+    value: &impl Serialize,
+) -> anyhow::Result<()> {
     let payload = postcard::to_allocvec(&(owner, value))?;
+    let layout = layout::<L>()?;
     let partial = partial_path(path);
     let mut f = File::create(&partial)?;
     f.write_all(MAGIC)?;
+    f.write_all(&layout)?;
     f.write_all(&(payload.len() as u64).to_le_bytes())?;
     f.write_all(blake3::hash(&payload).as_bytes())?;
     f.write_all(&payload)?;
@@ -48,11 +79,20 @@ pub fn read<T: DeserializeOwned>(path: &Path, owner: &str) -> Result<Option<T>, 
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(format!("unreadable: {e}")),
     };
-    let head = 8 + 8 + 32;
+    let head = 8 + 8 + 8 + 32;
     if bytes.len() < head || &bytes[..8] != MAGIC {
         return Err("not a checkpoint of this format".into());
     }
-    let len = u64::from_le_bytes(bytes[8..16].try_into().expect("8 bytes")) as usize;
+    let expected = layout::<T>().map_err(|e| e.to_string())?;
+    if bytes[8..16] != expected {
+        return Err(format!(
+            "written by a build whose state has another layout (layout {}, this build's {}): \
+             it cannot be decoded by this one",
+            hex(&bytes[8..16]),
+            hex(&expected)
+        ));
+    }
+    let len = u64::from_le_bytes(bytes[16..24].try_into().expect("8 bytes")) as usize;
     let payload = &bytes[head..];
     if payload.len() != len {
         return Err(format!(
@@ -60,7 +100,7 @@ pub fn read<T: DeserializeOwned>(path: &Path, owner: &str) -> Result<Option<T>, 
             payload.len()
         ));
     }
-    if blake3::hash(payload).as_bytes() != &bytes[16..head] {
+    if blake3::hash(payload).as_bytes() != &bytes[24..head] {
         return Err("its contents do not match their hash".into());
     }
     let (saved_owner, value): (String, T) =
@@ -69,6 +109,10 @@ pub fn read<T: DeserializeOwned>(path: &Path, owner: &str) -> Result<Option<T>, 
         return Err(format!("it belongs to {saved_owner}, not {owner}"));
     }
     Ok(Some(value))
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 fn partial_path(path: &Path) -> PathBuf {
@@ -163,7 +207,7 @@ mod tests {
         let path = dir.path().join("c.ckpt");
         assert_eq!(read::<Vec<f64>>(&path, "k").unwrap(), None);
         let value = vec![0.1, f64::MIN_POSITIVE, -0.0, 1e300];
-        write(&path, "k", &value).unwrap();
+        write::<Vec<f64>>(&path, "k", &value).unwrap();
         let back: Vec<f64> = read(&path, "k").unwrap().unwrap();
         assert_eq!(
             back.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
@@ -189,6 +233,87 @@ mod tests {
                 .unwrap_err()
                 .contains("truncated")
         );
+    }
+
+    #[test]
+    fn a_checkpoint_of_another_layout_is_refused_not_decoded() {
+        // Two builds of one type: the fields swapped (postcard would decode either into the other),
+        // a field added, a field retyped, a variant added.
+        #[derive(serde::Serialize, serde::Deserialize, PartialEq, Debug)]
+        struct Old {
+            x_m: f64,
+            v_m_s: f64,
+        }
+        #[derive(serde::Serialize, serde::Deserialize, PartialEq, Debug)]
+        #[serde(rename = "Old")]
+        struct Swapped {
+            v_m_s: f64,
+            x_m: f64,
+        }
+        #[derive(serde::Serialize, serde::Deserialize, PartialEq, Debug)]
+        #[serde(rename = "Old")]
+        struct Retyped {
+            x_m: f64,
+            v_m_s: f32,
+        }
+        #[derive(serde::Serialize, serde::Deserialize, PartialEq, Debug)]
+        #[serde(rename = "Old")]
+        struct Grown {
+            x_m: f64,
+            v_m_s: f64,
+            w_rad_s: f64,
+        }
+        #[derive(serde::Serialize, serde::Deserialize, PartialEq, Debug)]
+        enum Mode {
+            Dry,
+            Wet(f64),
+        }
+        #[derive(serde::Serialize, serde::Deserialize, PartialEq, Debug)]
+        #[serde(rename = "Mode")]
+        enum ModeGrown {
+            Dry,
+            Wet(f64),
+            Frozen,
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.ckpt");
+        let old = Old {
+            x_m: 1.5,
+            v_m_s: -2.0,
+        };
+        write::<Old>(&path, "k", &old).unwrap();
+        assert_eq!(read::<Old>(&path, "k").unwrap(), Some(old));
+        for e in [
+            read::<Swapped>(&path, "k").unwrap_err(),
+            read::<Retyped>(&path, "k").unwrap_err(),
+            read::<Grown>(&path, "k").unwrap_err(),
+        ] {
+            assert!(e.contains("another layout"), "{e}");
+        }
+        write::<Mode>(&path, "k", &Mode::Wet(0.5)).unwrap();
+        assert_eq!(read::<Mode>(&path, "k").unwrap(), Some(Mode::Wet(0.5)));
+        assert!(
+            read::<ModeGrown>(&path, "k")
+                .unwrap_err()
+                .contains("another layout")
+        );
+        // A file of the first format (no fingerprint) is not of this format.
+        let mut bytes = std::fs::read(&path).unwrap();
+        bytes[..8].copy_from_slice(b"AGGLOCP1");
+        std::fs::write(&path, &bytes).unwrap();
+        assert!(
+            read::<Mode>(&path, "k")
+                .unwrap_err()
+                .contains("not a checkpoint of this format")
+        );
+    }
+
+    #[test]
+    fn the_engine_state_traces_to_a_layout() {
+        // The world's state (what every long stage checkpoints) traces (a type whose Deserialize
+        // refuses serde-reflection's sample values would make every checkpoint write fail).
+        let world = layout::<crate::engine::WorldState>().unwrap();
+        assert_ne!(world, layout::<Vec<f64>>().unwrap());
     }
 
     #[test]

@@ -159,7 +159,7 @@ impl Drop for FileCheckpoints<'_> {
     }
 }
 
-impl<S: Serialize> Checkpoints<S> for FileCheckpoints<'_> {
+impl<S: Serialize + DeserializeOwned> Checkpoints<S> for FileCheckpoints<'_> {
     fn due(&mut self, steps: u64) -> bool {
         if stop_requested() {
             return true;
@@ -182,7 +182,7 @@ impl<S: Serialize> Checkpoints<S> for FileCheckpoints<'_> {
         let log_bytes = (self.sync_log)()?;
         std::fs::create_dir_all(&self.slot.dir)?;
         let steps_path: &Path = &self.slot.dir.join(CHECKPOINT);
-        checkpoint::write(steps_path, &self.slot.owner, &Saved { state, log_bytes })
+        checkpoint::write::<Saved<S>>(steps_path, &self.slot.owner, &Saved { state, log_bytes })
             .map_err(|e| -> SinkError { e.into() })?;
         self.last_time = Instant::now();
         self.written += 1;
