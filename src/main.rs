@@ -496,7 +496,37 @@ fn csv_info(file: &std::path::Path) -> anyhow::Result<ExitCode> {
         out,
         "  enclosing radius   {radius:.4e} m (about the centroid)"
     )?;
-    Ok(ExitCode::SUCCESS)
+    let (lo, hi) = agglo::io::csv::PLAUSIBLE_DIAMETER_M;
+    if d_min >= lo && d_max <= hi {
+        let g = a.geometry();
+        match &g.deepest {
+            None => writeln!(out, "  overlapping pairs  0")?,
+            Some(o) => writeln!(
+                out,
+                "  overlapping pairs  {}; the deepest {:.4e} m ({:.4} % of the smaller d), ids {} and {} at ({:.4e}, {:.4e}, {:.4e}) m",
+                g.overlapping_pairs,
+                o.overlap_m,
+                100.0 * o.per_d,
+                o.ids.0,
+                o.ids.1,
+                o.at_m.x,
+                o.at_m.y,
+                o.at_m.z
+            )?,
+        }
+        writeln!(out, "  coincident pairs   {}", g.coincident_pairs)?;
+    }
+    let problems = a.problems();
+    if problems.is_empty() {
+        return Ok(ExitCode::SUCCESS);
+    }
+    drop(out);
+    Err(UsageError(format!(
+        "{}: cannot be impacted: {}",
+        file.display(),
+        problems.join("; ")
+    ))
+    .into())
 }
 
 /// A pipeline file read and planned.

@@ -110,7 +110,7 @@ fn every_bad_pipeline_of_the_corpus_is_refused_with_its_message_and_the_store_un
         .filter(|p| p.extension().is_some_and(|x| x == "toml"))
         .collect();
     files.sort();
-    assert!(files.len() >= 20, "{} files in the corpus", files.len());
+    assert!(files.len() >= 60, "{} files in the corpus", files.len());
     let mut messages = Vec::new();
     for file in &files {
         let text = std::fs::read_to_string(file).unwrap();

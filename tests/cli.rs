@@ -139,6 +139,39 @@ fn csv_with_a_missing_column_fails_with_exit_code_two() {
 }
 
 #[test]
+fn csv_info_reports_overlaps_and_refuses_coincident_particles() {
+    let out = agglo()
+        .args(["csv-info", "tests/data/two_spheres.csv"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("overlapping pairs  0"), "{text}");
+    assert!(text.contains("coincident pairs   0"), "{text}");
+    let out = agglo()
+        .args(["csv-info", "tests/bad_inputs/coincident.csv"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("coincident pairs   1"), "{text}");
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains("ids 1 and 2 at (1.0000e-3, 0.0000e0, 0.0000e0) m"),
+        "{err}"
+    );
+    let out = agglo()
+        .args(["csv-info", "tests/bad_inputs/overlap.csv"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains("overlapping pairs  1; the deepest 1.2000e-4 m (20.0000 % of the smaller d), ids 0 and 1"),
+        "{text}"
+    );
+}
+
+#[test]
 fn zero_threads_is_refused() {
     let out = agglo()
         .args(["--threads", "0", "validate", "--list"])

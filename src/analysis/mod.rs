@@ -19,6 +19,21 @@ pub struct AnalyzeParams {
     pub impact_rate: ImpactRate,
 }
 
+impl AnalyzeParams {
+    /// Checks `alpha` (finite and ≥ 0: `I_n` is the square root of `(σ_i + α σ_v)/σ_c`).
+    pub fn validate(&self) -> Result<(), crate::physics::ParamError> {
+        if !(self.alpha.is_finite() && self.alpha >= 0.0) {
+            return Err(crate::physics::ParamError::new(
+                "analyze.alpha",
+                self.alpha,
+                "must be a finite number ≥ 0 (I_n = √((σ_i + α σ_v)/σ_c) needs σ_i + α σ_v ≥ 0)",
+                "the paper's is 0.113",
+            ));
+        }
+        Ok(())
+    }
+}
+
 impl Default for AnalyzeParams {
     fn default() -> Self {
         Self {

@@ -59,6 +59,54 @@ pub enum CsvError {
         /// The file.
         path: PathBuf,
     },
+    /// The particles parse but cannot be an agglomerate: implausible diameters, coincident or deeply
+    /// overlapping particles ([`Agglomerate::problems`]).
+    #[error("{path}: {problem}")]
+    Geometry {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, where, and the fix.
+        problem: String,
+    },
+}
+
+/// Diameters agglo takes as plausible, in metres: 0.1 µm to 10 cm. A value outside is almost surely in
+/// another unit (micrometres or millimetres typed as metres).
+pub const PLAUSIBLE_DIAMETER_M: (f64, f64) = (1e-7, 0.1);
+
+/// The deepest overlap an agglomerate may bring, as a fraction of the smaller diameter of the pair.
+/// An imported agglomerate is impacted as it is, without relaxation, so an overlap `δ` starts with the
+/// elastic energy `k_n δ²/2` in it: at the paper's `k_n` = 1e6 N/m and 600 µm, 1 % of `d` (6 µm) is about
+/// 100 times a particle's kinetic energy at 1 m/s. A relaxed packing under 1e5 Pa overlaps by ~1e-4 `d`.
+pub const MAX_OVERLAP_PER_D: f64 = 0.01;
+
+/// Two centres closer than this fraction of the smaller diameter are "at the same place".
+const COINCIDENT_PER_D: f64 = 1e-6;
+
+/// One overlapping pair of an agglomerate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Overlap {
+    /// The two particles' ids.
+    pub ids: (u64, u64),
+    /// `R_i + R_j − |x_i − x_j|` [m].
+    pub overlap_m: f64,
+    /// The overlap over the smaller diameter of the two.
+    pub per_d: f64,
+    /// Midpoint of the two centres [m].
+    pub at_m: Vector3<f64>,
+}
+
+/// How the particles of an agglomerate sit against one another.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Geometry {
+    /// Pairs that overlap (centre distance below the sum of the radii).
+    pub overlapping_pairs: usize,
+    /// The deepest overlap relative to the smaller diameter, if any pair overlaps.
+    pub deepest: Option<Overlap>,
+    /// Pairs whose centres coincide (closer than 1e-6 of the smaller diameter).
+    pub coincident_pairs: usize,
+    /// The first coincident pair in file order, if any.
+    pub first_coincident: Option<Overlap>,
 }
 
 /// Reads an agglomerate CSV file.
@@ -162,6 +210,149 @@ pub fn parse_agglomerate(reader: impl std::io::Read, path: &Path) -> Result<Aggl
     Ok(Agglomerate { ids, particles })
 }
 
+/// Reads agglomerate CSV text from `reader` and refuses what cannot be impacted ([`Agglomerate::check`]):
+/// what the import stage and the pipeline planner read.
+pub fn load_agglomerate(reader: impl std::io::Read, path: &Path) -> Result<Agglomerate, CsvError> {
+    let a = parse_agglomerate(reader, path)?;
+    a.check(path)?;
+    Ok(a)
+}
+
+impl Agglomerate {
+    /// The overlaps and coincident pairs (a cell grid of side `d_max`: O(n)).
+    pub fn geometry(&self) -> Geometry {
+        let p = &self.particles;
+        let d_max = p.iter().map(|s| s.diameter_m).fold(0.0, f64::max);
+        let cell = |x: &Vector3<f64>| {
+            let c = x / d_max;
+            (c.x.floor() as i64, c.y.floor() as i64, c.z.floor() as i64)
+        };
+        let mut grid: std::collections::HashMap<(i64, i64, i64), Vec<usize>> =
+            std::collections::HashMap::new();
+        for (k, s) in p.iter().enumerate() {
+            grid.entry(cell(&s.pos_m)).or_default().push(k);
+        }
+        let mut out = Geometry::default();
+        for (i, a) in p.iter().enumerate() {
+            let (cx, cy, cz) = cell(&a.pos_m);
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    for dz in -1..=1 {
+                        let Some(others) = grid.get(&(cx + dx, cy + dy, cz + dz)) else {
+                            continue;
+                        };
+                        for &j in others.iter().filter(|&&j| j > i) {
+                            let b = &p[j];
+                            let distance = (a.pos_m - b.pos_m).norm();
+                            let overlap_m = 0.5 * (a.diameter_m + b.diameter_m) - distance;
+                            if overlap_m <= 0.0 {
+                                continue;
+                            }
+                            let smaller = a.diameter_m.min(b.diameter_m);
+                            let o = Overlap {
+                                ids: (self.ids[i], self.ids[j]),
+                                overlap_m,
+                                per_d: overlap_m / smaller,
+                                at_m: 0.5 * (a.pos_m + b.pos_m),
+                            };
+                            out.overlapping_pairs += 1;
+                            if distance < COINCIDENT_PER_D * smaller {
+                                out.coincident_pairs += 1;
+                                if out.first_coincident.is_none() {
+                                    out.first_coincident = Some(o.clone());
+                                }
+                            }
+                            if out.deepest.as_ref().is_none_or(|d| o.per_d > d.per_d) {
+                                out.deepest = Some(o);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// What makes these particles unusable as an agglomerate, each with where and the fix: diameters
+    /// outside [`PLAUSIBLE_DIAMETER_M`], coincident particles, overlaps deeper than
+    /// [`MAX_OVERLAP_PER_D`]. Empty when they can be impacted.
+    pub fn problems(&self) -> Vec<String> {
+        let (lo, hi) = PLAUSIBLE_DIAMETER_M;
+        let implausible: Vec<(u64, f64)> = self
+            .ids
+            .iter()
+            .zip(&self.particles)
+            .filter(|(_, s)| !(lo..=hi).contains(&s.diameter_m))
+            .map(|(&id, s)| (id, s.diameter_m))
+            .collect();
+        if let Some(&(id, d)) = implausible.first() {
+            let unit = if d > hi {
+                "micrometres or millimetres typed as metres? for 600 µm write 600e-6"
+            } else {
+                "for 600 µm write 600e-6"
+            };
+            return vec![format!(
+                "{} of {} diameters are outside {lo:e} to {hi} m (the first: particle id {id}, \
+                 d = {d:e} m): positions and diameters are in metres ({unit})",
+                implausible.len(),
+                self.particles.len()
+            )];
+        }
+        let g = self.geometry();
+        let pairs = |n: usize| {
+            if n == 1 {
+                "1 pair".to_owned()
+            } else {
+                format!("{n} pairs")
+            }
+        };
+        let mut out = Vec::new();
+        if let Some(c) = &g.first_coincident {
+            out.push(format!(
+                "{} of particles at the same place (the first: ids {} and {} at \
+                 ({:.4e}, {:.4e}, {:.4e}) m): remove the duplicates",
+                pairs(g.coincident_pairs),
+                c.ids.0,
+                c.ids.1,
+                c.at_m.x,
+                c.at_m.y,
+                c.at_m.z
+            ));
+        }
+        if let Some(d) = g.deepest.as_ref().filter(|d| d.per_d > MAX_OVERLAP_PER_D) {
+            if g.first_coincident.is_none() {
+                out.push(format!(
+                    "particles {} and {} overlap by {:.4e} m, {:.3} % of the smaller diameter, at \
+                     ({:.4e}, {:.4e}, {:.4e}) m (overlapping pairs: {}); an agglomerate is impacted \
+                     as given, and an overlap above {} % of d stores far more elastic energy than \
+                     the impact brings: relax the packing first (or scale the positions apart)",
+                    d.ids.0,
+                    d.ids.1,
+                    d.overlap_m,
+                    100.0 * d.per_d,
+                    d.at_m.x,
+                    d.at_m.y,
+                    d.at_m.z,
+                    g.overlapping_pairs,
+                    100.0 * MAX_OVERLAP_PER_D
+                ));
+            }
+        }
+        out
+    }
+
+    /// The first of [`Agglomerate::problems`] as an error naming `path`.
+    pub fn check(&self, path: &Path) -> Result<(), CsvError> {
+        match self.problems().into_iter().next() {
+            Some(problem) => Err(CsvError::Geometry {
+                path: path.to_owned(),
+                problem,
+            }),
+            None => Ok(()),
+        }
+    }
+}
+
 /// Writes positions and diameters as an agglomerate CSV (full `f64` precision, so a round trip is exact).
 pub fn write_agglomerate(
     writer: impl std::io::Write,
@@ -234,6 +425,62 @@ mod tests {
                 .unwrap_err()
                 .to_string()
                 .contains("appears twice")
+        );
+    }
+
+    #[test]
+    fn the_grid_finds_every_overlap_that_all_pairs_find() {
+        // Polydisperse (d_max/d_min = 4) random particles, dense enough to overlap often.
+        let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut uniform = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let n = 400;
+        let particles: Vec<ParticleSpec> = (0..n)
+            .map(|_| {
+                let x = Vector3::new(uniform(), uniform(), uniform()) * 8e-3;
+                ParticleSpec::at_rest(x, 3e-4 + 9e-4 * uniform())
+            })
+            .collect();
+        let a = Agglomerate {
+            ids: (0..n as u64).collect(),
+            particles,
+        };
+        let g = a.geometry();
+        let (mut count, mut deepest) = (0, 0.0_f64);
+        for i in 0..n {
+            for j in i + 1..n {
+                let (p, q) = (&a.particles[i], &a.particles[j]);
+                let overlap = 0.5 * (p.diameter_m + q.diameter_m) - (p.pos_m - q.pos_m).norm();
+                if overlap > 0.0 {
+                    count += 1;
+                    deepest = deepest.max(overlap / p.diameter_m.min(q.diameter_m));
+                }
+            }
+        }
+        assert!(count > 50, "{count} overlaps: the test needs some");
+        assert_eq!(g.overlapping_pairs, count);
+        assert_eq!(g.deepest.unwrap().per_d, deepest);
+        assert_eq!(g.coincident_pairs, 0);
+    }
+
+    #[test]
+    fn touching_and_slightly_overlapping_particles_can_be_impacted() {
+        // Centres 0.995 d apart: 0.5 % of d, under the 1 % limit.
+        let a = parse("id,x,y,z,d\n0,0,0,0,6e-4\n1,5.97e-4,0,0,6e-4\n2,0,6e-4,0,6e-4\n").unwrap();
+        assert!(a.problems().is_empty(), "{:?}", a.problems());
+        let g = a.geometry();
+        assert_eq!(g.overlapping_pairs, 1);
+        assert!((g.deepest.unwrap().per_d - 0.005).abs() < 1e-12);
+        // 2 % is refused, naming the pair.
+        let a = parse("id,x,y,z,d\n4,0,0,0,6e-4\n9,5.88e-4,0,0,6e-4\n").unwrap();
+        let e = a.check(Path::new("a.csv")).unwrap_err().to_string();
+        assert!(
+            e.contains("particles 4 and 9 overlap") && e.contains("2.000 %"),
+            "{e}"
         );
     }
 

@@ -35,10 +35,18 @@ impl ParamError {
     ) -> Self {
         Self {
             name,
-            value: value.to_string(),
+            value: readable(value.to_string()),
             rule: rule.into(),
             fix: fix.into(),
         }
+    }
+}
+
+/// A number as a user would write it: `-2e-8`, not `-0.00000002`; `1e5` stays `100000` below a million.
+fn readable(value: String) -> String {
+    match value.parse::<f64>() {
+        Ok(x) if x != 0.0 && x.is_finite() && !(1e-3..1e6).contains(&x.abs()) => format!("{x:e}"),
+        _ => value,
     }
 }
 

@@ -423,12 +423,83 @@ pub fn parse(text: &str, path: &str) -> Result<PipelineFile, PipelineError> {
     };
     // TOML has nan and inf; no parameter takes them (and JSON, the keys' form, has neither).
     let table: toml::Table = toml::from_str(text).map_err(|e| error(e.to_string()))?;
-    non_finite(&toml::Value::Table(table), "").map_or(Ok(file), |(key, v)| {
-        Err(error(format!(
+    if let Some((key, v)) = non_finite(&toml::Value::Table(table.clone()), "") {
+        return Err(error(format!(
             "invalid {key} = {v}: parameters must be finite numbers; write the value as a \
                  number (or leave the key out for its default)"
-        )))
-    })
+        )));
+    }
+    check_name(&file.name).map_err(error)?;
+    check_sweep_lists(&table).map_err(error)?;
+    file.stages
+        .analyze
+        .validate()
+        .map_err(|e| error(e.to_string()))?;
+    Ok(file)
+}
+
+/// A pipeline's `name` is the folder of its results (`data/runs/<name>/`, `--runs DIR/<name>/`): one
+/// plain folder name, so that it cannot point elsewhere or be hidden.
+fn check_name(name: &str) -> Result<(), String> {
+    let plain = |c: char| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.');
+    if !name.is_empty() && name.len() <= 100 && name.chars().all(plain) && !name.starts_with('.') {
+        return Ok(());
+    }
+    let suggestion: String = name
+        .chars()
+        .map(|c| if plain(c) { c } else { '_' })
+        .collect::<String>()
+        .trim_start_matches(['.', '_'])
+        .chars()
+        .take(100)
+        .collect();
+    let suggestion = if suggestion.is_empty() {
+        "my_study".to_owned()
+    } else {
+        suggestion
+    };
+    Err(format!(
+        "invalid name = {name:?}: a pipeline's name is the folder of its results \
+         (data/runs/<name>/): 1 to 100 letters, digits, '-', '_' or '.', not starting with '.'; \
+         for example name = {suggestion:?}"
+    ))
+}
+
+/// Every list of a sweep has something in it: an empty grid list would make no case at all, and
+/// `cases = []` none either (leave `[sweep]` out for the one case of the file's values).
+fn check_sweep_lists(table: &toml::Table) -> Result<(), String> {
+    let Some(sweep) = table.get("sweep").and_then(|s| s.as_table()) else {
+        return Ok(());
+    };
+    if let Some(grid) = sweep.get("grid").and_then(|g| g.as_table()) {
+        for (key, values) in grid {
+            match values.as_array() {
+                Some(a) if a.is_empty() => {
+                    return Err(format!(
+                        "sweep.grid.\"{key}\" = []: a grid list needs at least one value \
+                         (\"{key}\" = [1.0, 3.0]); remove the key to keep the file's value"
+                    ));
+                }
+                Some(_) => {}
+                None => {
+                    return Err(format!(
+                        "sweep.grid.\"{key}\" = {values}: a grid entry is a list of values \
+                         (\"{key}\" = [{values}])"
+                    ));
+                }
+            }
+        }
+    }
+    if sweep
+        .get("cases")
+        .and_then(|c| c.as_array())
+        .is_some_and(|c| c.is_empty())
+    {
+        return Err("sweep.cases = []: a list of cases needs at least one case \
+             (cases = [{ \"impact.v0_m_s\" = 1.0 }]); remove it to run the file's values once"
+            .into());
+    }
+    Ok(())
 }
 
 /// The first non-finite float under `v`, with its dotted path.
@@ -580,7 +651,7 @@ pub fn source(file: &PipelineFile, base: &Path) -> Result<Source, PipelineError>
             rel.display().to_string()
         ),
     })?;
-    crate::io::csv::parse_agglomerate(bytes.as_slice(), &path).map_err(|e| PipelineError::Csv {
+    crate::io::csv::load_agglomerate(bytes.as_slice(), &path).map_err(|e| PipelineError::Csv {
         path: path.display().to_string(),
         message: e.to_string(),
     })?;

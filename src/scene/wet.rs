@@ -55,11 +55,11 @@ impl WetParams {
     /// The engine's bridge parameters for a sample of number-mean diameter `mean_d_m` and smallest
     /// diameter parameter `d_min_m`: `γ_s = σ_c <d>`.
     pub fn bridge_params(&self, mean_d_m: f64, d_min_m: f64) -> Result<BridgeParams, ParamError> {
-        if !(self.cohesive_stress_pa.is_finite() && self.cohesive_stress_pa >= 0.0) {
+        if !(self.cohesive_stress_pa.is_finite() && self.cohesive_stress_pa > 0.0) {
             return Err(ParamError::new(
                 "wet.cohesive_stress_pa",
                 self.cohesive_stress_pa,
-                "must be a finite number ≥ 0",
+                "must be a finite number > 0 (the strength is reported as σ_t/σ_c, undefined at 0)",
                 "the paper spans 4e3 to 74e3 Pa",
             ));
         }

@@ -82,7 +82,7 @@ pub fn agglomerate_from_csv(
     csv: &std::path::Path,
     params: &crate::pipeline::StageParams,
 ) -> anyhow::Result<(Agglomerate, scene::wet::Wetted)> {
-    let a = crate::io::csv::parse_agglomerate(bytes, csv)?;
+    let a = crate::io::csv::load_agglomerate(bytes, csv)?;
     let n = a.particles.len();
     let mean_d = a.particles.iter().map(|p| p.diameter_m).sum::<f64>() / n as f64;
     let state = crate::engine::State {
