@@ -62,7 +62,8 @@ fn main() {
             let (step_s, ()) = best(|| w.run(20));
             let step_s = step_s / 20.0;
             let (clone_s, state) = best(|| w.save_state());
-            let (write_s, ()) = best(|| checkpoint::write(&path, "bench", &state).unwrap());
+            let (write_s, ()) =
+                best(|| checkpoint::write::<WorldState>(&path, "bench", &state).unwrap());
             let bytes = std::fs::metadata(&path).unwrap().len();
             let (read_s, back) = best(|| {
                 checkpoint::read::<WorldState>(&path, "bench")

@@ -319,24 +319,27 @@ impl Agglomerate {
                 c.at_m.z
             ));
         }
-        if let Some(d) = g.deepest.as_ref().filter(|d| d.per_d > MAX_OVERLAP_PER_D) {
-            if g.first_coincident.is_none() {
-                out.push(format!(
-                    "particles {} and {} overlap by {:.4e} m, {:.3} % of the smaller diameter, at \
-                     ({:.4e}, {:.4e}, {:.4e}) m (overlapping pairs: {}); an agglomerate is impacted \
-                     as given, and an overlap above {} % of d stores far more elastic energy than \
-                     the impact brings: relax the packing first (or scale the positions apart)",
-                    d.ids.0,
-                    d.ids.1,
-                    d.overlap_m,
-                    100.0 * d.per_d,
-                    d.at_m.x,
-                    d.at_m.y,
-                    d.at_m.z,
-                    g.overlapping_pairs,
-                    100.0 * MAX_OVERLAP_PER_D
-                ));
-            }
+        // A coincident pair is the deepest overlap there is: said once, above.
+        if let Some(d) = g
+            .deepest
+            .as_ref()
+            .filter(|d| d.per_d > MAX_OVERLAP_PER_D && g.first_coincident.is_none())
+        {
+            out.push(format!(
+                "particles {} and {} overlap by {:.4e} m, {:.3} % of the smaller diameter, at \
+                 ({:.4e}, {:.4e}, {:.4e}) m (overlapping pairs: {}); an agglomerate is impacted \
+                 as given, and an overlap above {} % of d stores far more elastic energy than \
+                 the impact brings: relax the packing first (or scale the positions apart)",
+                d.ids.0,
+                d.ids.1,
+                d.overlap_m,
+                100.0 * d.per_d,
+                d.at_m.x,
+                d.at_m.y,
+                d.at_m.z,
+                g.overlapping_pairs,
+                100.0 * MAX_OVERLAP_PER_D
+            ));
         }
         out
     }

@@ -25,9 +25,49 @@ pub const D_P_TIMELINE: &str = "D_p×1e4";
 /// Scale of the D_p timeline.
 pub const D_P_SCALE: f64 = 1e4;
 
+/// The .rrd file under the stream: Rerun's encoder over our own file, fed by a callback sink, so
+/// that a failed write (a full disk) is an error of ours. (Rerun 0.36's `FileSink` logs the error,
+/// ends its writer thread and leaves `flush_blocking` waiting for ever.)
+struct RrdFile {
+    encoder: Option<Encoder>,
+    /// The first write error, if any; later messages are dropped.
+    error: Option<EncodeError>,
+}
+
+type EncodeError = rerun::external::re_log_encoding::EncodeError;
+
+/// An encoder's error as an I/O error of the same kind (a full disk stays a full disk).
+fn write_error(path: &Path, e: EncodeError) -> io::Error {
+    let kind = match &e {
+        EncodeError::Write(io) => io.kind(),
+        _ => io::ErrorKind::Other,
+    };
+    io::Error::new(kind, format!("writing {}: {e}", path.display()))
+}
+
+type Encoder = rerun::external::re_log_encoding::Encoder<io::BufWriter<std::fs::File>>;
+
+impl RrdFile {
+    fn append(&mut self, messages: &[rerun::log::LogMsg]) {
+        if self.error.is_some() {
+            return;
+        }
+        let Some(encoder) = self.encoder.as_mut() else {
+            return;
+        };
+        for m in messages {
+            if let Err(e) = encoder.append(m) {
+                self.error = Some(e);
+                return;
+            }
+        }
+    }
+}
+
 /// Writes frames to a .rrd file.
 pub struct RrdRecorder {
     rec: rerun::RecordingStream,
+    file: std::sync::Arc<std::sync::Mutex<RrdFile>>,
     colour_by: ParticleColour,
     /// The scale of the particles' colour: v0 [m/s] for the velocities.
     v0_m_s: f32,
@@ -58,11 +98,30 @@ fn force_colour(x: f32) -> rerun::Color {
 impl RrdRecorder {
     /// Creates `path`; particles coloured by `colour_by`, velocities on the scale `v0_m_s`.
     pub fn create(path: &Path, colour_by: ParticleColour, v0_m_s: f64) -> io::Result<RrdRecorder> {
+        let encoder = Encoder::new_eager(
+            re_build_info::CrateVersion::LOCAL,
+            rerun::external::re_log_encoding::rrd::EncodingOptions::PROTOBUF_COMPRESSED,
+            io::BufWriter::new(std::fs::File::create(path)?),
+        )
+        .map_err(io_err)?;
+        let file = std::sync::Arc::new(std::sync::Mutex::new(RrdFile {
+            encoder: Some(encoder),
+            error: None,
+        }));
+        let sink_file = file.clone();
+        let sink = rerun::sink::CallbackSink::new(move |messages| {
+            sink_file
+                .lock()
+                .expect("no panic while holding the file")
+                .append(messages);
+        });
         let rec = rerun::RecordingStreamBuilder::new(APPLICATION_ID)
-            .save(path)
+            .buffered()
             .map_err(io_err)?;
+        rec.set_sink(Box::new(sink));
         let mut r = RrdRecorder {
             rec,
+            file,
             colour_by,
             v0_m_s: v0_m_s as f32,
             path: path.to_path_buf(),
@@ -181,8 +240,18 @@ impl RrdRecorder {
     /// Flushes and closes the file; returns the frames, the rows logged per entity and the file size.
     pub fn finish(self) -> io::Result<RecordingSummary> {
         self.rec.flush_blocking().map_err(io_err)?;
-        // Dropping the stream ends its file sink's thread, which closes the file.
+        // Dropping the stream delivers what it still holds to the sink.
         drop(self.rec);
+        let mut file = self.file.lock().expect("no panic while holding the file");
+        let failed = |e| write_error(&self.path, e);
+        if let Some(e) = file.error.take() {
+            return Err(failed(e));
+        }
+        let mut encoder = file.encoder.take().expect("finished once");
+        encoder.finish().map_err(failed)?;
+        let out = encoder.into_inner().map_err(failed)?;
+        out.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+        drop(file);
         Ok(RecordingSummary {
             frames: self.frames,
             messages: self.rows,

@@ -70,6 +70,16 @@ pub enum StoreError {
         /// What is wrong.
         reason: String,
     },
+    /// The store cannot be written: its disk is full, it is read-only, or this user may not write it.
+    /// Nothing half-made is left in it (a build folder is removed, a commit is one rename).
+    #[error("{why}; what the store holds is whole, and the stage that failed left nothing behind")]
+    Unwritable {
+        /// What the disk or the permissions say, naming the store and its file system, and the fix.
+        why: String,
+        /// The failed operation.
+        #[source]
+        source: anyhow::Error,
+    },
     /// The stage's computation failed; nothing was committed.
     #[error("building {stage} {key}")]
     Build {
@@ -81,6 +91,35 @@ pub enum StoreError {
         #[source]
         source: anyhow::Error,
     },
+}
+
+/// The file system that holds `path`, as `/proc/self/mounts` names it ("tmpfs mounted at /mnt/x"), or
+/// "its file system" where that cannot be read.
+fn mount_of(path: &Path) -> String {
+    let Ok(path) = path.canonicalize() else {
+        return "its file system".into();
+    };
+    let unescape = |s: &str| {
+        s.replace("\\040", " ")
+            .replace("\\011", "\t")
+            .replace("\\012", "\n")
+            .replace("\\134", "\\")
+    };
+    std::fs::read_to_string("/proc/self/mounts")
+        .ok()
+        .and_then(|mounts| {
+            mounts
+                .lines()
+                .filter_map(|l| {
+                    let mut f = l.split(' ');
+                    let (device, at) = (f.next()?, unescape(f.next()?));
+                    path.starts_with(&at).then(|| (at, device.to_owned()))
+                })
+                .max_by_key(|(at, _)| at.len())
+        })
+        .map_or("its file system".into(), |(at, device)| {
+            format!("{device} mounted at {at}")
+        })
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {
@@ -231,12 +270,67 @@ fn dir_size(path: &Path) -> u64 {
 impl Store {
     /// Opens (and creates if needed) the store at `root`.
     pub fn open(root: impl Into<PathBuf>) -> Result<Store, StoreError> {
-        let root = root.into();
+        let store = Store { root: root.into() };
         for sub in ["objects", "tmp", "locks", "checkpoints"] {
-            let p = root.join(sub);
-            fs::create_dir_all(&p).map_err(io(&p))?;
+            let p = store.root.join(sub);
+            fs::create_dir_all(&p)
+                .map_err(io(&p))
+                .map_err(|e| store.explain(e))?;
         }
-        Ok(Store { root })
+        Ok(store)
+    }
+
+    /// `e` as [`StoreError::Unwritable`] when, somewhere in its causes, the file system said that it is
+    /// full (or over quota), read-only, or not ours to write: the message then names the store, the file
+    /// system that holds it, and the fix.
+    fn explain(&self, e: StoreError) -> StoreError {
+        let code = {
+            let chain: Vec<&(dyn std::error::Error + 'static)> = match &e {
+                StoreError::Build { source, .. } => source.chain().collect(),
+                other => {
+                    std::iter::successors(Some(other as &(dyn std::error::Error + 'static)), |e| {
+                        e.source()
+                    })
+                    .collect()
+                }
+            };
+            chain
+                .into_iter()
+                .filter_map(|c| c.downcast_ref::<std::io::Error>())
+                .find_map(|io| {
+                    use std::io::ErrorKind as K;
+                    match (io.kind(), io.raw_os_error()) {
+                        (K::StorageFull | K::QuotaExceeded, _) => Some(28),
+                        (K::ReadOnlyFilesystem, _) => Some(30),
+                        (K::PermissionDenied, _) => Some(13),
+                        (_, code) => code,
+                    }
+                })
+        };
+        let root = self.root.display();
+        let disk = mount_of(&self.root);
+        let why = match code {
+            // ENOSPC, EDQUOT
+            Some(28 | 122) => format!(
+                "no space left on {disk}, which holds the store {root}: free some space \
+                 (`agglo gc --dry-run` lists what no pipeline uses) and run again"
+            ),
+            // EROFS
+            Some(30) => format!(
+                "the store {root} is on a read-only file system ({disk}): give a writable one \
+                 with --store, or copy it (`cp -a`) to one"
+            ),
+            // EACCES, EPERM
+            Some(13 | 1) => format!(
+                "this user may not write the store {root} (permission denied, on {disk}): give a \
+                 store of your own with --store, or ask its owner for write access"
+            ),
+            _ => return e,
+        };
+        StoreError::Unwritable {
+            why,
+            source: e.into(),
+        }
     }
 
     /// The store's root folder.
@@ -297,6 +391,16 @@ impl Store {
     /// runs at most once per key across all processes sharing the store. The `bool` is true if this call
     /// built it.
     pub fn get_or_build(
+        &self,
+        inputs: &KeyInputs,
+        threads: usize,
+        build: impl FnOnce(&Path) -> anyhow::Result<serde_json::Value>,
+    ) -> Result<(Artefact, bool), StoreError> {
+        self.get_or_build_unexplained(inputs, threads, build)
+            .map_err(|e| self.explain(e))
+    }
+
+    fn get_or_build_unexplained(
         &self,
         inputs: &KeyInputs,
         threads: usize,
