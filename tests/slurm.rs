@@ -2,7 +2,8 @@
 //! tests/slurm/cluster.sh, which installs Debian's slurm-wlm and munge when they are missing): a sweep
 //! run through `agglo run --executor slurm` gives bit for bit what a local run gives, a task killed in
 //! the middle is rerun (from its checkpoint) by the next submission, which submits nothing else, and a
-//! key still queued by an earlier submission is not submitted twice.
+//! key still queued by an earlier submission is not submitted twice; the pipeline and the stores sit
+//! under a folder whose name has spaces, quotes, `$` and backquotes.
 
 mod common;
 
@@ -200,9 +201,13 @@ fn artefacts(store: &Path) -> BTreeMap<String, Vec<u8>> {
 fn a_sweep_on_slurm_matches_a_local_run_and_a_killed_task_is_rerun_by_the_next_submission() {
     let tmp = tempfile::tempdir().unwrap();
     let cluster = Cluster::start(&tmp.path().join("cluster"));
-    let pipeline = sweep(tmp.path());
-    let local = tmp.path().join("local");
-    let shared = tmp.path().join("shared");
+    // The pipeline and both stores under a folder whose name a shell would split, unquote and
+    // expand: the batch scripts must quote it (issue 22).
+    let odd = tmp.path().join("a study's \"runs\" $HOME `id` (v2)");
+    std::fs::create_dir_all(&odd).unwrap();
+    let pipeline = sweep(&odd);
+    let local = odd.join("local");
+    let shared = odd.join("shared");
 
     succeeded(
         cluster
