@@ -1,9 +1,12 @@
 //! The corpus of bad inputs in tests/bad_inputs/ and damaged artefacts: each is refused before any work
 //! starts, with exit status 2 and its expected message, and leaves the store exactly as it was.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+
+mod common;
+
+use common::snapshot;
 
 const CORPUS: &str = "tests/bad_inputs";
 
@@ -13,33 +16,6 @@ fn agglo() -> Command {
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// Every file under `root`: relative path → (length, blake3). Folders are listed too (empty ones
-/// matter: a build folder left behind is a change).
-fn snapshot(root: &Path) -> BTreeMap<PathBuf, Option<(u64, String)>> {
-    let mut out = BTreeMap::new();
-    let mut todo = vec![root.to_path_buf()];
-    while let Some(dir) = todo.pop() {
-        for e in std::fs::read_dir(&dir).unwrap().flatten() {
-            let p = e.path();
-            let rel = p.strip_prefix(root).unwrap().to_path_buf();
-            if p.is_dir() {
-                out.insert(rel, None);
-                todo.push(p);
-            } else {
-                let bytes = std::fs::read(&p).unwrap();
-                out.insert(
-                    rel,
-                    Some((
-                        bytes.len() as u64,
-                        blake3::hash(&bytes).to_hex().to_string(),
-                    )),
-                );
-            }
-        }
-    }
-    out
 }
 
 /// A store holding every artefact of tests/data/micro.toml (built once per test binary), copied to

@@ -6,9 +6,13 @@
 //! The file systems are mounted in a private mount namespace (`unshare -m` as root, `unshare -rm`
 //! otherwise), so nothing stays mounted if a test fails half-way.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+
+use common::snapshot;
 
 const PIPELINE: &str = "tests/data/micro.toml";
 
@@ -21,29 +25,9 @@ fn is_root() -> bool {
     String::from_utf8_lossy(&out.stdout).trim() == "0"
 }
 
-/// Every file under `root` (relative path → blake3), folders as `None`.
-fn snapshot(root: &Path) -> BTreeMap<PathBuf, Option<String>> {
-    let mut out = BTreeMap::new();
-    let mut todo = vec![root.to_path_buf()];
-    while let Some(dir) = todo.pop() {
-        for e in std::fs::read_dir(&dir).unwrap().flatten() {
-            let p = e.path();
-            let rel = p.strip_prefix(root).unwrap().to_path_buf();
-            if p.is_dir() {
-                out.insert(rel, None);
-                todo.push(p);
-            } else {
-                let bytes = std::fs::read(&p).unwrap();
-                out.insert(rel, Some(blake3::hash(&bytes).to_hex().to_string()));
-            }
-        }
-    }
-    out
-}
-
 /// The committed artefacts' files, without what differs from run to run by design (the manifests'
 /// timings and the Rerun recordings' ids).
-fn results(store: &Path) -> BTreeMap<PathBuf, Option<String>> {
+fn results(store: &Path) -> BTreeMap<PathBuf, Option<(u64, String)>> {
     snapshot(&store.join("objects"))
         .into_iter()
         .filter(|(p, _)| {
@@ -184,8 +168,14 @@ cp -a "$D/store" "$OUT/after_rerun"
         String::from_utf8_lossy(&verify.stdout)
     );
     // Space freed: the rerun completes with the files of an uninterrupted run.
+    assert_the_rerun_matches(&out);
+}
+
+/// The namespace script's second run (`code2`, `err2`, the store copied to `after_rerun`) succeeded
+/// with the files of an uninterrupted run.
+fn assert_the_rerun_matches(out: &Path) {
     assert_eq!(code(out.join("code2")), 0, "{}", read(out.join("err2")));
-    assert!(results(&out.join("after_rerun")) == all);
+    assert!(results(&out.join("after_rerun")) == results(reference()));
 }
 
 #[test]
@@ -227,8 +217,7 @@ cp -a "$D/store" "$OUT/after_rerun"
     );
     assert!(!err.contains("computed in"), "{err}");
     assert!(snapshot(&out.join("after_fail")) == before);
-    assert_eq!(code(out.join("code2")), 0, "{}", read(out.join("err2")));
-    assert!(results(&out.join("after_rerun")) == results(reference()));
+    assert_the_rerun_matches(&out);
 }
 
 #[test]

@@ -55,3 +55,30 @@ pub fn succeeded(out: std::process::Output) -> std::process::Output {
     );
     out
 }
+
+/// Every file under `root`: relative path → (length, blake3). Folders are listed too (empty ones
+/// matter: a build folder left behind is a change).
+pub fn snapshot(root: &Path) -> std::collections::BTreeMap<PathBuf, Option<(u64, String)>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut todo = vec![root.to_path_buf()];
+    while let Some(dir) = todo.pop() {
+        for e in std::fs::read_dir(&dir).unwrap().flatten() {
+            let p = e.path();
+            let rel = p.strip_prefix(root).unwrap().to_path_buf();
+            if p.is_dir() {
+                out.insert(rel, None);
+                todo.push(p);
+            } else {
+                let bytes = std::fs::read(&p).unwrap();
+                out.insert(
+                    rel,
+                    Some((
+                        bytes.len() as u64,
+                        blake3::hash(&bytes).to_hex().to_string(),
+                    )),
+                );
+            }
+        }
+    }
+    out
+}
