@@ -107,6 +107,26 @@ fn assert_no_build_left(store: &Path) {
     assert!(left.is_empty(), "a build folder is left: {left:?}");
 }
 
+/// The namespace scripts' first run, which must fail: exit status in `code1`, stderr in `err1`, the
+/// store as it left it in `after_fail`.
+const FIRST_RUN: &str = r#""$AGGLO" --threads 2 run "$PIPELINE" --store "$D/store" --runs "$OUT/runs1" 2> "$OUT/err1"
+echo $? > "$OUT/code1"
+cp -a "$D/store" "$OUT/after_fail"
+"#;
+
+/// The rerun once the cause is gone (`code2`, `err2`, `after_rerun`).
+const RERUN: &str = r#""$AGGLO" --threads 2 run "$PIPELINE" --store "$D/store" --runs "$OUT/runs2" 2> "$OUT/err2"
+echo $? > "$OUT/code2"
+cp -a "$D/store" "$OUT/after_rerun"
+"#;
+
+/// The first run's message, after checking that it failed with exit status 1.
+fn first_error(out: &Path) -> String {
+    let err = read(out.join("err1"));
+    assert_eq!(code(out.join("code1")), 1, "{err}");
+    err
+}
+
 #[test]
 fn a_disk_that_fills_in_the_middle_of_a_stage_is_named_and_the_rerun_matches() {
     let work = tempfile::tempdir().unwrap();
@@ -120,20 +140,13 @@ fn a_disk_that_fills_in_the_middle_of_a_stage_is_named_and_the_rerun_matches() {
         &format!(
             r#"set -u
 mount -t tmpfs -o size={size_k}k tmpfs "$D"
-"$AGGLO" --threads 2 run "$PIPELINE" --store "$D/store" --runs "$OUT/runs1" 2> "$OUT/err1"
-echo $? > "$OUT/code1"
-cp -a "$D/store" "$OUT/after_fail"
-mount -o remount,size=16m "$D"
-"$AGGLO" --threads 2 run "$PIPELINE" --store "$D/store" --runs "$OUT/runs2" 2> "$OUT/err2"
-echo $? > "$OUT/code2"
-cp -a "$D/store" "$OUT/after_rerun"
-"#
+{FIRST_RUN}mount -o remount,size=16m "$D"
+{RERUN}"#
         ),
         &d,
         &out,
     );
-    let err = read(out.join("err1"));
-    assert_eq!(code(out.join("code1")), 1, "{err}");
+    let err = first_error(&out);
     assert!(
         err.contains(&format!(
             "no space left on tmpfs mounted at {}, which holds the store {}/store",
@@ -192,21 +205,14 @@ fn a_read_only_store_is_named_left_unchanged_and_usable_once_writable() {
 mount -t tmpfs -o size=16m tmpfs "$D"
 cp -a "{}" "$D/store"
 mount -o remount,ro "$D"
-"$AGGLO" --threads 2 run "$PIPELINE" --store "$D/store" --runs "$OUT/runs1" 2> "$OUT/err1"
-echo $? > "$OUT/code1"
-cp -a "$D/store" "$OUT/after_fail"
-mount -o remount,rw "$D"
-"$AGGLO" --threads 2 run "$PIPELINE" --store "$D/store" --runs "$OUT/runs2" 2> "$OUT/err2"
-echo $? > "$OUT/code2"
-cp -a "$D/store" "$OUT/after_rerun"
-"#,
+{FIRST_RUN}mount -o remount,rw "$D"
+{RERUN}"#,
             partial.display()
         ),
         &d,
         &out,
     );
-    let err = read(out.join("err1"));
-    assert_eq!(code(out.join("code1")), 1, "{err}");
+    let err = first_error(&out);
     assert!(
         err.contains(&format!(
             "the store {}/store is on a read-only file system (tmpfs mounted at {})",
