@@ -9,7 +9,7 @@ use anyhow::Context;
 use agglo::stages::Agglomerate;
 use agglo::store::Store;
 
-use super::{UsageError, load_pipeline, store_root};
+use agglo::runner::{UsageError, load_pipeline, store_root};
 
 /// The options of `agglo bench`.
 #[derive(clap::Args, Debug, Clone)]

@@ -21,6 +21,7 @@ pub mod measure;
 pub mod physics;
 pub mod pipeline;
 pub mod record;
+pub mod runner;
 pub mod scene;
 pub mod stages;
 pub mod store;

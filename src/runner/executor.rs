@@ -8,8 +8,8 @@ use std::time::Duration;
 
 use anyhow::Context;
 
-use agglo::cluster::{self, Slurm, SlurmOptions, Submission, SubmissionDir, TaskState};
-use agglo::store::Store;
+use crate::cluster::{self, Slurm, SlurmOptions, Submission, SubmissionDir, TaskState};
+use crate::store::Store;
 
 use super::{PipelineArgs, UsageError, execute, load_pipeline, selected, store_root};
 

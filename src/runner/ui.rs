@@ -8,8 +8,8 @@ use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use agglo::scene::Tick;
-use agglo::stages::Outcome;
+use crate::scene::Tick;
+use crate::stages::Outcome;
 
 /// Interval of the plain progress lines.
 const PLAIN_EVERY: Duration = Duration::from_secs(30);
@@ -17,6 +17,12 @@ const PLAIN_EVERY: Duration = Duration::from_secs(30);
 /// The output of one command.
 pub struct Ui {
     tty: bool,
+}
+
+impl Default for Ui {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl Ui {
