@@ -422,15 +422,15 @@ pub fn parse(text: &str, path: &str) -> Result<PipelineFile, PipelineError> {
         sweep: raw.sweep,
     };
     // TOML has nan and inf; no parameter takes them (and JSON, the keys' form, has neither).
-    let table: toml::Table = toml::from_str(text).map_err(|e| error(e.to_string()))?;
-    if let Some((key, v)) = non_finite(&toml::Value::Table(table.clone()), "") {
+    let table = toml::Value::Table(toml::from_str(text).map_err(|e| error(e.to_string()))?);
+    if let Some((key, v)) = non_finite(&table, "") {
         return Err(error(format!(
             "invalid {key} = {v}: parameters must be finite numbers; write the value as a \
                  number (or leave the key out for its default)"
         )));
     }
     check_name(&file.name).map_err(error)?;
-    check_sweep_lists(&table).map_err(error)?;
+    check_sweep_lists(table.as_table().expect("a table")).map_err(error)?;
     file.stages
         .analyze
         .validate()

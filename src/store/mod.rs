@@ -308,22 +308,25 @@ impl Store {
                 })
         };
         let root = self.root.display();
-        let disk = mount_of(&self.root);
+        let disk = || mount_of(&self.root);
         let why = match code {
             // ENOSPC, EDQUOT
             Some(28 | 122) => format!(
-                "no space left on {disk}, which holds the store {root}: free some space \
-                 (`agglo gc --dry-run` lists what no pipeline uses) and run again"
+                "no space left on {}, which holds the store {root}: free some space \
+                 (`agglo gc --dry-run` lists what no pipeline uses) and run again",
+                disk()
             ),
             // EROFS
             Some(30) => format!(
-                "the store {root} is on a read-only file system ({disk}): give a writable one \
-                 with --store, or copy it (`cp -a`) to one"
+                "the store {root} is on a read-only file system ({}): give a writable one \
+                 with --store, or copy it (`cp -a`) to one",
+                disk()
             ),
             // EACCES, EPERM
             Some(13 | 1) => format!(
-                "this user may not write the store {root} (permission denied, on {disk}): give a \
-                 store of your own with --store, or ask its owner for write access"
+                "this user may not write the store {root} (permission denied, on {}): give a \
+                 store of your own with --store, or ask its owner for write access",
+                disk()
             ),
             _ => return e,
         };
