@@ -58,12 +58,14 @@ fn source(args: &BenchArgs) -> anyhow::Result<(Agglomerate, agglo::scene::impact
                 ))
                 .into());
             };
-            let k = &case.stages[case.stages.len() - 2];
+            let k = case.agglomerate();
             let root = store_root(args.store.clone(), &loaded.file);
             let store = Store::open(&root)?;
-            let Some(a) = store.load(&k.stage, &k.key())? else {
-                let steps: Vec<String> = case.stages[..case.stages.len() - 1]
+            let Some(a) = store.load(k.stage, &k.key())? else {
+                let steps: Vec<String> = case
+                    .stages
                     .iter()
+                    .take_while(|s| s.stage != agglo::stage::Stage::Impact)
                     .map(|s| format!("agglo {} {} --case {}", s.stage, p.display(), args.case))
                     .collect();
                 return Err(UsageError(format!(

@@ -23,6 +23,7 @@ pub mod pipeline;
 pub mod record;
 pub mod runner;
 pub mod scene;
+pub mod stage;
 pub mod stages;
 pub mod store;
 #[cfg(feature = "tables")]

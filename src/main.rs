@@ -12,6 +12,7 @@ use clap::{Parser, Subcommand};
 
 use agglo::runner::executor;
 use agglo::runner::{PipelineArgs, UsageError, execute, gc, publish, status, verify};
+use agglo::stage::Stage;
 use agglo::validate::{CASES, CaseResult, Tolerance};
 
 /// Discrete-element simulations of wet granular agglomerates hitting a plane
@@ -83,7 +84,7 @@ enum Command {
         /// The submission folder (store/slurm/<name>-<time>-<pid>).
         submission: PathBuf,
         /// The stage.
-        stage: String,
+        stage: Stage,
         /// The task's index in the stage's array.
         index: usize,
     },
@@ -300,13 +301,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             submission,
             stage,
             index,
-        } => executor::task(&submission, &stage, index),
-        Command::Pack { args } => execute(&args, Some("pack"), None),
-        Command::Wet { args } => execute(&args, Some("wet"), None),
-        Command::Extract { args } => execute(&args, Some("extract"), None),
-        Command::Import { args } => execute(&args, Some("import"), None),
-        Command::Impact { args } => execute(&args, Some("impact"), None),
-        Command::Analyze { args, runs } => execute(&args, Some("analyze"), Some(&runs)),
+        } => executor::task(&submission, stage, index),
+        Command::Pack { args } => execute(&args, Some(Stage::Pack), None),
+        Command::Wet { args } => execute(&args, Some(Stage::Wet), None),
+        Command::Extract { args } => execute(&args, Some(Stage::Extract), None),
+        Command::Import { args } => execute(&args, Some(Stage::Import), None),
+        Command::Impact { args } => execute(&args, Some(Stage::Impact), None),
+        Command::Analyze { args, runs } => execute(&args, Some(Stage::Analyze), Some(&runs)),
         Command::Publish { args, to } => publish(&args, &to),
     })
 }

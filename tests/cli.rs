@@ -236,7 +236,7 @@ fn verify_names_a_tampered_artefact() {
     let dir = tempfile::tempdir().unwrap();
     let store = agglo::store::Store::open(dir.path()).unwrap();
     let inputs = agglo::store::KeyInputs {
-        stage: "pack".into(),
+        stage: agglo::stage::Stage::Pack,
         stage_version: 1,
         numerics_version: agglo::store::NUMERICS_VERSION,
         params: serde_json::json!({ "n": 1 }),

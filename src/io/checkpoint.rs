@@ -17,7 +17,7 @@
 
 use std::fs::{File, OpenOptions};
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::Serialize;
 use serde::de::DeserializeOwned;
@@ -55,19 +55,13 @@ pub fn write<L: DeserializeOwned>(
 ) -> anyhow::Result<()> {
     let payload = postcard::to_allocvec(&(owner, value))?;
     let layout = layout::<L>()?;
-    let partial = partial_path(path);
-    let mut f = File::create(&partial)?;
-    f.write_all(MAGIC)?;
-    f.write_all(&layout)?;
-    f.write_all(&(payload.len() as u64).to_le_bytes())?;
-    f.write_all(blake3::hash(&payload).as_bytes())?;
-    f.write_all(&payload)?;
-    f.sync_all()?;
-    drop(f);
-    std::fs::rename(&partial, path)?;
-    if let Some(dir) = path.parent() {
-        File::open(dir)?.sync_all()?;
-    }
+    crate::io::atomic::write_with(path, |f| {
+        f.write_all(MAGIC)?;
+        f.write_all(&layout)?;
+        f.write_all(&(payload.len() as u64).to_le_bytes())?;
+        f.write_all(blake3::hash(&payload).as_bytes())?;
+        f.write_all(&payload)
+    })?;
     Ok(())
 }
 
@@ -113,12 +107,6 @@ pub fn read<T: DeserializeOwned>(path: &Path, owner: &str) -> Result<Option<T>, 
 
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-fn partial_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(".partial");
-    path.with_file_name(name)
 }
 
 /// Appends records to a frame log (see the module doc).

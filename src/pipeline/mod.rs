@@ -18,24 +18,8 @@ use crate::scene::extract::ExtractParams;
 use crate::scene::impact::ImpactParams;
 use crate::scene::pack::PackParams;
 use crate::scene::wet::WetParams;
+use crate::stage::Stage;
 use crate::store::{KeyInputs, NUMERICS_VERSION};
-
-/// Version of each stage's code; bumped by hand when a stage's output changes.
-pub const STAGE_VERSIONS: [(&str, u32); 6] = [
-    ("pack", 2),
-    ("wet", 1),
-    ("extract", 1),
-    ("import", 1),
-    ("impact", 4),
-    ("analyze", 3),
-];
-
-fn stage_version(stage: &str) -> u32 {
-    STAGE_VERSIONS
-        .iter()
-        .find(|(s, _)| *s == stage)
-        .map_or(0, |(_, v)| *v)
-}
 
 /// The parameters of every stage of one case.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -277,13 +261,13 @@ pub struct Plan {
 
 impl Plan {
     /// Every `(stage, key)` of the plan (for `gc`).
-    pub fn keys(&self) -> std::collections::BTreeSet<(String, String)> {
+    pub fn keys(&self) -> std::collections::BTreeSet<(Stage, String)> {
         let mut out: std::collections::BTreeSet<_> = self
             .cases
             .iter()
-            .flat_map(|c| c.stages.iter().map(|k| (k.stage.clone(), k.key())))
+            .flat_map(|c| c.stages.iter().map(|k| (k.stage, k.key())))
             .collect();
-        out.insert((self.analyze.stage.clone(), self.analyze.key()));
+        out.insert((self.analyze.stage, self.analyze.key()));
         out
     }
 }
@@ -304,12 +288,26 @@ pub struct Case {
 }
 
 impl Case {
-    /// The key of stage `name`.
-    pub fn key(&self, name: &str) -> Option<String> {
+    /// The key of `stage`, if the case has that stage.
+    pub fn key(&self, stage: Stage) -> Option<String> {
         self.stages
             .iter()
-            .find(|k| k.stage == name)
+            .find(|k| k.stage == stage)
             .map(KeyInputs::key)
+    }
+
+    /// The key inputs of the stage whose artefact the impact reads (extract, or import).
+    pub fn agglomerate(&self) -> &KeyInputs {
+        let from = Stage::Impact.inputs()[0].1;
+        self.stages
+            .iter()
+            .find(|k| from.contains(&k.stage))
+            .expect("every chain makes an agglomerate")
+    }
+
+    /// The key of the case's impact (every case ends in one).
+    pub fn impact_key(&self) -> String {
+        self.key(Stage::Impact).expect("every chain ends in impact")
     }
 }
 
@@ -590,10 +588,10 @@ fn json<T: Serialize>(v: &T) -> serde_json::Value {
     serde_json::to_value(v).expect("parameters serialise")
 }
 
-fn key_inputs(stage: &str, params: serde_json::Value, inputs: &[(&str, String)]) -> KeyInputs {
+fn key_inputs(stage: Stage, params: serde_json::Value, inputs: &[(&str, String)]) -> KeyInputs {
     KeyInputs {
-        stage: stage.to_owned(),
-        stage_version: stage_version(stage),
+        stage,
+        stage_version: stage.version(),
         numerics_version: NUMERICS_VERSION,
         params,
         inputs: inputs
@@ -608,13 +606,13 @@ pub fn stage_chain(params: &StageParams, source: &Source) -> Vec<KeyInputs> {
     let mut out: Vec<KeyInputs> = Vec::new();
     match source {
         Source::Pack => {
-            out.push(key_inputs("pack", json(&params.pack), &[]));
-            for (stage, p, role) in [
-                ("wet", json(&params.wet), "packing"),
-                ("extract", json(&params.extract), "wetted"),
+            out.push(key_inputs(Stage::Pack, json(&params.pack), &[]));
+            for (stage, p) in [
+                (Stage::Wet, json(&params.wet)),
+                (Stage::Extract, json(&params.extract)),
             ] {
                 let prev = out.last().expect("pack first").key();
-                out.push(key_inputs(stage, p, &[(role, prev)]));
+                out.push(key_inputs(stage, p, &[(stage.inputs()[0].0, prev)]));
             }
         }
         Source::Csv { blake3, .. } => {
@@ -625,14 +623,14 @@ pub fn stage_chain(params: &StageParams, source: &Source) -> Vec<KeyInputs> {
                 "d_min_m": params.pack.d_min_m,
                 "wet": params.wet,
             });
-            out.push(key_inputs("import", p, &[]));
+            out.push(key_inputs(Stage::Import, p, &[]));
         }
     }
     let prev = out.last().expect("a source stage").key();
     out.push(key_inputs(
-        "impact",
+        Stage::Impact,
         json(&params.impact),
-        &[("agglomerate", prev)],
+        &[(Stage::Impact.inputs()[0].0, prev)],
     ));
     out
 }
@@ -696,8 +694,8 @@ pub fn differences(old: &KeyInputs, new: &KeyInputs) -> Vec<String> {
         ));
     }
     let (mut a, mut b) = (BTreeMap::new(), BTreeMap::new());
-    flatten(&new.stage, &old.params, &mut a);
-    flatten(&new.stage, &new.params, &mut b);
+    flatten(new.stage.name(), &old.params, &mut a);
+    flatten(new.stage.name(), &new.params, &mut b);
     let none = serde_json::Value::Null;
     let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
     for k in keys {
@@ -789,16 +787,11 @@ pub fn plan(file: &PipelineFile, base: &Path) -> Result<Plan, PipelineError> {
     }
     let impacts: Vec<(String, String)> = cases
         .iter()
-        .map(|c| {
-            (
-                format!("case-{:03}", c.index),
-                c.key("impact").expect("every chain ends in impact"),
-            )
-        })
+        .map(|c| (format!("case-{:03}", c.index), c.impact_key()))
         .collect();
     let analyze = KeyInputs {
-        stage: "analyze".into(),
-        stage_version: stage_version("analyze"),
+        stage: Stage::Analyze,
+        stage_version: Stage::Analyze.version(),
         numerics_version: NUMERICS_VERSION,
         params: json(&file.stages.analyze),
         inputs: impacts.into_iter().collect(),
@@ -837,16 +830,16 @@ n_particles = 100
             cases[0].label
         );
         // One cuboid for all; two liquids; six impacts.
-        let distinct = |stage: &str| {
+        let distinct = |stage: Stage| {
             let mut keys: Vec<_> = cases.iter().map(|c| c.key(stage).unwrap()).collect();
             keys.sort();
             keys.dedup();
             keys.len()
         };
-        assert_eq!(distinct("pack"), 1);
-        assert_eq!(distinct("wet"), 2);
-        assert_eq!(distinct("extract"), 2);
-        assert_eq!(distinct("impact"), 6);
+        assert_eq!(distinct(Stage::Pack), 1);
+        assert_eq!(distinct(Stage::Wet), 2);
+        assert_eq!(distinct(Stage::Extract), 2);
+        assert_eq!(distinct(Stage::Impact), 6);
     }
 
     #[test]
@@ -855,10 +848,10 @@ n_particles = 100
         let b = plan_of(&parse(&QUICK.replace("[0.5, 1.0, 2.0]", "[0.5, 1.5, 2.0]"), "b").unwrap())
             .unwrap();
         // Case 2 is v0 = 1.0 → 1.5 (with σ_c = 4 kPa).
-        for stage in ["pack", "wet", "extract"] {
+        for stage in [Stage::Pack, Stage::Wet, Stage::Extract] {
             assert_eq!(a[2].key(stage), b[2].key(stage), "{stage}");
         }
-        assert_ne!(a[2].key("impact"), b[2].key("impact"));
+        assert_ne!(a[2].key(Stage::Impact), b[2].key(Stage::Impact));
     }
 
     #[test]
@@ -866,8 +859,8 @@ n_particles = 100
         let a = plan_of(&parse(QUICK, "a").unwrap()).unwrap();
         let text = QUICK.replace("[extract]", "[wet]\nviscosity_pa_s = 0.5\n[extract]");
         let b = plan_of(&parse(&text, "b").unwrap()).unwrap();
-        assert_eq!(a[0].key("pack"), b[0].key("pack"));
-        for stage in ["wet", "extract", "impact"] {
+        assert_eq!(a[0].key(Stage::Pack), b[0].key(Stage::Pack));
+        for stage in [Stage::Wet, Stage::Extract, Stage::Impact] {
             assert_ne!(a[0].key(stage), b[0].key(stage), "{stage}");
         }
     }

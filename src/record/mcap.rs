@@ -380,6 +380,16 @@ impl McapRecorder {
     }
 }
 
+impl super::FrameSink for McapRecorder {
+    fn frame(&mut self, f: &Frame) -> std::io::Result<()> {
+        McapRecorder::frame(self, f)
+    }
+
+    fn finish(self: Box<Self>) -> std::io::Result<RecordingSummary> {
+        McapRecorder::finish(*self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -5,7 +5,8 @@
 //! is plenty for viewing: 1e-7 relative on a centimetre), every liquid bridge and every compressive
 //! contact as a pair record with its total normal force, the plane contacts, and the sample's scalars.
 //! Writers turn frames into files: [`mcap`] (feature `mcap`) and [`rrd`] (Rerun, feature `rerun`).
-//! Building a frame is pure and tested here.
+//! Both implement [`FrameSink`]; [`sinks`] opens those this build has. Building a frame is pure and
+//! tested here.
 
 #[cfg(feature = "mcap")]
 pub mod mcap;
@@ -13,14 +14,73 @@ pub mod mcap;
 pub mod rrd;
 
 use std::collections::BTreeMap;
+use std::io;
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
 use crate::engine::World;
 use crate::scene::impact::Sample;
 
+/// A writer of recording frames: the MCAP and the Rerun recorders.
+pub trait FrameSink {
+    /// Writes one frame.
+    fn frame(&mut self, f: &Frame) -> io::Result<()>;
+    /// Writes what the file still lacks, closes it and says what it holds.
+    fn finish(self: Box<Self>) -> io::Result<RecordingSummary>;
+}
+
+/// A recording format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// MCAP, typed channels (feature `mcap`).
+    Mcap,
+    /// Rerun's `.rrd` (feature `rerun`).
+    Rrd,
+}
+
+impl Format {
+    /// The recording's file name in an impact artefact.
+    pub const fn file_name(self) -> &'static str {
+        match self {
+            Format::Mcap => "impact.mcap",
+            Format::Rrd => "impact.rrd",
+        }
+    }
+}
+
+/// The sinks of the formats this build has (features `mcap`, `rerun`), each writing its file in `dir`;
+/// the particles of the Rerun recording coloured by `colour_by`, velocities scaled by `v0_m_s`.
+#[allow(clippy::vec_init_then_push)] // which pushes there are depends on the features
+pub fn sinks(
+    dir: &Path,
+    colour_by: crate::scene::impact::ParticleColour,
+    v0_m_s: f64,
+) -> io::Result<Vec<(Format, Box<dyn FrameSink>)>> {
+    let _ = (dir, colour_by, v0_m_s);
+    #[allow(unused_mut)] // without the features, nothing is pushed
+    let mut out: Vec<(Format, Box<dyn FrameSink>)> = Vec::new();
+    #[cfg(feature = "mcap")]
+    out.push((
+        Format::Mcap,
+        Box::new(mcap::McapRecorder::create(
+            &dir.join(Format::Mcap.file_name()),
+        )?),
+    ));
+    #[cfg(feature = "rerun")]
+    out.push((
+        Format::Rrd,
+        Box::new(rrd::RrdRecorder::create(
+            &dir.join(Format::Rrd.file_name()),
+            colour_by,
+            v0_m_s,
+        )?),
+    ));
+    Ok(out)
+}
+
 /// What a finished recording holds.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RecordingSummary {
     /// Frames written.
     pub frames: u64,

@@ -260,6 +260,16 @@ impl RrdRecorder {
     }
 }
 
+impl super::FrameSink for RrdRecorder {
+    fn frame(&mut self, f: &Frame) -> std::io::Result<()> {
+        RrdRecorder::frame(self, f)
+    }
+
+    fn finish(self: Box<Self>) -> std::io::Result<RecordingSummary> {
+        RrdRecorder::finish(*self)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

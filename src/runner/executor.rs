@@ -9,6 +9,7 @@ use std::time::Duration;
 use anyhow::Context;
 
 use crate::cluster::{self, Slurm, SlurmOptions, Submission, SubmissionDir, TaskState};
+use crate::stage::Stage;
 use crate::store::Store;
 
 use super::{PipelineArgs, UsageError, execute, load_pipeline, selected, store_root};
@@ -149,20 +150,18 @@ pub fn submit(
     // every task that reads it.
     let mut present = BTreeSet::new();
     for (stage, key) in plan.keys() {
-        if (stage != "analyze" || whole) && store.load(&stage, &key)?.is_some() {
+        if (!stage.is_analysis() || whole) && store.load(stage, &key)?.is_some() {
             present.insert((stage, key));
         }
     }
-    let mut arrays = cluster::arrays(&plan, |s, k| {
-        present.contains(&(s.to_owned(), k.to_owned()))
-    });
+    let mut arrays = cluster::arrays(&plan, |s, k| present.contains(&(s, k.to_owned())));
     if !whole {
-        arrays.retain(|a| a.stage != "analyze");
+        arrays.retain(|a| !a.stage.is_analysis());
     }
     if arrays.is_empty() {
         eprintln!("nothing to submit: every stage asked for is in the store");
         return if whole {
-            execute(args, Some("analyze"), Some(runs))
+            execute(args, Some(Stage::Analyze), Some(runs))
         } else {
             Ok(ExitCode::SUCCESS)
         };
@@ -194,12 +193,12 @@ pub fn submit(
         let script = dir.0.join(format!("{}.sh", a.stage));
         std::fs::write(
             &script,
-            cluster::script(&agglo, &dir.0, &a.stage, checkpoints)?,
+            cluster::script(&agglo, &dir.0, a.stage, checkpoints)?,
         )?;
         let after: Vec<String> = a
             .after
             .iter()
-            .filter_map(|s| record.array(s).and_then(|b| b.job_id.clone()))
+            .filter_map(|&s| record.array(s).and_then(|b| b.job_id.clone()))
             .collect();
         let sbatch = cluster::sbatch_args(&record.name, a, &after, &options, &dir.0, &workdir);
         match slurm.sbatch(&sbatch, &script) {
@@ -261,9 +260,9 @@ fn refuse_in_flight(
     root: &Path,
     arrays: &[cluster::StageArray],
 ) -> anyhow::Result<()> {
-    let wanted: BTreeSet<(&str, &str)> = arrays
+    let wanted: BTreeSet<(Stage, &str)> = arrays
         .iter()
-        .flat_map(|a| a.tasks.iter().map(|t| (a.stage.as_str(), t.key.as_str())))
+        .flat_map(|a| a.tasks.iter().map(|t| (a.stage, t.key.as_str())))
         .collect();
     let earlier = cluster::submissions(root);
     let jobs: Vec<String> = earlier
@@ -275,9 +274,9 @@ fn refuse_in_flight(
     let mut busy_jobs: Vec<String> = Vec::new();
     for (dir, s) in &earlier {
         for (stage, i, task, state) in cluster::states(dir, s, &queue, |_, _| false) {
-            if state.in_flight() && wanted.contains(&(stage.as_str(), task.key.as_str())) {
+            if state.in_flight() && wanted.contains(&(stage, task.key.as_str())) {
                 let job = s
-                    .array(&stage)
+                    .array(stage)
                     .and_then(|a| a.job_id.clone())
                     .unwrap_or_default();
                 busy.push(format!(
@@ -370,7 +369,7 @@ fn detail(s: &TaskState) -> &str {
 }
 
 /// `3 done, 1 running, 5 queued` (the states present, in a fixed order).
-fn counts(states: &[(String, usize, cluster::Task, TaskState)]) -> String {
+fn counts(states: &[(Stage, usize, cluster::Task, TaskState)]) -> String {
     let mut n: BTreeMap<&str, usize> = BTreeMap::new();
     for (.., s) in states {
         *n.entry(s.word()).or_default() += 1;
@@ -383,7 +382,7 @@ fn counts(states: &[(String, usize, cluster::Task, TaskState)]) -> String {
 }
 
 /// `agglo task SUBMISSION STAGE INDEX`: what one Slurm array task runs.
-pub fn task(submission: &Path, stage: &str, index: usize) -> anyhow::Result<ExitCode> {
+pub fn task(submission: &Path, stage: Stage, index: usize) -> anyhow::Result<ExitCode> {
     let dir = SubmissionDir(submission.to_owned());
     let s = dir.read()?;
     let Some(array) = s.array(stage) else {
@@ -406,7 +405,7 @@ pub fn task(submission: &Path, stage: &str, index: usize) -> anyhow::Result<Exit
         "agglo task: {stage} {} of case {} on {} (pid {})",
         &t.key[..12],
         t.case,
-        cluster::host_name(),
+        crate::io::atomic::host_name(),
         std::process::id()
     );
     let result = run_task(&s, stage, t);
@@ -417,7 +416,7 @@ pub fn task(submission: &Path, stage: &str, index: usize) -> anyhow::Result<Exit
     result
 }
 
-fn run_task(s: &Submission, stage: &str, t: &cluster::Task) -> anyhow::Result<ExitCode> {
+fn run_task(s: &Submission, stage: Stage, t: &cluster::Task) -> anyhow::Result<ExitCode> {
     let loaded = load_pipeline(&s.pipeline)?;
     if blake3::hash(loaded.text.as_bytes()).to_hex().as_str() != s.pipeline_blake3 {
         return Err(UsageError(format!(
@@ -426,7 +425,7 @@ fn run_task(s: &Submission, stage: &str, t: &cluster::Task) -> anyhow::Result<Ex
         ))
         .into());
     }
-    let key = if stage == "analyze" {
+    let key = if stage.is_analysis() {
         Some(loaded.plan.analyze.key())
     } else {
         loaded.plan.cases.get(t.case).and_then(|c| c.key(stage))
@@ -444,7 +443,7 @@ fn run_task(s: &Submission, stage: &str, t: &cluster::Task) -> anyhow::Result<Ex
     let args = PipelineArgs {
         pipeline: s.pipeline.clone(),
         store: Some(s.store.clone()),
-        cases: if stage == "analyze" {
+        cases: if stage.is_analysis() {
             vec![]
         } else {
             vec![t.case]
@@ -453,7 +452,7 @@ fn run_task(s: &Submission, stage: &str, t: &cluster::Task) -> anyhow::Result<Ex
     execute(
         &args,
         Some(stage),
-        (stage == "analyze").then_some(s.runs.as_path()),
+        stage.is_analysis().then_some(s.runs.as_path()),
     )
 }
 
@@ -486,7 +485,7 @@ pub fn status(out: &mut impl Write, store: &Store, pipeline: &Path) -> anyhow::R
     )?;
     for (stage, i, t, state) in &states {
         let job = s
-            .array(stage)
+            .array(*stage)
             .and_then(|a| a.job_id.as_deref())
             .unwrap_or("?");
         let d = detail(state);

@@ -12,6 +12,8 @@ use std::process::ExitCode;
 use anyhow::Context;
 
 use crate::pipeline::{Case, PipelineFile, Plan, Source};
+use crate::stage::Stage;
+use crate::stages::Outcome;
 use crate::store::{Artefact, KeyInputs, Store};
 use ui::Ui;
 
@@ -76,7 +78,7 @@ pub fn selected<'a>(plan: &'a Plan, wanted: &[usize]) -> anyhow::Result<Vec<&'a 
 }
 
 /// The keys the last run recorded in `runs/<name>/cases.csv`, by (case, stage); empty if none.
-pub fn last_run(runs: &Path, name: &str) -> std::collections::BTreeMap<(usize, String), String> {
+pub fn last_run(runs: &Path, name: &str) -> std::collections::BTreeMap<(usize, Stage), String> {
     let mut out = std::collections::BTreeMap::new();
     let Ok(mut r) = csv::Reader::from_path(runs.join(name).join("cases.csv")) else {
         return out;
@@ -89,8 +91,8 @@ pub fn last_run(runs: &Path, name: &str) -> std::collections::BTreeMap<(usize, S
             continue;
         };
         for (col, value) in header.iter().zip(row.iter()) {
-            if let Some(stage) = col.strip_suffix("_key") {
-                out.insert((case, stage.to_owned()), value.to_owned());
+            if let Some(stage) = col.strip_suffix("_key").and_then(|s| s.parse().ok()) {
+                out.insert((case, stage), value.to_owned());
             }
         }
     }
@@ -119,7 +121,7 @@ pub fn status(args: &PipelineArgs, runs: &Path) -> anyhow::Result<ExitCode> {
     for case in selected(plan, &args.cases)? {
         writeln!(out, "case {:>3}  {}", case.index, case.label)?;
         for k in &case.stages {
-            let before = last.get(&(case.index, k.stage.clone()));
+            let before = last.get(&(case.index, k.stage));
             let line = describe(&store, &mut manifests, k, before.map(String::as_str));
             if !line.starts_with("fresh") {
                 stale.insert(k.key());
@@ -134,7 +136,7 @@ pub fn status(args: &PipelineArgs, runs: &Path) -> anyhow::Result<ExitCode> {
     writeln!(
         out,
         "analysis   {:<8} {}  {line}",
-        "analyze",
+        Stage::Analyze,
         &plan.analyze.key()[..12]
     )?;
     writeln!(out, "{} stage(s) to compute", stale.len())?;
@@ -146,18 +148,18 @@ pub fn status(args: &PipelineArgs, runs: &Path) -> anyhow::Result<ExitCode> {
 /// for this case and stage) if it is in the store, else from the closest artefact of the stage.
 pub fn describe(
     store: &Store,
-    manifests: &mut std::collections::BTreeMap<String, Vec<crate::store::Manifest>>,
+    manifests: &mut std::collections::BTreeMap<Stage, Vec<crate::store::Manifest>>,
     k: &KeyInputs,
     before: Option<&str>,
 ) -> String {
-    if store.contains(&k.stage, &k.key()) {
+    if store.contains(k.stage, &k.key()) {
         return "fresh".into();
     }
     // The stage's manifests, read once per stage (not per case), and not rehashed: only their key
     // inputs are compared.
     let known = manifests
-        .entry(k.stage.clone())
-        .or_insert_with(|| store.manifests(&k.stage));
+        .entry(k.stage)
+        .or_insert_with(|| store.manifests(k.stage));
     if let Some(m) = before.and_then(|key| known.iter().find(|m| m.key == key)) {
         let d = crate::pipeline::differences(&m.key_inputs, k);
         return format!("stale: {} (since the last run)", d.join("; "));
@@ -225,101 +227,180 @@ pub fn gc(pipelines: &[PathBuf], root: &Path, dry_run: bool) -> anyhow::Result<E
     Ok(ExitCode::SUCCESS)
 }
 
-/// Runs the stages of a pipeline: all of them (`only` = None) or one; `runs` is where the results are
-/// linked for people (the whole pipeline and analyze).
-pub fn execute(
-    args: &PipelineArgs,
-    only: Option<&str>,
-    runs: Option<&Path>,
-) -> anyhow::Result<ExitCode> {
-    let loaded = load_pipeline(&args.pipeline)?;
-    let Loaded { file, plan, .. } = &loaded;
-    let uses = |stage: &str| plan.cases.iter().any(|c| c.key(stage).is_some());
-    if let Some(stage) = only
-        && stage != "analyze"
-        && !uses(stage)
-    {
-        let why = if stage == "import" {
-            "it has no agglomerate_csv"
-        } else {
-            "its agglomerate comes from agglomerate_csv"
-        };
-        return Err(UsageError(format!(
-            "{}: this pipeline has no {stage} stage ({why})",
-            args.pipeline.display()
-        ))
-        .into());
+/// What a [`Runner`] tells as it works: the command line shows bars and lines ([`Ui`]); a test records.
+pub trait Observer {
+    /// Case `case` (of `cases`) starts.
+    fn case(&self, case: &Case, cases: usize);
+    /// A stage of a case (`case_of`: "case 2/9", or "all cases" for the analysis) starts; its
+    /// computation's ticks and its end go to what this returns.
+    fn stage(&self, case_of: &str, stage: Stage, key: &str) -> Box<dyn StageObserver>;
+}
+
+/// What one stage reports while it runs.
+pub trait StageObserver {
+    /// A tick from the computation.
+    fn tick(&mut self, t: &crate::scene::Tick);
+    /// The stage is done (computed now or found in the store).
+    fn finish(self: Box<Self>, o: &Outcome);
+    /// The stage failed.
+    fn abandon(self: Box<Self>);
+}
+
+/// What a [`Runner::run`] did.
+#[derive(Clone, Debug, Default)]
+pub struct RunReport {
+    /// Stages computed now (the others asked for were in the store).
+    pub computed: usize,
+    /// Every artefact the run read or made, by stage and key.
+    pub artefacts: std::collections::BTreeMap<(Stage, String), Artefact>,
+    /// The analysis, when the run made or found it.
+    pub analysis: Option<Artefact>,
+    /// `<runs>/<name>/`, when the run linked the results there.
+    pub results: Option<PathBuf>,
+}
+
+/// The one runner of a pipeline's stages, used by `agglo run`, the stage commands and `agglo task`
+/// (Slurm): it checks what is already in the store, runs each stage asked for in order through the
+/// store (which builds a key at most once), reports to its observer, and links `<runs>/<name>/`.
+pub struct Runner<'a> {
+    loaded: &'a Loaded,
+    store: &'a Store,
+    observer: &'a dyn Observer,
+    runs: Option<&'a Path>,
+    pipeline: &'a Path,
+}
+
+impl<'a> Runner<'a> {
+    /// A runner of `loaded` (read from the file `pipeline`, named in errors) over `store`.
+    pub fn new(
+        loaded: &'a Loaded,
+        pipeline: &'a Path,
+        store: &'a Store,
+        observer: &'a dyn Observer,
+    ) -> Runner<'a> {
+        Runner {
+            loaded,
+            store,
+            observer,
+            runs: None,
+            pipeline,
+        }
     }
-    let root = store_root(args.store.clone(), file);
-    let store = Store::open(&root)?;
-    let cases = selected(plan, &args.cases)?;
-    // Before any work: every artefact the command reads or builds that is already in the store is
-    // rechecked, so a damaged one stops the run here, naming its file, rather than after hours of other
-    // stages. What is checked (or built) here is kept: a cuboid shared by every case is hashed once, not
-    // once per case. Only those: a task of one stage of one case (Slurm) does not rehash the whole
-    // study's artefacts.
-    let whole = args.cases.is_empty();
-    let mut needed = std::collections::BTreeSet::new();
-    for case in &cases {
-        for (i, k) in case.stages.iter().enumerate() {
-            let next = case.stages.get(i + 1).map(|n| n.stage.as_str());
-            if only.is_none_or(|s| s == k.stage || next == Some(s)) {
-                needed.insert((k.stage.clone(), k.key()));
+
+    /// Links the results into `<runs>/<name>/` after the analysis.
+    pub fn linking_results_in(mut self, runs: &'a Path) -> Runner<'a> {
+        self.runs = Some(runs);
+        self
+    }
+
+    /// Runs the stages of the cases `wanted` (all if empty): every stage (`only` = None) or one. The
+    /// analysis (and the results folder) needs every case, so it runs only when no case is singled out.
+    pub fn run(&self, only: Option<Stage>, wanted: &[usize]) -> anyhow::Result<RunReport> {
+        let Loaded { plan, .. } = self.loaded;
+        if let Some(stage) = only
+            && !stage.is_analysis()
+            && !plan.cases.iter().any(|c| c.key(stage).is_some())
+        {
+            let why = if stage == Stage::Import {
+                "it has no agglomerate_csv"
+            } else {
+                "its agglomerate comes from agglomerate_csv"
+            };
+            return Err(UsageError(format!(
+                "{}: this pipeline has no {stage} stage ({why})",
+                self.pipeline.display()
+            ))
+            .into());
+        }
+        let cases = selected(plan, wanted)?;
+        let whole = wanted.is_empty();
+        let analyse = whole && only.is_none_or(Stage::is_analysis);
+        let mut report = RunReport {
+            artefacts: self.check_present(&cases, only, analyse)?,
+            ..RunReport::default()
+        };
+        for case in &cases {
+            self.run_case(case, only, &mut report)?;
+        }
+        if analyse {
+            self.analyse(&mut report)?;
+        }
+        Ok(report)
+    }
+
+    /// Before any work: every artefact the run reads or builds that is already in the store is
+    /// rechecked, so a damaged one stops the run here, naming its file, rather than after hours of
+    /// other stages. What is checked (or built) is kept: a cuboid shared by every case is hashed once.
+    /// Only those: a task of one stage of one case (Slurm) does not rehash the whole study.
+    fn check_present(
+        &self,
+        cases: &[&Case],
+        only: Option<Stage>,
+        analyse: bool,
+    ) -> anyhow::Result<std::collections::BTreeMap<(Stage, String), Artefact>> {
+        let mut needed = std::collections::BTreeSet::new();
+        for case in cases {
+            for (i, k) in case.stages.iter().enumerate() {
+                let next = case.stages.get(i + 1).map(|n| n.stage);
+                if only.is_none_or(|s| s == k.stage || next == Some(s)) {
+                    needed.insert((k.stage, k.key()));
+                }
             }
         }
-    }
-    if whole && only.is_none_or(|s| s == "analyze") {
-        for case in &plan.cases {
-            needed.extend(case.key("impact").map(|k| ("impact".to_owned(), k)));
+        if analyse {
+            for case in &self.loaded.plan.cases {
+                needed.insert((Stage::Impact, case.impact_key()));
+            }
         }
-    }
-    let mut known: std::collections::BTreeMap<(String, String), Artefact> = Default::default();
-    for (stage, key) in needed {
-        if let Some(a) = store.load(&stage, &key)? {
-            known.insert((stage, key), a);
+        let mut known = std::collections::BTreeMap::new();
+        for (stage, key) in needed {
+            if let Some(a) = self.store.load(stage, &key)? {
+                known.insert((stage, key), a);
+            }
         }
+        Ok(known)
     }
-    let ui = Ui::new();
-    let mut computed = 0;
-    let mut impacts: Vec<Option<Artefact>> = vec![None; plan.cases.len()];
-    for case in &cases {
-        eprintln!(
-            "case {} of {}: {}",
-            case.index,
-            plan.cases.len(),
-            case.label
-        );
-        let case_of = format!("case {}/{}", case.index, plan.cases.len());
+
+    fn run_case(
+        &self,
+        case: &Case,
+        only: Option<Stage>,
+        report: &mut RunReport,
+    ) -> anyhow::Result<()> {
+        let n = self.loaded.plan.cases.len();
+        self.observer.case(case, n);
+        let case_of = format!("case {}/{n}", case.index);
         let mut prev: Option<Artefact> = None;
         for (idx, k) in case.stages.iter().enumerate() {
-            let stage = k.stage.as_str();
             let key = k.key();
-            let wanted = only.is_none_or(|s| s == stage);
-            let id = (stage.to_owned(), key.clone());
-            if !wanted {
+            let id = (k.stage, key.clone());
+            if only.is_some_and(|s| s != k.stage) {
                 // Only the artefact just before the wanted stage is needed.
-                prev = known.get(&id).cloned();
+                prev = report.artefacts.get(&id).cloned();
                 continue;
             }
             if idx > 0 && prev.is_none() {
-                let before = &case.stages[idx - 1].stage;
+                let before = &case.stages[idx - 1];
                 return Err(UsageError(format!(
-                    "case {}: {stage} needs the {before} artefact {}, which is not in the store {}; \
-                     run `agglo {before} {}` (or `agglo run`) first",
+                    "case {}: {} needs the {} artefact {}, which is not in the store {}; run \
+                     `agglo {} {}` (or `agglo run`) first",
                     case.index,
-                    &case.stages[idx - 1].key()[..12],
-                    root.display(),
-                    args.pipeline.display()
+                    k.stage,
+                    before.stage,
+                    &before.key()[..12],
+                    self.store.root().display(),
+                    before.stage,
+                    self.pipeline.display()
                 ))
                 .into());
             }
-            let mut bar = ui.stage(&case_of, stage, &key);
-            let o = match known.get(&id) {
-                Some(a) => crate::stages::Outcome {
+            let mut bar = self.observer.stage(&case_of, k.stage, &key);
+            let o = match report.artefacts.get(&id) {
+                Some(a) => Outcome {
                     artefact: a.clone(),
                     built: false,
                 },
-                None => match run_stage(&store, case, k, prev.as_ref(), &mut |t| bar.tick(t)) {
+                None => match run_stage(self.store, case, k, prev.as_ref(), &mut |t| bar.tick(t)) {
                     Ok(o) => o,
                     Err(e) => {
                         bar.abandon();
@@ -328,62 +409,83 @@ pub fn execute(
                 },
             };
             bar.finish(&o);
-            computed += usize::from(o.built);
-            known.insert(id, o.artefact.clone());
+            report.computed += usize::from(o.built);
+            report.artefacts.insert(id, o.artefact.clone());
             prev = Some(o.artefact);
         }
-        if case.key("impact").is_some() {
-            impacts[case.index] = prev.filter(|a| a.manifest.key_inputs.stage == "impact");
-        }
+        Ok(())
     }
-    if whole && only.is_none_or(|s| s == "analyze") {
-        // The impacts not run now (analyze alone) come from the store.
-        for (slot, case) in impacts.iter_mut().zip(&plan.cases) {
-            if slot.is_none() {
-                let key = case.key("impact").expect("every case impacts");
-                *slot = known.get(&("impact".to_owned(), key.clone())).cloned();
-                if slot.is_none() {
-                    return Err(UsageError(format!(
-                        "analyze needs the impact of case {} ({}), which is not in the store; run \
-                         `agglo impact {}` (or `agglo run`) first",
-                        case.index,
-                        &key[..12],
-                        args.pipeline.display()
-                    ))
-                    .into());
-                }
-            }
+
+    fn analyse(&self, report: &mut RunReport) -> anyhow::Result<()> {
+        let Loaded { file, plan, .. } = self.loaded;
+        let mut impacts = Vec::with_capacity(plan.cases.len());
+        for case in &plan.cases {
+            let key = case.impact_key();
+            let Some(a) = report.artefacts.get(&(Stage::Impact, key.clone())) else {
+                return Err(UsageError(format!(
+                    "analyze needs the impact of case {} ({}), which is not in the store; run \
+                     `agglo impact {}` (or `agglo run`) first",
+                    case.index,
+                    &key[..12],
+                    self.pipeline.display()
+                ))
+                .into());
+            };
+            impacts.push(a.clone());
         }
-        let impacts: Vec<Artefact> = impacts.into_iter().flatten().collect();
-        let bar = ui.stage("all cases", "analyze", &plan.analyze.key());
-        let case_keys: Vec<Vec<(String, String)>> = plan
+        let bar = self
+            .observer
+            .stage("all cases", Stage::Analyze, &plan.analyze.key());
+        let case_keys: Vec<Vec<(Stage, String)>> = plan
             .cases
             .iter()
-            .map(|c| {
-                c.stages
-                    .iter()
-                    .map(|k| (k.stage.clone(), k.key()))
-                    .collect()
-            })
+            .map(|c| c.stages.iter().map(|k| (k.stage, k.key())).collect())
             .collect();
-        let o = crate::stages::analyze(
-            &store,
+        let o = match crate::stages::analyze(
+            self.store,
             &plan.analyze,
             &file.stages.analyze,
             &impacts,
             &case_keys,
-        )?;
+        ) {
+            Ok(o) => o,
+            Err(e) => {
+                bar.abandon();
+                return Err(e);
+            }
+        };
         bar.finish(&o);
-        computed += usize::from(o.built);
-        if let Some(runs) = runs {
-            let dir = expose(runs, &loaded, &store, &o.artefact)?;
-            eprintln!("results: {}", dir.display());
+        report.computed += usize::from(o.built);
+        if let Some(runs) = self.runs {
+            report.results = Some(expose(runs, self.loaded, self.store, &o.artefact)?);
         }
+        report.analysis = Some(o.artefact);
+        Ok(())
     }
-    if computed == 0 {
+}
+
+/// Runs the stages of a pipeline from the command line: all of them (`only` = None) or one; `runs` is
+/// where the results are linked for people (the whole pipeline and analyze).
+pub fn execute(
+    args: &PipelineArgs,
+    only: Option<Stage>,
+    runs: Option<&Path>,
+) -> anyhow::Result<ExitCode> {
+    let loaded = load_pipeline(&args.pipeline)?;
+    let store = Store::open(store_root(args.store.clone(), &loaded.file))?;
+    let ui = Ui::new();
+    let mut runner = Runner::new(&loaded, &args.pipeline, &store, &ui);
+    if let Some(runs) = runs {
+        runner = runner.linking_results_in(runs);
+    }
+    let report = runner.run(only, &args.cases)?;
+    if let Some(dir) = &report.results {
+        eprintln!("results: {}", dir.display());
+    }
+    if report.computed == 0 {
         eprintln!("nothing to recompute: every stage asked for is in the store");
     } else {
-        eprintln!("{computed} stage(s) computed");
+        eprintln!("{} stage(s) computed", report.computed);
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -400,19 +502,19 @@ pub fn publish(args: &PipelineArgs, to: &Path) -> anyhow::Result<ExitCode> {
     }
     let root = store_root(args.store.clone(), &loaded.file);
     let store = Store::open(&root)?;
-    let mut wanted: Vec<(String, String)> = loaded
+    let mut wanted: Vec<(Stage, String)> = loaded
         .plan
         .cases
         .iter()
-        .filter_map(|c| c.key("impact").map(|k| ("impact".to_owned(), k)))
+        .map(|c| (Stage::Impact, c.impact_key()))
         .collect();
     wanted.sort();
     wanted.dedup();
-    wanted.push(("analyze".to_owned(), loaded.plan.analyze.key()));
+    wanted.push((Stage::Analyze, loaded.plan.analyze.key()));
     // Everything checked before anything is copied.
     let mut found = Vec::with_capacity(wanted.len());
     for (stage, key) in &wanted {
-        match store.load(stage, key)? {
+        match store.load(*stage, key)? {
             Some(a) => found.push(a),
             None => {
                 return Err(UsageError(format!(
@@ -437,16 +539,16 @@ pub fn publish(args: &PipelineArgs, to: &Path) -> anyhow::Result<ExitCode> {
     let analysis_leave_out = ["fig2_tensile_network.svg"];
     let mut bytes = 0;
     for (stage, key) in &wanted {
-        let skip: &[&str] = if stage == "impact" {
+        let skip: &[&str] = if *stage == Stage::Impact {
             &leave_out
         } else {
             &analysis_leave_out
         };
-        bytes += store.publish(&dest, stage, key, skip)?;
+        bytes += store.publish(&dest, *stage, key, skip)?;
     }
     let analysis = found.pop().expect("the analysis is last");
     let analysis = dest
-        .load("analyze", &analysis.manifest.key)?
+        .load(Stage::Analyze, &analysis.manifest.key)?
         .expect("just published");
     let dir = expose(to, &loaded, &dest, &analysis)?;
     eprintln!(
@@ -470,18 +572,18 @@ pub fn run_stage(
     use crate::stages;
     let p = &case.params;
     let input = || prev.ok_or_else(|| anyhow::anyhow!("{} has no input artefact", k.stage));
-    Ok(match k.stage.as_str() {
-        "pack" => stages::pack(store, k, &p.pack, progress)?,
-        "wet" => stages::wet(store, k, &p.wet, input()?)?,
-        "extract" => stages::extract(store, k, &p.extract, input()?, progress)?,
-        "import" => {
+    Ok(match k.stage {
+        Stage::Pack => stages::pack(store, k, &p.pack, progress)?,
+        Stage::Wet => stages::wet(store, k, &p.wet, input()?)?,
+        Stage::Extract => stages::extract(store, k, &p.extract, input()?, progress)?,
+        Stage::Import => {
             let Source::Csv { path, .. } = &case.source else {
                 anyhow::bail!("an import stage without a CSV source");
             };
             stages::import(store, k, path, p)?
         }
-        "impact" => stages::impact(store, k, &p.impact, input()?, progress)?,
-        other => anyhow::bail!("no stage `{other}`"),
+        Stage::Impact => stages::impact(store, k, &p.impact, input()?, progress)?,
+        Stage::Analyze => anyhow::bail!("the analysis runs over every case, not for one"),
     })
 }
 
@@ -517,10 +619,10 @@ pub fn expose(
     };
     std::fs::write(tmp.join("pipeline.toml"), &loaded.text)?;
     let mut table = csv::Writer::from_path(tmp.join("cases.csv"))?;
-    let stages: Vec<String> = loaded.plan.cases[0]
+    let stages: Vec<Stage> = loaded.plan.cases[0]
         .stages
         .iter()
-        .map(|k| k.stage.clone())
+        .map(|k| k.stage)
         .collect();
     let mut header = vec!["case".to_owned(), "label".to_owned()];
     header.extend(stages.iter().map(|s| format!("{s}_key")));
@@ -531,11 +633,11 @@ pub fn expose(
         let mut row = vec![case.index.to_string(), case.label.clone()];
         for k in &case.stages {
             let key = k.key();
-            let target = store.artefact_dir(&k.stage, &key);
+            let target = store.artefact_dir(k.stage, &key);
             if target.exists() {
-                link(&target, &cdir.join(&k.stage))?;
+                link(&target, &cdir.join(k.stage.name()))?;
             }
-            if k.stage == "impact" {
+            if k.stage == Stage::Impact {
                 for (file, ext) in [
                     (crate::stages::RECORDING_MCAP, "mcap"),
                     (crate::stages::RECORDING_RRD, "rrd"),
@@ -584,13 +686,7 @@ pub fn expose(
         }
     }
     // Swap: the old folder is moved aside first, so `dest` is never half written.
-    let old = runs.join(format!(".{name}.old-{}", std::process::id()));
-    if dest.exists() {
-        std::fs::rename(&dest, &old)?;
-    }
-    std::fs::rename(&tmp, &dest)?;
-    if old.exists() {
-        std::fs::remove_dir_all(&old)?;
-    }
+    crate::io::atomic::replace_dir(&tmp, &dest)
+        .with_context(|| format!("putting {} in place", dest.display()))?;
     Ok(dest)
 }

@@ -8,7 +8,10 @@ use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use super::{Observer, StageObserver};
+use crate::pipeline::Case;
 use crate::scene::Tick;
+use crate::stage::Stage;
 use crate::stages::Outcome;
 
 /// Interval of the plain progress lines.
@@ -34,7 +37,7 @@ impl Ui {
     }
 
     /// Starts reporting `stage` of a case (`case_of`: "case 2/9").
-    pub fn stage(&self, case_of: &str, stage: &str, key: &str) -> StageProgress {
+    pub fn stage_progress(&self, case_of: &str, stage: Stage, key: &str) -> StageProgress {
         let prefix = format!("  {stage:<8} {}", &key[..12]);
         let bar = if self.tty {
             let bar = ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::stderr());
@@ -52,6 +55,30 @@ impl Ui {
             last_line: Instant::now(),
             bounded: false,
         }
+    }
+}
+
+impl Observer for Ui {
+    fn case(&self, case: &Case, cases: usize) {
+        eprintln!("case {} of {cases}: {}", case.index, case.label);
+    }
+
+    fn stage(&self, case_of: &str, stage: Stage, key: &str) -> Box<dyn StageObserver> {
+        Box::new(self.stage_progress(case_of, stage, key))
+    }
+}
+
+impl StageObserver for StageProgress {
+    fn tick(&mut self, t: &Tick) {
+        StageProgress::tick(self, t);
+    }
+
+    fn finish(self: Box<Self>, o: &Outcome) {
+        StageProgress::finish(*self, o);
+    }
+
+    fn abandon(self: Box<Self>) {
+        StageProgress::abandon(*self);
     }
 }
 

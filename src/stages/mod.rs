@@ -4,7 +4,7 @@
 //! world parameters, `<d>`, the box) travels in the earlier artefact's summary.
 
 use anyhow::{Context, anyhow};
-use serde_json::{Value, json};
+use serde_json::Value;
 
 use crate::engine::WorldParams;
 use crate::io::state::{read_state, write_state};
@@ -12,16 +12,21 @@ use crate::scene::{self, Progress};
 use crate::store::{Artefact, KeyInputs, Store};
 
 pub mod resume;
+pub mod summary;
 pub use resume::{CheckpointPolicy, request_stop, set_checkpoint_policy};
+pub use summary::{
+    AgglomerateSummary, AnalyzeSummary, Eq7, ExtractSummary, FitSummary, ImpactSummary,
+    ImportSummary, PackSummary, Summary, WetSummary,
+};
 
 /// File name of the particle state in pack, wet and extract artefacts.
 pub const STATE: &str = "state.json";
 /// File name of the impact time series.
 pub const TIMESERIES: &str = "timeseries.csv";
 /// File name of the impact recording (MCAP), with feature `mcap`.
-pub const RECORDING_MCAP: &str = "impact.mcap";
+pub const RECORDING_MCAP: &str = crate::record::Format::Mcap.file_name();
 /// The impact recording as a Rerun file (feature `rerun`), frames as in [`RECORDING_MCAP`].
-pub const RECORDING_RRD: &str = "impact.rrd";
+pub const RECORDING_RRD: &str = crate::record::Format::Rrd.file_name();
 /// File name of the analyze stage's table (one row per impact).
 pub const IMPACTS: &str = "impacts.csv";
 
@@ -32,26 +37,6 @@ pub struct Outcome {
     pub artefact: Artefact,
     /// True if computed now, false if it was in the store.
     pub built: bool,
-}
-
-fn field<'a>(a: &'a Artefact, name: &str) -> anyhow::Result<&'a Value> {
-    a.manifest.summary.get(name).ok_or_else(|| {
-        anyhow!(
-            "{}: the manifest's summary has no `{name}` (made by an older agglo? delete it to recompute)",
-            a.dir.display()
-        )
-    })
-}
-
-fn number(a: &Artefact, name: &str) -> anyhow::Result<f64> {
-    field(a, name)?
-        .as_f64()
-        .ok_or_else(|| anyhow!("{}: summary `{name}` is not a number", a.dir.display()))
-}
-
-fn world_of(a: &Artefact) -> anyhow::Result<WorldParams> {
-    serde_json::from_value(field(a, "world")?.clone())
-        .with_context(|| format!("{}: summary `world`", a.dir.display()))
 }
 
 /// An agglomerate ready for an impact: its particles and pair histories, the world parameters it was
@@ -68,10 +53,11 @@ pub struct Agglomerate {
 
 /// The agglomerate of an extract or import artefact (what the impact stage reads).
 pub fn agglomerate_of(a: &Artefact) -> anyhow::Result<Agglomerate> {
+    let s = AgglomerateSummary::of(a)?;
     Ok(Agglomerate {
         state: read_state(&a.file(STATE))?,
-        world: world_of(a)?,
-        mean_diameter_m: number(a, "mean_diameter_m")?,
+        world: s.world,
+        mean_diameter_m: s.mean_diameter_m,
     })
 }
 
@@ -156,20 +142,21 @@ pub fn pack(
             density_kg_m3: params.density_kg_m3,
             ..WorldParams::default()
         };
-        Ok(json!({
-            "n_particles": r.state.particles.len(),
-            "packing_fraction": r.packing_fraction,
-            "coordination": r.coordination,
-            "coordination_without_rattlers": r.coordination_without_rattlers,
-            "rattler_fraction": r.rattler_fraction,
-            "mean_diameter_m": r.mean_diameter_m,
-            "d_min_m": params.d_min_m,
-            "box_lo_m": r.box_lo_m[0],
-            "box_hi_m": r.box_hi_m[0],
-            "pressure_pa": r.pressure_pa,
-            "steps": r.steps,
-            "world": world,
-        }))
+        Ok(PackSummary {
+            n_particles: r.state.particles.len(),
+            packing_fraction: r.packing_fraction,
+            coordination: r.coordination,
+            coordination_without_rattlers: r.coordination_without_rattlers,
+            rattler_fraction: r.rattler_fraction,
+            mean_diameter_m: r.mean_diameter_m,
+            d_min_m: params.d_min_m,
+            box_lo_m: r.box_lo_m[0],
+            box_hi_m: r.box_hi_m[0],
+            pressure_pa: r.pressure_pa,
+            steps: r.steps,
+            world,
+        }
+        .to_manifest())
     })?;
     Ok(Outcome { artefact, built })
 }
@@ -182,27 +169,25 @@ pub fn wet(
     packing: &Artefact,
 ) -> anyhow::Result<Outcome> {
     let (artefact, built) = store.get_or_build(key, threads(), |dir| {
-        let mean_d = number(packing, "mean_diameter_m")?;
-        let d_min = number(packing, "d_min_m")?;
-        let bridge = params.bridge_params(mean_d, d_min)?;
-        let world = world_of(packing)?;
+        let p = PackSummary::of(packing)?;
+        let bridge = params.bridge_params(p.mean_diameter_m, p.d_min_m)?;
         let state = read_state(&packing.file(STATE))?;
-        let w = scene::wet::wet(&state, &world, bridge)?;
+        let w = scene::wet::wet(&state, &p.world, bridge)?;
         write_state(&dir.join(STATE), &w.state)?;
-        let world = WorldParams {
-            bridges: Some(bridge),
-            ..world
-        };
-        Ok(json!({
-            "bridges": w.bridges,
-            "bridges_per_particle": w.bridges_per_particle,
-            "surface_tension_n_per_m": bridge.surface_tension_n_per_m,
-            "mean_diameter_m": mean_d,
-            "d_min_m": d_min,
-            "box_lo_m": number(packing, "box_lo_m")?,
-            "box_hi_m": number(packing, "box_hi_m")?,
-            "world": world,
-        }))
+        Ok(WetSummary {
+            bridges: w.bridges,
+            bridges_per_particle: w.bridges_per_particle,
+            surface_tension_n_per_m: bridge.surface_tension_n_per_m,
+            mean_diameter_m: p.mean_diameter_m,
+            d_min_m: p.d_min_m,
+            box_lo_m: p.box_lo_m,
+            box_hi_m: p.box_hi_m,
+            world: WorldParams {
+                bridges: Some(bridge),
+                ..p.world
+            },
+        }
+        .to_manifest())
     })?;
     Ok(Outcome { artefact, built })
 }
@@ -216,10 +201,11 @@ pub fn extract(
     progress: Progress,
 ) -> anyhow::Result<Outcome> {
     let (artefact, built) = store.get_or_build(key, threads(), |dir| {
-        let world = world_of(wetted)?;
+        let w = WetSummary::of(wetted)?;
+        let world = w.world;
         let state = read_state(&wetted.file(STATE))?;
         use scene::extract::{ExtractCheckpoint, ExtractError, extract_resumable};
-        let (lo, hi) = (number(wetted, "box_lo_m")?, number(wetted, "box_hi_m")?);
+        let (lo, hi) = (w.box_lo_m, w.box_hi_m);
         let e = resume::run_in_slot(
             store,
             key,
@@ -248,17 +234,18 @@ pub fn extract(
             },
         )?;
         write_state(&dir.join(STATE), &e.state)?;
-        Ok(json!({
-            "n_particles": e.state.particles.len(),
-            "probe_radius_m": e.probe_radius_m,
-            "radius_m": e.radius_m,
-            "sigma_t_rest_pa": e.sigma_t_pa,
-            "bridges_per_particle": e.bridges_per_particle,
-            "relax_steps": e.steps,
-            "mean_diameter_m": number(wetted, "mean_diameter_m")?,
-            "surface_tension_n_per_m": number(wetted, "surface_tension_n_per_m")?,
-            "world": world,
-        }))
+        Ok(ExtractSummary {
+            n_particles: e.state.particles.len(),
+            probe_radius_m: e.probe_radius_m,
+            radius_m: e.radius_m,
+            sigma_t_rest_pa: e.sigma_t_pa,
+            bridges_per_particle: e.bridges_per_particle,
+            relax_steps: e.steps,
+            mean_diameter_m: w.mean_diameter_m,
+            surface_tension_n_per_m: w.surface_tension_n_per_m,
+            world,
+        }
+        .to_manifest())
     })?;
     Ok(Outcome { artefact, built })
 }
@@ -272,8 +259,8 @@ pub fn impact(
     progress: Progress,
 ) -> anyhow::Result<Outcome> {
     let (artefact, built) = store.get_or_build(key, threads(), |dir| {
-        let world = world_of(agglomerate)?;
-        let mean_d = number(agglomerate, "mean_diameter_m")?;
+        let from = AgglomerateSummary::of(agglomerate)?;
+        let (world, mean_d) = (from.world, from.mean_diameter_m);
         let state = read_state(&agglomerate.file(STATE))?;
         // Frames go to a log in the checkpoint slot as they are made (a resumed run cuts it back to its
         // checkpoint); the recordings are written from the whole log once the impact is done.
@@ -340,60 +327,57 @@ pub fn impact(
         }
         w.flush()?;
         let bridges = world.bridges.as_ref();
-        Ok(json!({
-            "n_particles": state.particles.len(),
-            "density_kg_m3": world.density_kg_m3,
-            "viscosity_pa_s": bridges.map_or(0.0, |b| b.viscosity_pa_s),
-            "v0_m_s": params.v0_m_s,
-            "v_i_m_s": r.v_i_m_s,
-            "sigma_t_peak_pa": r.sigma_t_peak_pa,
-            "t_peak_s": r.t_peak_s,
-            "skipped_s": r.skipped_s,
-            "steps": r.steps,
-            "samples": r.samples.len(),
-            "recording_mcap": recording_mcap,
-            "recording_rrd": recording_rrd,
-            "mean_diameter_m": mean_d,
-            "surface_tension_n_per_m": number(agglomerate, "surface_tension_n_per_m")?,
-        }))
+        Ok(ImpactSummary {
+            n_particles: state.particles.len(),
+            density_kg_m3: world.density_kg_m3,
+            viscosity_pa_s: bridges.map_or(0.0, |b| b.viscosity_pa_s),
+            v0_m_s: params.v0_m_s,
+            v_i_m_s: r.v_i_m_s,
+            sigma_t_peak_pa: r.sigma_t_peak_pa,
+            t_peak_s: r.t_peak_s,
+            skipped_s: r.skipped_s,
+            steps: r.steps,
+            samples: r.samples.len(),
+            recording_mcap,
+            recording_rrd,
+            mean_diameter_m: mean_d,
+            surface_tension_n_per_m: from.surface_tension_n_per_m,
+        }
+        .to_manifest())
     })?;
     Ok(Outcome { artefact, built })
 }
 
-/// Writes the impact recordings (MCAP and Rerun, as the features allow) into `dir` from the frame log.
+/// Writes the impact recordings (every [`crate::record::FrameSink`] this build has) into `dir` from the
+/// frame log; returns the MCAP's and the Rerun file's summaries.
 fn write_recordings(
     log: &std::path::Path,
     dir: &std::path::Path,
     params: &scene::impact::ImpactParams,
-) -> anyhow::Result<(Option<Value>, Option<Value>)> {
-    let _ = (dir, params);
-    #[cfg(feature = "mcap")]
-    let mut mcap = crate::record::mcap::McapRecorder::create(&dir.join(RECORDING_MCAP))?;
-    #[cfg(feature = "rerun")]
-    let mut rrd = crate::record::rrd::RrdRecorder::create(
-        &dir.join(RECORDING_RRD),
-        params.colour_particles_by,
-        params.v0_m_s,
-    )?;
+) -> anyhow::Result<(
+    Option<crate::record::RecordingSummary>,
+    Option<crate::record::RecordingSummary>,
+)> {
+    use crate::record::Format;
+    let mut sinks = crate::record::sinks(dir, params.colour_particles_by, params.v0_m_s)?;
     let mut frames = crate::io::checkpoint::LogReader::open(log)?;
-    while let Some(_frame) = frames
+    while let Some(frame) = frames
         .read_next::<crate::record::Frame>()
         .with_context(|| format!("reading the frame log {}", log.display()))?
     {
-        #[cfg(feature = "mcap")]
-        mcap.frame(&_frame)?;
-        #[cfg(feature = "rerun")]
-        rrd.frame(&_frame)?;
+        for (_, sink) in &mut sinks {
+            sink.frame(&frame)?;
+        }
     }
-    #[cfg(feature = "mcap")]
-    let m = Some(serde_json::to_value(mcap.finish()?)?);
-    #[cfg(not(feature = "mcap"))]
-    let m = None;
-    #[cfg(feature = "rerun")]
-    let r = Some(serde_json::to_value(rrd.finish()?)?);
-    #[cfg(not(feature = "rerun"))]
-    let r = None;
-    Ok((m, r))
+    let (mut mcap, mut rrd) = (None, None);
+    for (format, sink) in sinks {
+        let summary = Some(sink.finish()?);
+        match format {
+            Format::Mcap => mcap = summary,
+            Format::Rrd => rrd = summary,
+        }
+    }
+    Ok((mcap, rrd))
 }
 
 /// Import: an agglomerate from a CSV file (`id,x,y,z,d`), wetted like a packing; it is impacted as it is.
@@ -416,15 +400,16 @@ pub fn import(
         let (a, w) = agglomerate_from_csv(&bytes, csv, params)?;
         let bridge = a.world.bridges.expect("wet");
         write_state(&dir.join(STATE), &a.state)?;
-        Ok(json!({
-            "n_particles": a.state.particles.len(),
-            "bridges": w.bridges,
-            "bridges_per_particle": w.bridges_per_particle,
-            "surface_tension_n_per_m": bridge.surface_tension_n_per_m,
-            "mean_diameter_m": a.mean_diameter_m,
-            "d_min_m": params.pack.d_min_m,
-            "world": a.world,
-        }))
+        Ok(ImportSummary {
+            n_particles: a.state.particles.len(),
+            bridges: w.bridges,
+            bridges_per_particle: w.bridges_per_particle,
+            surface_tension_n_per_m: bridge.surface_tension_n_per_m,
+            mean_diameter_m: a.mean_diameter_m,
+            d_min_m: params.pack.d_min_m,
+            world: a.world,
+        }
+        .to_manifest())
     })?;
     Ok(Outcome { artefact, built })
 }
@@ -437,23 +422,24 @@ pub fn analyze(
     key: &KeyInputs,
     params: &crate::analysis::AnalyzeParams,
     impacts: &[Artefact],
-    case_keys: &[Vec<(String, String)>],
+    case_keys: &[Vec<(crate::stage::Stage, String)>],
 ) -> anyhow::Result<Outcome> {
     let (artefact, built) = store.get_or_build(key, threads(), |dir| {
         let mut inputs = Vec::with_capacity(impacts.len());
         for (case, a) in impacts.iter().enumerate() {
+            let s = ImpactSummary::of(a)?;
             inputs.push(crate::analysis::ImpactInput {
                 case,
                 impact_key: a.manifest.key.clone(),
-                n_particles: number(a, "n_particles")? as u64,
-                mean_diameter_m: number(a, "mean_diameter_m")?,
-                density_kg_m3: number(a, "density_kg_m3")?,
-                surface_tension_n_per_m: number(a, "surface_tension_n_per_m")?,
-                viscosity_pa_s: number(a, "viscosity_pa_s")?,
-                v0_m_s: number(a, "v0_m_s")?,
-                v_i_m_s: number(a, "v_i_m_s")?,
-                sigma_t_peak_pa: number(a, "sigma_t_peak_pa")?,
-                t_peak_s: number(a, "t_peak_s")?,
+                n_particles: s.n_particles as u64,
+                mean_diameter_m: s.mean_diameter_m,
+                density_kg_m3: s.density_kg_m3,
+                surface_tension_n_per_m: s.surface_tension_n_per_m,
+                viscosity_pa_s: s.viscosity_pa_s,
+                v0_m_s: s.v0_m_s,
+                v_i_m_s: s.v_i_m_s,
+                sigma_t_peak_pa: s.sigma_t_peak_pa,
+                t_peak_s: s.t_peak_s,
             });
         }
         let mut w = csv::Writer::from_path(dir.join(IMPACTS))?;
@@ -482,36 +468,59 @@ pub fn analyze(
             match crate::tables::write(dir, &cases, params)? {
                 Ok(t) => {
                     let best = t.fit_best_alpha;
-                    let mut best_json = fit_json(best.at.alpha, &best.at.fit);
-                    best_json["alpha_on_scan_edge"] = best.on_scan_edge.into();
-                    json!({
-                        "paper_alpha": fit_json(crate::analysis::fit::PAPER_ALPHA, &t.fit_paper_alpha),
-                        "best_alpha": best_json,
-                    })
+                    Eq7::Fitted {
+                        paper_alpha: fit_summary(
+                            crate::analysis::fit::PAPER_ALPHA,
+                            &t.fit_paper_alpha,
+                            None,
+                        ),
+                        best_alpha: fit_summary(
+                            best.at.alpha,
+                            &best.at.fit,
+                            Some(best.on_scan_edge),
+                        ),
+                    }
                 }
-                Err(e) => json!({ "none": e.to_string() }),
+                Err(e) => Eq7::None {
+                    none: e.to_string(),
+                },
             }
         };
         #[cfg(not(feature = "tables"))]
         let fit = {
             let _ = case_keys;
-            json!({ "none": "built without feature `tables`" })
+            Eq7::None {
+                none: "built without feature `tables`".into(),
+            }
         };
-        Ok(json!({ "impacts": impacts.len(), "fit_eq7": fit }))
+        Ok(AnalyzeSummary {
+            impacts: impacts.len(),
+            fit_eq7: fit,
+        }
+        .to_manifest())
     })?;
     Ok(Outcome { artefact, built })
 }
 
 /// A fit of eq. 7 for the manifest's summary.
 #[cfg(feature = "tables")]
-fn fit_json(alpha: f64, f: &crate::analysis::fit::Fit) -> serde_json::Value {
-    json!({
-        "alpha": alpha,
-        "a": f.params.a, "a_se": f.std_err.a,
-        "beta": f.params.beta, "beta_se": f.std_err.beta,
-        "b": f.params.b, "b_se": f.std_err.b,
-        "r2": f.r2, "n_runs": f.n,
-    })
+fn fit_summary(
+    alpha: f64,
+    f: &crate::analysis::fit::Fit,
+    alpha_on_scan_edge: Option<bool>,
+) -> FitSummary {
+    FitSummary {
+        alpha,
+        a: f.params.a,
+        a_se: f.std_err.a,
+        beta: f.params.beta,
+        beta_se: f.std_err.beta,
+        b: f.params.b,
+        b_se: f.std_err.b,
+        r2: f.r2,
+        n_runs: f.n,
+        alpha_on_scan_edge,
+    }
 }
 
 /// The time series of an impact artefact.

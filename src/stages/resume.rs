@@ -89,7 +89,7 @@ impl Slot {
     pub fn of(store: &Store, key: &KeyInputs) -> Slot {
         let k = key.key();
         Slot {
-            dir: store.checkpoint_dir(&key.stage, &k),
+            dir: store.checkpoint_dir(key.stage, &k),
             owner: format!("{}/{k}", key.stage),
         }
     }

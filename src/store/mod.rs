@@ -31,12 +31,13 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs::{self, File};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+
+pub use crate::stage::Stage;
 
 /// Bumped by hand when a change to the engine changes results (the integrator, a law): every key changes.
 pub const NUMERICS_VERSION: u32 = 1;
@@ -83,8 +84,8 @@ pub enum StoreError {
     /// The stage's computation failed; nothing was committed.
     #[error("building {stage} {key}")]
     Build {
-        /// Stage name.
-        stage: String,
+        /// The stage.
+        stage: Stage,
         /// The key being built.
         key: String,
         /// The cause.
@@ -134,7 +135,7 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> StoreError + '_ {
 #[serde(deny_unknown_fields)]
 pub struct KeyInputs {
     /// Stage name (`pack`, `wet`, ...).
-    pub stage: String,
+    pub stage: Stage,
     /// Version of the stage's code; bumped when its output changes.
     pub stage_version: u32,
     /// [`NUMERICS_VERSION`] at the time.
@@ -342,18 +343,18 @@ impl Store {
     }
 
     /// The folder of artefact `stage`/`key` (whether or not it exists).
-    pub fn artefact_dir(&self, stage: &str, key: &str) -> PathBuf {
-        self.root.join("objects").join(stage).join(key)
+    pub fn artefact_dir(&self, stage: Stage, key: &str) -> PathBuf {
+        self.root.join("objects").join(stage.name()).join(key)
     }
 
     /// True if `stage`/`key` is committed (the manifest is there; contents not checked).
-    pub fn contains(&self, stage: &str, key: &str) -> bool {
+    pub fn contains(&self, stage: Stage, key: &str) -> bool {
         self.artefact_dir(stage, key).join(MANIFEST).is_file()
     }
 
     /// Loads artefact `stage`/`key`, checking its manifest and every file's size and hash. `Ok(None)` if
     /// it is not in the store.
-    pub fn load(&self, stage: &str, key: &str) -> Result<Option<Artefact>, StoreError> {
+    pub fn load(&self, stage: Stage, key: &str) -> Result<Option<Artefact>, StoreError> {
         let dir = self.artefact_dir(stage, key);
         if !dir.exists() {
             return Ok(None);
@@ -376,7 +377,7 @@ impl Store {
         Ok(Some(Artefact { dir, manifest }))
     }
 
-    fn lock(&self, stage: &str, key: &str) -> Result<KeyLock, StoreError> {
+    fn lock(&self, stage: Stage, key: &str) -> Result<KeyLock, StoreError> {
         let path = self.root.join("locks").join(format!("{stage}-{key}.lock"));
         let file = File::create(&path).map_err(io(&path))?;
         file.lock().map_err(io(&path))?;
@@ -385,7 +386,7 @@ impl Store {
 
     /// The checkpoint folder of `stage`/`key` (not created): the builder of the key, holding its lock,
     /// keeps its checkpoints there; it is removed when the key is committed, or by `gc`.
-    pub fn checkpoint_dir(&self, stage: &str, key: &str) -> PathBuf {
+    pub fn checkpoint_dir(&self, stage: Stage, key: &str) -> PathBuf {
         self.root.join("checkpoints").join(format!("{stage}-{key}"))
     }
 
@@ -409,7 +410,7 @@ impl Store {
         threads: usize,
         build: impl FnOnce(&Path) -> anyhow::Result<serde_json::Value>,
     ) -> Result<(Artefact, bool), StoreError> {
-        let stage = inputs.stage.as_str();
+        let stage = inputs.stage;
         let key = inputs.key();
         if let Some(a) = self.load(stage, &key)? {
             return Ok((a, false));
@@ -425,7 +426,7 @@ impl Store {
             .map_or(0, |d| d.as_nanos());
         let tmp = self.root.join("tmp").join(format!(
             "{stage}-{key}-{}-{}-{nanos}",
-            crate::cluster::host_name(),
+            crate::io::atomic::host_name(),
             std::process::id()
         ));
         fs::create_dir_all(&tmp).map_err(io(&tmp))?;
@@ -434,11 +435,7 @@ impl Store {
             Ok(s) => s,
             Err(source) => {
                 let _ = fs::remove_dir_all(&tmp);
-                return Err(StoreError::Build {
-                    stage: stage.to_owned(),
-                    key,
-                    source,
-                });
+                return Err(StoreError::Build { stage, key, source });
             }
         };
         let elapsed_s = start.elapsed().as_secs_f64();
@@ -450,9 +447,6 @@ impl Store {
             if !path.is_file() || name == MANIFEST {
                 continue;
             }
-            File::open(&path)
-                .and_then(|f| f.sync_all())
-                .map_err(io(&path))?;
             files.insert(name, hash_file(&path)?);
         }
         let manifest = Manifest {
@@ -468,21 +462,10 @@ impl Store {
             summary,
         };
         let mpath = tmp.join(MANIFEST);
-        let mut f = File::create(&mpath).map_err(io(&mpath))?;
         let text = serde_json::to_string_pretty(&manifest).expect("a manifest serialises");
-        f.write_all(text.as_bytes()).map_err(io(&mpath))?;
-        f.sync_all().map_err(io(&mpath))?;
-        drop(f);
-        File::open(&tmp)
-            .and_then(|d| d.sync_all())
-            .map_err(io(&tmp))?;
+        fs::write(&mpath, text).map_err(io(&mpath))?;
         let dest = self.artefact_dir(stage, &key);
-        let parent = dest.parent().expect("artefact folders have a parent");
-        fs::create_dir_all(parent).map_err(io(parent))?;
-        fs::rename(&tmp, &dest).map_err(io(&dest))?;
-        File::open(parent)
-            .and_then(|d| d.sync_all())
-            .map_err(io(parent))?;
+        crate::io::atomic::commit_dir(&tmp, &dest).map_err(io(&dest))?;
         // The checkpoints served their purpose.
         let checkpoints = self.checkpoint_dir(stage, &key);
         if checkpoints.exists() {
@@ -498,7 +481,7 @@ impl Store {
     }
 
     /// Removes leftover build folders of `stage`/`key` (the caller holds the key's lock).
-    fn remove_abandoned_builds(&self, stage: &str, key: &str) -> Result<usize, StoreError> {
+    fn remove_abandoned_builds(&self, stage: Stage, key: &str) -> Result<usize, StoreError> {
         let tmp = self.root.join("tmp");
         let prefix = format!("{stage}-{key}-");
         let mut n = 0;
@@ -513,21 +496,24 @@ impl Store {
     }
 
     /// Every committed artefact, as `(stage, key)`, sorted.
-    pub fn list(&self) -> Result<Vec<(String, String)>, StoreError> {
+    pub fn list(&self) -> Result<Vec<(Stage, String)>, StoreError> {
         let objects = self.root.join("objects");
         let mut out = Vec::new();
         for stage in fs::read_dir(&objects).map_err(io(&objects))?.flatten() {
             if !stage.path().is_dir() {
                 continue;
             }
-            let sname = stage.file_name().to_string_lossy().into_owned();
+            // A folder that is no stage's is not the store's.
+            let Ok(sname) = stage.file_name().to_string_lossy().parse::<Stage>() else {
+                continue;
+            };
             for art in fs::read_dir(stage.path())
                 .map_err(io(&stage.path()))?
                 .flatten()
             {
                 let kname = art.file_name().to_string_lossy().into_owned();
                 if art.path().is_dir() {
-                    out.push((sname.clone(), kname));
+                    out.push((sname, kname));
                 }
             }
         }
@@ -537,8 +523,8 @@ impl Store {
 
     /// The manifests of every committed artefact of `stage` (read, not checked; unreadable ones are
     /// skipped), newest first.
-    pub fn manifests(&self, stage: &str) -> Vec<Manifest> {
-        let dir = self.root.join("objects").join(stage);
+    pub fn manifests(&self, stage: Stage) -> Vec<Manifest> {
+        let dir = self.root.join("objects").join(stage.name());
         let Ok(entries) = fs::read_dir(&dir) else {
             return Vec::new();
         };
@@ -559,11 +545,7 @@ impl Store {
     pub fn verify(&self) -> Result<Vec<Problem>, StoreError> {
         let mut problems = Vec::new();
         for (stage, key) in self.list()? {
-            problems.extend(check_artefact(
-                &self.artefact_dir(&stage, &key),
-                &stage,
-                &key,
-            ));
+            problems.extend(check_artefact(&self.artefact_dir(stage, &key), stage, &key));
         }
         Ok(problems)
     }
@@ -576,7 +558,7 @@ impl Store {
     pub fn publish(
         &self,
         dest: &Store,
-        stage: &str,
+        stage: Stage,
         key: &str,
         leave_out: &[&str],
     ) -> Result<u64, StoreError> {
@@ -617,9 +599,7 @@ impl Store {
             let text = serde_json::to_string_pretty(&omitted).expect("names serialise");
             fs::write(&path, text + "\n").map_err(io(&path))?;
         }
-        let parent = target.parent().expect("an objects folder");
-        fs::create_dir_all(parent).map_err(io(parent))?;
-        fs::rename(&tmp, &target).map_err(io(&target))?;
+        crate::io::atomic::commit_dir(&tmp, &target).map_err(io(&target))?;
         Ok(bytes)
     }
 
@@ -627,16 +607,16 @@ impl Store {
     /// `dry_run`, only reports what it would remove.
     pub fn gc(
         &self,
-        keep: &BTreeSet<(String, String)>,
+        keep: &BTreeSet<(Stage, String)>,
         dry_run: bool,
     ) -> Result<GcReport, StoreError> {
         let mut report = GcReport::default();
         for (stage, key) in self.list()? {
-            if keep.contains(&(stage.clone(), key.clone())) {
+            if keep.contains(&(stage, key.clone())) {
                 continue;
             }
-            let _lock = self.lock(&stage, &key)?;
-            let dir = self.artefact_dir(&stage, &key);
+            let _lock = self.lock(stage, &key)?;
+            let dir = self.artefact_dir(stage, &key);
             report.bytes += dir_size(&dir);
             if !dry_run {
                 fs::remove_dir_all(&dir).map_err(io(&dir))?;
@@ -653,7 +633,10 @@ impl Store {
             let Some((stage, key)) = name.split_once('-') else {
                 continue;
             };
-            if keep.contains(&(stage.to_owned(), key.to_owned())) {
+            if stage
+                .parse::<Stage>()
+                .is_ok_and(|s| keep.contains(&(s, key.to_owned())))
+            {
                 continue;
             }
             if let Some(bytes) = self.remove_unless_locked(stage, key, &entry.path(), dry_run)? {
@@ -711,7 +694,7 @@ fn read_manifest(dir: &Path) -> Result<Manifest, StoreError> {
 }
 
 /// All problems of the artefact in `dir`, expected to be `stage`/`key`.
-fn check_artefact(dir: &Path, stage: &str, key: &str) -> Vec<Problem> {
+fn check_artefact(dir: &Path, stage: Stage, key: &str) -> Vec<Problem> {
     let problem = |path: PathBuf, reason: String| Problem { path, reason };
     if !is_key(key) {
         return vec![problem(dir.to_owned(), "folder name is not a key".into())];
@@ -782,7 +765,7 @@ mod tests {
 
     fn inputs(x: f64) -> KeyInputs {
         KeyInputs {
-            stage: "pack".into(),
+            stage: Stage::Pack,
             stage_version: 1,
             numerics_version: NUMERICS_VERSION,
             params: serde_json::json!({ "n_particles": 10, "x": x }),
@@ -830,7 +813,7 @@ mod tests {
         assert_eq!(problems.len(), 1);
         assert!(problems[0].path.ends_with("data.txt"));
         assert!(problems[0].reason.contains("altered"), "{problems:?}");
-        let err = store.load("pack", &inputs(1.0).key()).unwrap_err();
+        let err = store.load(Stage::Pack, &inputs(1.0).key()).unwrap_err();
         assert!(err.to_string().contains("data.txt"), "{err}");
     }
 
@@ -867,11 +850,11 @@ mod tests {
                 .join(format!("pack-{}-1-2", inputs(3.0).key())),
         )
         .unwrap();
-        let keep = BTreeSet::from([("pack".to_string(), inputs(1.0).key())]);
+        let keep = BTreeSet::from([(Stage::Pack, inputs(1.0).key())]);
         let r = store.gc(&keep, false).unwrap();
         assert_eq!(r.removed, vec![format!("pack/{}", inputs(2.0).key())]);
         assert_eq!(r.removed_tmp, 1);
-        assert!(store.contains("pack", &inputs(1.0).key()));
+        assert!(store.contains(Stage::Pack, &inputs(1.0).key()));
     }
 
     #[test]
@@ -887,34 +870,36 @@ mod tests {
             })
             .unwrap();
         let dest = Store::open(dir.path().join("b")).unwrap();
-        let copied = store.publish(&dest, "pack", &key, &["big.bin"]).unwrap();
+        let copied = store
+            .publish(&dest, Stage::Pack, &key, &["big.bin"])
+            .unwrap();
         assert!(copied > 0 && copied < 1000, "{copied}");
-        let slim = dest.load("pack", &key).unwrap().expect("published");
+        let slim = dest.load(Stage::Pack, &key).unwrap().expect("published");
         assert!(slim.file("small.csv").is_file() && !slim.file("big.bin").exists());
         assert!(dest.verify().unwrap().is_empty());
         assert_eq!(
-            store.publish(&dest, "pack", &key, &[]).unwrap(),
+            store.publish(&dest, Stage::Pack, &key, &[]).unwrap(),
             0,
             "kept as it is"
         );
         // A file kept is still checked; a file missing that is not in omitted.json is still refused.
-        let adir = dest.artefact_dir("pack", &key);
+        let adir = dest.artefact_dir(Stage::Pack, &key);
         fs::write(adir.join("small.csv"), "t,x\n0,2\n").unwrap();
         assert!(
-            dest.load("pack", &key)
+            dest.load(Stage::Pack, &key)
                 .unwrap_err()
                 .to_string()
                 .contains("small.csv")
         );
         fs::remove_file(adir.join("small.csv")).unwrap();
-        let err = dest.load("pack", &key).unwrap_err().to_string();
+        let err = dest.load(Stage::Pack, &key).unwrap_err().to_string();
         assert!(
             err.contains("small.csv") && err.contains("missing"),
             "{err}"
         );
         // omitted.json may only name the manifest's files.
         fs::write(adir.join(OMITTED), r#"["big.bin", "small.csv", "other"]"#).unwrap();
-        let err = dest.load("pack", &key).unwrap_err().to_string();
+        let err = dest.load(Stage::Pack, &key).unwrap_err().to_string();
         assert!(err.contains("other"), "{err}");
     }
 }

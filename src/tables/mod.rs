@@ -25,6 +25,7 @@ use figures::{Figure, Series};
 use crate::analysis::fit::{self, CollapsePoint, Fit};
 use crate::analysis::{AnalyzeParams, ImpactInput};
 use crate::scene::impact::Sample;
+use crate::stage::Stage;
 
 /// File names of the tables.
 pub const TIMESERIES_PARQUET: &str = "timeseries.parquet";
@@ -36,15 +37,15 @@ pub const FIT_PARQUET: &str = "fit.parquet";
 pub const COLLAPSE_PARQUET: &str = "collapse.parquet";
 
 /// The stages whose keys `runs.parquet` carries (a column `<stage>_key` each; null where a case has no
-/// such stage, e.g. `pack_key` of a case imported from CSV).
-pub const KEYED_STAGES: [&str; 5] = ["pack", "wet", "extract", "import", "impact"];
+/// such stage, e.g. `pack_key` of a case imported from CSV): every stage of a case.
+pub const KEYED_STAGES: [Stage; 5] = Stage::PER_CASE;
 
 /// One impact of the pipeline: what its artefact records, its stage keys and its samples.
 pub struct CaseData<'a> {
     /// The recorded values.
     pub input: &'a ImpactInput,
     /// `(stage, key)` of every stage of the case.
-    pub keys: &'a [(String, String)],
+    pub keys: &'a [(Stage, String)],
     /// The time series.
     pub samples: &'a [Sample],
     /// The impact's MCAP recording, if it has one (for the network figure).
@@ -122,7 +123,7 @@ fn recorded(cases: &[CaseData]) -> PolarsResult<DataFrame> {
             .map(|c| {
                 c.keys
                     .iter()
-                    .find(|(s, _)| s == stage)
+                    .find(|(s, _)| *s == stage)
                     .map(|(_, k)| k.clone())
             })
             .collect();
