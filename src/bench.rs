@@ -1,18 +1,20 @@
 //! `agglo bench`: the impact's time step timed phase by phase (the engine reads no clock; it reports the
 //! end of each phase through [`World::step_observed`] and this module reads the clock there).
 //!
-//! The run is the impact stage's own: the agglomerate placed by [`crate::scene::impact::place`] (ballistic
-//! approach, gravity, the plane), with the time-series sample (`σ` of eq. 1–2 with its convex hull,
-//! energies) every `sample_every_steps` and the health check every
-//! [`crate::scene::impact::HEALTH_EVERY_STEPS`], for a fixed number of steps.
+//! The run is the impact stage's own loop ([`impact_metered`]): the agglomerate placed by
+//! [`crate::scene::impact::place`] (ballistic approach, gravity, the plane), with the time-series
+//! sample (`σ` of eq. 1–2 with its convex hull, energies) every `sample_every_steps` and the health
+//! check every [`crate::scene::impact::HEALTH_EVERY_STEPS`], for a fixed number of steps, without
+//! frames or checkpoints.
 
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use crate::engine::{Phase, State, WorldParams};
+use crate::engine::{Phase, State, World, WorldParams};
+use crate::scene::NoCheckpoints;
 use crate::scene::impact::{
-    ENERGY_BLOW_UP_FACTOR, HEALTH_EVERY_STEPS, ImpactError, ImpactParams, place, take_sample,
+    Chore, ImpactError, ImpactParams, LoopMeter, Sample, impact_metered, take_sample,
 };
 
 /// What a benchmark measured.
@@ -57,7 +59,82 @@ pub struct BenchReport {
     pub peak_rss_bytes: u64,
 }
 
-/// Runs `steps` steps of the impact of `agglomerate` with `world` (bridges or not) and `params`.
+/// The bench's clock on the impact loop: the step's phases (through [`World::step_observed`]), the
+/// sampling and the health check, from the first chore of the loop (placement excluded) to `steps`
+/// steps later.
+struct Clock {
+    steps: u64,
+    first_step: Option<u64>,
+    start: Option<Instant>,
+    wall: Duration,
+    phase_time: [Duration; Phase::ALL.len()],
+    chore_start: Instant,
+    sampling: Duration,
+    health: Duration,
+    pairs: usize,
+    contacts: usize,
+    bridges: usize,
+    samples: usize,
+    builds_before: u64,
+    builds: u64,
+    end: Option<Sample>,
+    params: ImpactParams,
+    mean_d_m: f64,
+}
+
+impl Clock {
+    fn started(&mut self, w: &World) {
+        if self.start.is_none() {
+            self.first_step = Some(w.steps());
+            self.builds_before = w.neighbour_builds();
+            self.start = Some(Instant::now());
+        }
+    }
+}
+
+impl LoopMeter for Clock {
+    fn begin(&mut self, _: Chore) {
+        self.chore_start = Instant::now();
+    }
+
+    fn end(&mut self, chore: Chore, w: &World) {
+        let t = self.chore_start.elapsed();
+        match chore {
+            Chore::Health => self.health += t,
+            Chore::Sample => {
+                self.sampling += t;
+                self.pairs += w.pairs().len();
+                self.contacts += w.contact_count();
+                self.bridges += w.bridge_count();
+                self.samples += 1;
+            }
+        }
+    }
+
+    fn step(&mut self, w: &mut World) {
+        let mut mark = Instant::now();
+        let phase_time = &mut self.phase_time;
+        w.step_observed(|phase| {
+            let now = Instant::now();
+            phase_time[phase as usize] += now - mark;
+            mark = now;
+        });
+    }
+
+    fn stop(&mut self, w: &World) -> bool {
+        self.started(w);
+        let done = w.steps() - self.first_step.unwrap_or(0) >= self.steps;
+        if done && self.end.is_none() {
+            self.wall = self.start.map_or(Duration::ZERO, |s| s.elapsed());
+            self.builds = w.neighbour_builds() - self.builds_before;
+            self.end = Some(take_sample(w, &self.params, 0.0, self.mean_d_m));
+        }
+        done
+    }
+}
+
+/// Runs `steps` steps of the impact of `agglomerate` with `world` (bridges or not) and `params`: the
+/// impact stage's own loop ([`impact_metered`]) without frames or checkpoints, timed by a [`Clock`].
 pub fn run(
     agglomerate: &State,
     world: &WorldParams,
@@ -65,47 +142,54 @@ pub fn run(
     steps: u64,
     mean_d_m: f64,
 ) -> Result<BenchReport, ImpactError> {
-    let placed = place(agglomerate, world, params)?;
-    let mut w = placed.world;
-    let n = w.particles.len();
-    let mut phase_time = [Duration::ZERO; Phase::ALL.len()];
-    let (mut sampling, mut health) = (Duration::ZERO, Duration::ZERO);
-    let (mut pairs, mut contacts, mut bridges, mut samples) = (0usize, 0usize, 0usize, 0usize);
-    let builds_before = w.neighbour_builds();
-    let start = Instant::now();
-    for step in 0..steps {
-        if step % HEALTH_EVERY_STEPS == 0 {
-            let t = Instant::now();
-            w.check_health(placed.domain, placed.available_j * ENERGY_BLOW_UP_FACTOR)?;
-            health += t.elapsed();
-        }
-        if step % params.sample_every_steps == 0 {
-            let t = Instant::now();
-            let s = take_sample(&w, params, 0.0, mean_d_m);
-            std::hint::black_box(&s);
-            pairs += w.pairs().len();
-            contacts += s.n_contacts;
-            bridges += s.n_bridges;
-            samples += 1;
-            sampling += t.elapsed();
-        }
-        let mut mark = Instant::now();
-        w.step_observed(|phase| {
-            let now = Instant::now();
-            phase_time[phase as usize] += now - mark;
-            mark = now;
-        });
-    }
-    let wall = start.elapsed().as_secs_f64();
-    let end = take_sample(&w, params, 0.0, mean_d_m);
-    let per = |x: usize| x as f64 / (samples.max(1) * n) as f64;
+    // Run for `steps`, whatever the impact's own end and budget; no frames are made.
+    let params = ImpactParams {
+        duration_d_p: f64::MAX,
+        max_steps: u64::MAX,
+        frame_every_steps: 0,
+        ..*params
+    };
+    let mut clock = Clock {
+        steps,
+        first_step: None,
+        start: None,
+        wall: Duration::ZERO,
+        phase_time: [Duration::ZERO; Phase::ALL.len()],
+        chore_start: Instant::now(),
+        sampling: Duration::ZERO,
+        health: Duration::ZERO,
+        pairs: 0,
+        contacts: 0,
+        bridges: 0,
+        samples: 0,
+        builds_before: 0,
+        builds: 0,
+        end: None,
+        params,
+        mean_d_m,
+    };
+    let run = impact_metered(
+        agglomerate,
+        world,
+        &params,
+        mean_d_m,
+        &mut |_, _| Ok(()),
+        None,
+        &mut NoCheckpoints,
+        &mut |_| {},
+        &mut clock,
+    )?;
+    let n = run.final_state.particles.len();
+    let end = clock.end.expect("the clock stopped the run");
+    let wall = clock.wall.as_secs_f64();
+    let per = |x: usize| x as f64 / (clock.samples.max(1) * n) as f64;
     let mut phases_s: Vec<(String, f64)> = Phase::ALL
         .iter()
-        .zip(phase_time)
+        .zip(clock.phase_time)
         .map(|(p, t)| (p.name().to_owned(), t.as_secs_f64()))
         .collect();
-    phases_s.push(("sampling".into(), sampling.as_secs_f64()));
-    phases_s.push(("health".into(), health.as_secs_f64()));
+    phases_s.push(("sampling".into(), clock.sampling.as_secs_f64()));
+    phases_s.push(("health".into(), clock.health.as_secs_f64()));
     Ok(BenchReport {
         n_particles: n,
         steps,
@@ -116,11 +200,11 @@ pub fn run(
         particle_steps_per_s: (n as f64 * steps as f64) / wall,
         us_per_step: 1e6 * wall / steps.max(1) as f64,
         phases_s,
-        neighbour_rebuilds: w.neighbour_builds() - builds_before,
-        pairs_per_particle: per(pairs),
-        contacts_per_particle: per(contacts),
-        bridges_per_particle: per(bridges),
-        v_start_m_s: placed.v_start_m_s,
+        neighbour_rebuilds: clock.builds,
+        pairs_per_particle: per(clock.pairs),
+        contacts_per_particle: per(clock.contacts),
+        bridges_per_particle: per(clock.bridges),
+        v_start_m_s: run.v_start_m_s,
         kinetic_energy_j: end.kinetic_energy_j,
         com_vz_m_s: end.com_vz_m_s,
         com_z_m: end.com_z_m,

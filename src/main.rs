@@ -13,6 +13,7 @@ use clap::{Parser, Subcommand};
 use agglo::runner::executor;
 use agglo::runner::{PipelineArgs, UsageError, execute, gc, publish, status, verify};
 use agglo::stage::Stage;
+use agglo::stages::{RunContext, StopFlag};
 use agglo::validate::{CASES, CaseResult, Tolerance};
 
 /// Discrete-element simulations of wet granular agglomerates hitting a plane
@@ -238,12 +239,15 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         )
         .into());
     }
-    stop_on_signals();
-    agglo::stages::set_checkpoint_policy(agglo::stages::CheckpointPolicy {
-        every_steps: cli.checkpoint_steps,
-        every: (cli.checkpoint_minutes > 0.0)
-            .then(|| std::time::Duration::from_secs_f64(60.0 * cli.checkpoint_minutes)),
-    });
+    let context = RunContext {
+        checkpoints: agglo::stages::CheckpointPolicy {
+            every_steps: cli.checkpoint_steps,
+            every: (cli.checkpoint_minutes > 0.0)
+                .then(|| std::time::Duration::from_secs_f64(60.0 * cli.checkpoint_minutes)),
+        },
+        stop: StopFlag::default(),
+    };
+    stop_on_signals(context.stop.clone());
     // The command runs on a worker of the pool, so the engine's parallel loops start without the cost of
     // handing each one over from a foreign thread.
     pool.install(|| match cli.command {
@@ -283,7 +287,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         } => match executor {
             executor::Executor::Local => {
                 slurm.check_local()?;
-                execute(&args, None, Some(&runs))
+                execute(&args, None, Some(&runs), &context)
             }
             executor::Executor::Slurm => {
                 // The tasks keep this run's checkpoint policy.
@@ -294,20 +298,22 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 if let Some(n) = cli.checkpoint_steps {
                     policy.extend(["--checkpoint-steps".to_owned(), n.to_string()]);
                 }
-                executor::submit(&args, &runs, &slurm, &policy)
+                executor::submit(&args, &runs, &slurm, &policy, &context)
             }
         },
         Command::Task {
             submission,
             stage,
             index,
-        } => executor::task(&submission, stage, index),
-        Command::Pack { args } => execute(&args, Some(Stage::Pack), None),
-        Command::Wet { args } => execute(&args, Some(Stage::Wet), None),
-        Command::Extract { args } => execute(&args, Some(Stage::Extract), None),
-        Command::Import { args } => execute(&args, Some(Stage::Import), None),
-        Command::Impact { args } => execute(&args, Some(Stage::Impact), None),
-        Command::Analyze { args, runs } => execute(&args, Some(Stage::Analyze), Some(&runs)),
+        } => executor::task(&submission, stage, index, &context),
+        Command::Pack { args } => execute(&args, Some(Stage::Pack), None, &context),
+        Command::Wet { args } => execute(&args, Some(Stage::Wet), None, &context),
+        Command::Extract { args } => execute(&args, Some(Stage::Extract), None, &context),
+        Command::Import { args } => execute(&args, Some(Stage::Import), None, &context),
+        Command::Impact { args } => execute(&args, Some(Stage::Impact), None, &context),
+        Command::Analyze { args, runs } => {
+            execute(&args, Some(Stage::Analyze), Some(&runs), &context)
+        }
         Command::Publish { args, to } => publish(&args, &to),
     })
 }
@@ -316,7 +322,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
 /// impact writes a checkpoint at its next step and stops, so a rerun resumes there; with no such loop
 /// running, or after a second signal, or when the checkpoint takes longer than `GRACE`, the process
 /// stops at once (a build folder left behind is never valid, and the next build removes it).
-fn stop_on_signals() {
+fn stop_on_signals(stop: StopFlag) {
     use signal_hook::consts::{SIGINT, SIGTERM};
     const GRACE: std::time::Duration = std::time::Duration::from_secs(20);
     let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGTERM, SIGINT]) else {
@@ -332,7 +338,7 @@ fn stop_on_signals() {
         } else {
             "SIGINT"
         };
-        if !agglo::stages::request_stop() {
+        if !stop.request() {
             std::process::exit(128 + first);
         }
         eprintln!(

@@ -10,6 +10,7 @@ use anyhow::Context;
 
 use crate::cluster::{self, Slurm, SlurmOptions, Submission, SubmissionDir, TaskState};
 use crate::stage::Stage;
+use crate::stages::RunContext;
 use crate::store::Store;
 
 use super::{PipelineArgs, UsageError, execute, load_pipeline, selected, store_root};
@@ -134,6 +135,7 @@ pub fn submit(
     runs: &Path,
     slurm_args: &SlurmArgs,
     checkpoints: &[String],
+    context: &RunContext,
 ) -> anyhow::Result<ExitCode> {
     let options = slurm_args.options()?;
     let loaded = load_pipeline(&args.pipeline)?;
@@ -161,7 +163,7 @@ pub fn submit(
     if arrays.is_empty() {
         eprintln!("nothing to submit: every stage asked for is in the store");
         return if whole {
-            execute(args, Some(Stage::Analyze), Some(runs))
+            execute(args, Some(Stage::Analyze), Some(runs), context)
         } else {
             Ok(ExitCode::SUCCESS)
         };
@@ -382,7 +384,12 @@ fn counts(states: &[(Stage, usize, cluster::Task, TaskState)]) -> String {
 }
 
 /// `agglo task SUBMISSION STAGE INDEX`: what one Slurm array task runs.
-pub fn task(submission: &Path, stage: Stage, index: usize) -> anyhow::Result<ExitCode> {
+pub fn task(
+    submission: &Path,
+    stage: Stage,
+    index: usize,
+    context: &RunContext,
+) -> anyhow::Result<ExitCode> {
     let dir = SubmissionDir(submission.to_owned());
     let s = dir.read()?;
     let Some(array) = s.array(stage) else {
@@ -408,7 +415,7 @@ pub fn task(submission: &Path, stage: Stage, index: usize) -> anyhow::Result<Exi
         crate::io::atomic::host_name(),
         std::process::id()
     );
-    let result = run_task(&s, stage, t);
+    let result = run_task(&s, stage, t, context);
     match &result {
         Ok(_) => dir.set_report(stage, index, "done", None)?,
         Err(e) => dir.set_report(stage, index, "failed", Some(format!("{e:#}")))?,
@@ -416,7 +423,12 @@ pub fn task(submission: &Path, stage: Stage, index: usize) -> anyhow::Result<Exi
     result
 }
 
-fn run_task(s: &Submission, stage: Stage, t: &cluster::Task) -> anyhow::Result<ExitCode> {
+fn run_task(
+    s: &Submission,
+    stage: Stage,
+    t: &cluster::Task,
+    context: &RunContext,
+) -> anyhow::Result<ExitCode> {
     let loaded = load_pipeline(&s.pipeline)?;
     if blake3::hash(loaded.text.as_bytes()).to_hex().as_str() != s.pipeline_blake3 {
         return Err(UsageError(format!(
@@ -453,6 +465,7 @@ fn run_task(s: &Submission, stage: Stage, t: &cluster::Task) -> anyhow::Result<E
         &args,
         Some(stage),
         stage.is_analysis().then_some(s.runs.as_path()),
+        context,
     )
 }
 

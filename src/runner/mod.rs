@@ -13,7 +13,7 @@ use anyhow::Context;
 
 use crate::pipeline::{Case, PipelineFile, Plan, Source};
 use crate::stage::Stage;
-use crate::stages::Outcome;
+use crate::stages::{Outcome, RunContext};
 use crate::store::{Artefact, KeyInputs, Store};
 use ui::Ui;
 
@@ -263,6 +263,7 @@ pub struct RunReport {
 /// (Slurm): it checks what is already in the store, runs each stage asked for in order through the
 /// store (which builds a key at most once), reports to its observer, and links `<runs>/<name>/`.
 pub struct Runner<'a> {
+    context: RunContext,
     loaded: &'a Loaded,
     store: &'a Store,
     observer: &'a dyn Observer,
@@ -279,12 +280,20 @@ impl<'a> Runner<'a> {
         observer: &'a dyn Observer,
     ) -> Runner<'a> {
         Runner {
+            context: RunContext::default(),
             loaded,
             store,
             observer,
             runs: None,
             pipeline,
         }
+    }
+
+    /// Runs the stages in `context` (the checkpoint policy and the stop request; by default, checkpoints
+    /// every 10 minutes and no one to ask for a stop).
+    pub fn with_context(mut self, context: &RunContext) -> Runner<'a> {
+        self.context = context.clone();
+        self
     }
 
     /// Links the results into `<runs>/<name>/` after the analysis.
@@ -400,7 +409,14 @@ impl<'a> Runner<'a> {
                     artefact: a.clone(),
                     built: false,
                 },
-                None => match run_stage(self.store, case, k, prev.as_ref(), &mut |t| bar.tick(t)) {
+                None => match run_stage(
+                    self.store,
+                    case,
+                    k,
+                    prev.as_ref(),
+                    &self.context,
+                    &mut |t| bar.tick(t),
+                ) {
                     Ok(o) => o,
                     Err(e) => {
                         bar.abandon();
@@ -470,11 +486,12 @@ pub fn execute(
     args: &PipelineArgs,
     only: Option<Stage>,
     runs: Option<&Path>,
+    context: &RunContext,
 ) -> anyhow::Result<ExitCode> {
     let loaded = load_pipeline(&args.pipeline)?;
     let store = Store::open(store_root(args.store.clone(), &loaded.file))?;
     let ui = Ui::new();
-    let mut runner = Runner::new(&loaded, &args.pipeline, &store, &ui);
+    let mut runner = Runner::new(&loaded, &args.pipeline, &store, &ui).with_context(context);
     if let Some(runs) = runs {
         runner = runner.linking_results_in(runs);
     }
@@ -567,22 +584,23 @@ pub fn run_stage(
     case: &Case,
     k: &KeyInputs,
     prev: Option<&Artefact>,
+    run: &RunContext,
     progress: crate::scene::Progress,
 ) -> anyhow::Result<crate::stages::Outcome> {
     use crate::stages;
     let p = &case.params;
     let input = || prev.ok_or_else(|| anyhow::anyhow!("{} has no input artefact", k.stage));
     Ok(match k.stage {
-        Stage::Pack => stages::pack(store, k, &p.pack, progress)?,
+        Stage::Pack => stages::pack(store, k, &p.pack, run, progress)?,
         Stage::Wet => stages::wet(store, k, &p.wet, input()?)?,
-        Stage::Extract => stages::extract(store, k, &p.extract, input()?, progress)?,
+        Stage::Extract => stages::extract(store, k, &p.extract, input()?, run, progress)?,
         Stage::Import => {
             let Source::Csv { path, .. } = &case.source else {
                 anyhow::bail!("an import stage without a CSV source");
             };
             stages::import(store, k, path, p)?
         }
-        Stage::Impact => stages::impact(store, k, &p.impact, input()?, progress)?,
+        Stage::Impact => stages::impact(store, k, &p.impact, input()?, run, progress)?,
         Stage::Analyze => anyhow::bail!("the analysis runs over every case, not for one"),
     })
 }

@@ -138,6 +138,8 @@ pub struct ImpactRun {
     pub samples: Vec<Sample>,
     /// Arrival velocity `v_i` [m/s].
     pub v_i_m_s: f64,
+    /// The downward velocity every particle starts with, at the clearance [m/s].
+    pub v_start_m_s: f64,
     /// Simulated time skipped by the ballistic approach [s].
     pub skipped_s: f64,
     /// Peak of σ_t after the first contact [Pa].
@@ -404,14 +406,72 @@ pub fn impact_resumable(
     checkpoints: &mut dyn Checkpoints<ImpactCheckpoint>,
     progress: Progress,
 ) -> Result<ImpactRun, ImpactError> {
+    impact_metered(
+        agglomerate,
+        world,
+        params,
+        mean_d_m,
+        frames,
+        resume,
+        checkpoints,
+        progress,
+        &mut Unmetered,
+    )
+}
+
+/// What the impact loop does besides stepping, as a [`LoopMeter`] sees it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Chore {
+    /// [`World::check_health`], every [`HEALTH_EVERY_STEPS`].
+    Health,
+    /// A time-series sample (σ of eq. 1–2 with its convex hull, energies), every
+    /// `impact.sample_every_steps`.
+    Sample,
+}
+
+/// How the impact loop steps and what it says on the way: the one loop of [`impact_resumable`], which
+/// `agglo bench` ([`crate::bench`]) runs with a meter that reads the clock (the loop reads none).
+pub trait LoopMeter {
+    /// The loop starts `chore`.
+    fn begin(&mut self, _chore: Chore) {}
+    /// The loop has done `chore` on `w`.
+    fn end(&mut self, _chore: Chore, _w: &World) {}
+    /// One step of `w` ([`World::step`]; a meter may step with [`World::step_observed`]).
+    fn step(&mut self, w: &mut World) {
+        w.step();
+    }
+    /// Whether to end the impact now, before the next step's chores (never, for the impact stage).
+    fn stop(&mut self, _w: &World) -> bool {
+        false
+    }
+}
+
+/// The impact stage's meter: steps, never stops early.
+pub struct Unmetered;
+
+impl LoopMeter for Unmetered {}
+
+/// [`impact_resumable`] with `meter` stepping the world and told of the loop's chores.
+#[allow(clippy::too_many_arguments)]
+pub fn impact_metered(
+    agglomerate: &State,
+    world: &WorldParams,
+    params: &ImpactParams,
+    mean_d_m: f64,
+    frames: &mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>,
+    resume: Option<ImpactCheckpoint>,
+    checkpoints: &mut dyn Checkpoints<ImpactCheckpoint>,
+    progress: Progress,
+    meter: &mut dyn LoopMeter,
+) -> Result<ImpactRun, ImpactError> {
     let Placement {
         world: mut w,
         params: wp,
         v_i_m_s: v_i,
+        v_start_m_s,
         skipped_s: skipped,
         domain,
         available_j,
-        ..
     } = place(agglomerate, world, params)?;
     let v0 = params.v0_m_s;
 
@@ -438,14 +498,21 @@ pub fn impact_resumable(
             };
             checkpoints.save(&cp).map_err(ImpactError::Checkpoint)?;
         }
+        if meter.stop(&w) {
+            break;
+        }
         if w.steps() >= params.max_steps {
             return Err(ImpactError::TooLong(params.max_steps));
         }
         if w.steps() % HEALTH_EVERY_STEPS == 0 {
+            meter.begin(Chore::Health);
             w.check_health(domain, available_j * ENERGY_BLOW_UP_FACTOR)?;
+            meter.end(Chore::Health, &w);
         }
         if w.steps() % params.sample_every_steps == 0 {
+            meter.begin(Chore::Sample);
             raw.push(take_sample(&w, params, 0.0, mean_d_m));
+            meter.end(Chore::Sample, &w);
         }
         if let (Some((t0, s0)), Some(every)) = (t_contact, frame_every)
             && (w.steps() - s0) % every == 0
@@ -453,7 +520,7 @@ pub fn impact_resumable(
             let s = take_sample(&w, params, t0, mean_d_m);
             frames(&w, &s).map_err(ImpactError::Sink)?;
         }
-        w.step();
+        meter.step(&mut w);
         if t_contact.is_none() {
             let p = &w.particles;
             if (0..p.len()).any(|k| p.pos_m[k].z < p.radius_m[k]) {
@@ -497,6 +564,7 @@ pub fn impact_resumable(
     Ok(ImpactRun {
         samples,
         v_i_m_s: v_i,
+        v_start_m_s,
         skipped_s: skipped,
         sigma_t_peak_pa,
         t_peak_s,

@@ -13,7 +13,7 @@ use crate::store::{Artefact, KeyInputs, Store};
 
 pub mod resume;
 pub mod summary;
-pub use resume::{CheckpointPolicy, request_stop, set_checkpoint_policy};
+pub use resume::{CheckpointPolicy, RunContext, StopFlag};
 pub use summary::{
     AgglomerateSummary, AnalyzeSummary, Eq7, ExtractSummary, FitSummary, ImpactSummary,
     ImportSummary, PackSummary, Summary, WetSummary,
@@ -115,6 +115,7 @@ pub fn pack(
     store: &Store,
     key: &KeyInputs,
     params: &scene::pack::PackParams,
+    run: &RunContext,
     progress: Progress,
 ) -> anyhow::Result<Outcome> {
     let (artefact, built) = store.get_or_build(key, threads(), |dir| {
@@ -132,7 +133,7 @@ pub fn pack(
             },
             |slot, saved, progress| {
                 let at = saved.as_ref().map(|s| s.state.steps());
-                let mut checkpoints = slot.writer(at, Box::new(|| Ok(0)));
+                let mut checkpoints = slot.writer(run, at, Box::new(|| Ok(0)));
                 pack_resumable(params, saved.map(|s| s.state), &mut checkpoints, progress)
             },
         )?;
@@ -198,6 +199,7 @@ pub fn extract(
     key: &KeyInputs,
     params: &scene::extract::ExtractParams,
     wetted: &Artefact,
+    run: &RunContext,
     progress: Progress,
 ) -> anyhow::Result<Outcome> {
     let (artefact, built) = store.get_or_build(key, threads(), |dir| {
@@ -219,7 +221,7 @@ pub fn extract(
             },
             |slot, saved, progress| {
                 let at = saved.as_ref().map(|s| s.state.steps());
-                let mut checkpoints = slot.writer(at, Box::new(|| Ok(0)));
+                let mut checkpoints = slot.writer(run, at, Box::new(|| Ok(0)));
                 let saved = saved.map(|s| s.state);
                 extract_resumable(
                     &state,
@@ -256,6 +258,7 @@ pub fn impact(
     key: &KeyInputs,
     params: &scene::impact::ImpactParams,
     agglomerate: &Artefact,
+    run: &RunContext,
     progress: Progress,
 ) -> anyhow::Result<Outcome> {
     let (artefact, built) = store.get_or_build(key, threads(), |dir| {
@@ -299,7 +302,7 @@ pub fn impact(
                     }
                     Ok(())
                 };
-                let mut checkpoints = slot.writer(at, Box::new(|| log.borrow_mut().sync()));
+                let mut checkpoints = slot.writer(run, at, Box::new(|| log.borrow_mut().sync()));
                 let r = impact_resumable(
                     &state,
                     &world,

@@ -2,7 +2,7 @@
 //! where (`checkpoints/<stage>-<key>/`, see `store`), and how a stage resumes from them.
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
@@ -33,32 +33,41 @@ impl Default for CheckpointPolicy {
     }
 }
 
-static POLICY: OnceLock<CheckpointPolicy> = OnceLock::new();
+/// The stop request of a run, shared between the run and whoever may ask it to stop (the command
+/// line's signal handler: SIGTERM from a Slurm time limit or `scancel`, SIGINT from Ctrl-C). Cloning
+/// shares it.
+#[derive(Clone, Debug, Default)]
+pub struct StopFlag(Arc<StopState>);
 
-/// Sets the checkpoint policy of this process (once, before any stage runs; later calls are ignored).
-pub fn set_checkpoint_policy(policy: CheckpointPolicy) {
-    let _ = POLICY.set(policy);
+#[derive(Debug, Default)]
+struct StopState {
+    stop: AtomicBool,
+    /// How many checkpointing loops are running now.
+    active: AtomicUsize,
 }
 
-/// Set when the process was asked to stop (SIGTERM: a Slurm time limit, `scancel`; SIGINT: Ctrl-C).
-static STOP: AtomicBool = AtomicBool::new(false);
-/// How many checkpointing loops are running now.
-static ACTIVE: AtomicUsize = AtomicUsize::new(0);
+impl StopFlag {
+    /// Asks the running long stage to write a checkpoint at its next step and stop with an error.
+    /// Returns false when no checkpointing loop is running, so the caller should stop the process at
+    /// once (nothing would be saved by waiting).
+    pub fn request(&self) -> bool {
+        self.0.stop.store(true, Ordering::SeqCst);
+        self.0.active.load(Ordering::SeqCst) > 0
+    }
 
-/// Asks the running long stage to write a checkpoint at its next step and stop with an error (the CLI
-/// calls it on SIGTERM and SIGINT). Returns false when no checkpointing loop is running, so the caller
-/// should stop the process at once (nothing would be saved by waiting).
-pub fn request_stop() -> bool {
-    STOP.store(true, Ordering::SeqCst);
-    ACTIVE.load(Ordering::SeqCst) > 0
+    /// Whether a stop was asked for.
+    pub fn requested(&self) -> bool {
+        self.0.stop.load(Ordering::Relaxed)
+    }
 }
 
-fn stop_requested() -> bool {
-    STOP.load(Ordering::Relaxed)
-}
-
-fn policy() -> CheckpointPolicy {
-    POLICY.get().copied().unwrap_or_default()
+/// What every stage of a run shares beyond its parameters: when to checkpoint, and the stop request.
+#[derive(Clone, Debug, Default)]
+pub struct RunContext {
+    /// When long stages save a checkpoint.
+    pub checkpoints: CheckpointPolicy,
+    /// Set when the run is asked to stop.
+    pub stop: StopFlag,
 }
 
 /// What a checkpoint file holds: the computation's state and the length of the stage's frame log at
@@ -122,18 +131,20 @@ impl Slot {
         let _ = std::fs::remove_file(self.dir.join(CHECKPOINT));
     }
 
-    /// A checkpoint writer into this slot with the process's policy; `resumed_at` is the step of the
-    /// checkpoint resumed from (no checkpoint is written there again). `sync_log` is called before each
-    /// save and returns the frame log's length.
+    /// A checkpoint writer into this slot with the run's policy and stop request; `resumed_at` is the
+    /// step of the checkpoint resumed from (no checkpoint is written there again). `sync_log` is called
+    /// before each save and returns the frame log's length.
     pub fn writer<'a>(
         &'a self,
+        run: &RunContext,
         resumed_at: Option<u64>,
         sync_log: Box<dyn FnMut() -> std::io::Result<u64> + 'a>,
     ) -> FileCheckpoints<'a> {
-        ACTIVE.fetch_add(1, Ordering::SeqCst);
+        run.stop.0.active.fetch_add(1, Ordering::SeqCst);
         FileCheckpoints {
             slot: self,
-            policy: policy(),
+            policy: run.checkpoints,
+            stop: run.stop.clone(),
             last_step: resumed_at,
             last_time: Instant::now(),
             sync_log,
@@ -146,6 +157,7 @@ impl Slot {
 pub struct FileCheckpoints<'a> {
     slot: &'a Slot,
     policy: CheckpointPolicy,
+    stop: StopFlag,
     last_step: Option<u64>,
     last_time: Instant,
     sync_log: Box<dyn FnMut() -> std::io::Result<u64> + 'a>,
@@ -155,13 +167,13 @@ pub struct FileCheckpoints<'a> {
 
 impl Drop for FileCheckpoints<'_> {
     fn drop(&mut self) {
-        ACTIVE.fetch_sub(1, Ordering::SeqCst);
+        self.stop.0.active.fetch_sub(1, Ordering::SeqCst);
     }
 }
 
 impl<S: Serialize + DeserializeOwned> Checkpoints<S> for FileCheckpoints<'_> {
     fn due(&mut self, steps: u64) -> bool {
-        if stop_requested() {
+        if self.stop.requested() {
             return true;
         }
         if self.last_step == Some(steps) {
@@ -186,7 +198,7 @@ impl<S: Serialize + DeserializeOwned> Checkpoints<S> for FileCheckpoints<'_> {
             .map_err(|e| -> SinkError { e.into() })?;
         self.last_time = Instant::now();
         self.written += 1;
-        if stop_requested() {
+        if self.stop.requested() {
             return Err(format!(
                 "stopped on request (SIGTERM or SIGINT) after writing the checkpoint {}; run again \
                  to resume from it",
