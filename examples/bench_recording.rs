@@ -26,7 +26,7 @@
 
 use std::time::Instant;
 
-use agglo::engine::{ParticleRecord, State};
+use agglo::engine::{ParticleRecord, Snapshot};
 use agglo::record::Frame;
 use agglo::record::mcap::McapRecorder;
 use agglo::record::rrd::RrdRecorder;
@@ -105,7 +105,7 @@ fn main() -> anyhow::Result<()> {
     }
     let d = 0.8e-3;
     let specs = fcc_ball(n, d, 0.1, 0.99 * d, 7);
-    let state = State {
+    let state = Snapshot {
         particles: specs
             .iter()
             .enumerate()

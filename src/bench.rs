@@ -11,10 +11,11 @@ use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use crate::engine::{Phase, State, World, WorldParams};
+use crate::engine::{Phase, Snapshot, World, WorldParams};
+use crate::measure::Sample;
 use crate::scene::NoCheckpoints;
 use crate::scene::impact::{
-    Chore, ImpactError, ImpactParams, LoopMeter, Sample, impact_metered, take_sample,
+    Chore, ImpactError, ImpactParams, LoopMeter, impact_metered, take_sample,
 };
 
 /// What a benchmark measured.
@@ -136,7 +137,7 @@ impl LoopMeter for Clock {
 /// Runs `steps` steps of the impact of `agglomerate` with `world` (bridges or not) and `params`: the
 /// impact stage's own loop ([`impact_metered`]) without frames or checkpoints, timed by a [`Clock`].
 pub fn run(
-    agglomerate: &State,
+    agglomerate: &Snapshot,
     world: &WorldParams,
     params: &ImpactParams,
     steps: u64,

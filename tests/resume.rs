@@ -1,8 +1,9 @@
 //! Checkpoints: a computation resumed from a checkpoint finishes bit for bit as an uninterrupted one,
 //! with one thread or two, and whatever thread count saved it.
 
-use agglo::engine::{State, World};
-use agglo::scene::impact::{ImpactCheckpoint, ImpactParams, ImpactRun, Sample, impact_resumable};
+use agglo::engine::{Snapshot, World};
+use agglo::measure::Sample;
+use agglo::scene::impact::{ImpactCheckpoint, ImpactParams, ImpactRun, impact_resumable};
 use agglo::scene::{Checkpoints, NoCheckpoints, SinkError};
 use agglo::validate::scenes::wet_params;
 use agglo::validate::wet;
@@ -39,7 +40,7 @@ fn in_pool<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
 }
 
 struct Scene {
-    agglomerate: State,
+    agglomerate: Snapshot,
     world: agglo::engine::WorldParams,
     params: ImpactParams,
     mean_d_m: f64,
@@ -441,7 +442,7 @@ impl<S: serde::Serialize + serde::de::DeserializeOwned> Checkpoints<S> for AtCal
     }
 }
 
-fn json_of(s: &State) -> String {
+fn json_of(s: &Snapshot) -> String {
     serde_json::to_string(s).unwrap()
 }
 

@@ -7,7 +7,7 @@ use agglo::scene::extract::{ExtractError, ExtractParams, extract, probe};
 use agglo::scene::wet::{WetParams, wet};
 use agglo::validate::scenes::fcc_ball;
 
-fn cuboid() -> (agglo::engine::State, f64, f64) {
+fn cuboid() -> (agglo::engine::Snapshot, f64, f64) {
     let specs = fcc_ball(800, 0.6e-3, 0.002, 0.6e-3 * 1.002, 9);
     let w = World::new(&WorldParams::default(), &specs, &[]).unwrap();
     let ids: Vec<u64> = (0..specs.len() as u64).collect();

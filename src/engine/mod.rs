@@ -13,5 +13,5 @@ pub mod world;
 pub use error::{Divergence, EngineError};
 pub use neighbour::{NeighbourList, Pair, PairHistory};
 pub use particles::{ParticleSpec, Particles};
-pub use snapshot::{PairRecord, ParticleRecord, State};
+pub use snapshot::{PairRecord, ParticleRecord, Snapshot};
 pub use world::{Phase, Plane, World, WorldParams, WorldState};

@@ -36,17 +36,20 @@ pub struct PairRecord {
     pub bridge_volume_m3: f64,
 }
 
-/// A saved state.
+/// The particles and the pair histories (tangential springs, liquid bridges) that one stage hands the
+/// next (`state.json`): what an agglomerate is between stages. Not the whole dynamic state of a
+/// [`crate::engine::World`] (the neighbour list, the planes, the clock): that is `WorldState`, for
+/// checkpoints.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct State {
+pub struct Snapshot {
     /// Particles.
     pub particles: Vec<ParticleRecord>,
     /// Pairs with a history (sorted by `(i, j)`).
     pub pairs: Vec<PairRecord>,
 }
 
-impl State {
+impl Snapshot {
     /// The particles as specs for `World::new`.
     pub fn specs(&self) -> Vec<ParticleSpec> {
         self.particles

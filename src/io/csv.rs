@@ -15,7 +15,7 @@ pub const COLUMNS: [&str; 5] = ["id", "x", "y", "z", "d"];
 
 /// A set of particles read from (or to be written to) a CSV file.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Agglomerate {
+pub struct CsvParticles {
     /// Particle ids, as in the file.
     pub ids: Vec<u64>,
     /// Particles at rest, in file order.
@@ -60,7 +60,7 @@ pub enum CsvError {
         path: PathBuf,
     },
     /// The particles parse but cannot be an agglomerate: implausible diameters, coincident or deeply
-    /// overlapping particles ([`Agglomerate::problems`]).
+    /// overlapping particles ([`CsvParticles::problems`]).
     #[error("{path}: {problem}")]
     Geometry {
         /// The file.
@@ -110,7 +110,7 @@ pub struct Geometry {
 }
 
 /// Reads an agglomerate CSV file.
-pub fn read_agglomerate(path: &Path) -> Result<Agglomerate, CsvError> {
+pub fn read_agglomerate(path: &Path) -> Result<CsvParticles, CsvError> {
     let file = std::fs::File::open(path).map_err(|source| CsvError::Io {
         path: path.to_owned(),
         source,
@@ -119,7 +119,10 @@ pub fn read_agglomerate(path: &Path) -> Result<Agglomerate, CsvError> {
 }
 
 /// Parses agglomerate CSV text from `reader`; `path` is only used in messages.
-pub fn parse_agglomerate(reader: impl std::io::Read, path: &Path) -> Result<Agglomerate, CsvError> {
+pub fn parse_agglomerate(
+    reader: impl std::io::Read,
+    path: &Path,
+) -> Result<CsvParticles, CsvError> {
     let mut rdr = ::csv::ReaderBuilder::new()
         .trim(::csv::Trim::All)
         .comment(Some(b'#'))
@@ -207,18 +210,18 @@ pub fn parse_agglomerate(reader: impl std::io::Read, path: &Path) -> Result<Aggl
             path: path.to_owned(),
         });
     }
-    Ok(Agglomerate { ids, particles })
+    Ok(CsvParticles { ids, particles })
 }
 
-/// Reads agglomerate CSV text from `reader` and refuses what cannot be impacted ([`Agglomerate::check`]):
+/// Reads agglomerate CSV text from `reader` and refuses what cannot be impacted ([`CsvParticles::check`]):
 /// what the import stage and the pipeline planner read.
-pub fn load_agglomerate(reader: impl std::io::Read, path: &Path) -> Result<Agglomerate, CsvError> {
+pub fn load_agglomerate(reader: impl std::io::Read, path: &Path) -> Result<CsvParticles, CsvError> {
     let a = parse_agglomerate(reader, path)?;
     a.check(path)?;
     Ok(a)
 }
 
-impl Agglomerate {
+impl CsvParticles {
     /// The overlaps and coincident pairs (a cell grid of side `d_max`: O(n)).
     pub fn geometry(&self) -> Geometry {
         let p = &self.particles;
@@ -344,7 +347,7 @@ impl Agglomerate {
         out
     }
 
-    /// The first of [`Agglomerate::problems`] as an error naming `path`.
+    /// The first of [`CsvParticles::problems`] as an error naming `path`.
     pub fn check(&self, path: &Path) -> Result<(), CsvError> {
         match self.problems().into_iter().next() {
             Some(problem) => Err(CsvError::Geometry {
@@ -381,7 +384,7 @@ pub fn write_agglomerate(
 mod tests {
     use super::*;
 
-    fn parse(text: &str) -> Result<Agglomerate, CsvError> {
+    fn parse(text: &str) -> Result<CsvParticles, CsvError> {
         parse_agglomerate(text.as_bytes(), Path::new("test.csv"))
     }
 
@@ -448,7 +451,7 @@ mod tests {
                 ParticleSpec::at_rest(x, 3e-4 + 9e-4 * uniform())
             })
             .collect();
-        let a = Agglomerate {
+        let a = CsvParticles {
             ids: (0..n as u64).collect(),
             particles,
         };

@@ -1,12 +1,12 @@
-//! The particle-state artefact file (`state.json`): an `engine::State` as JSON, which keeps it readable
+//! The particle-state artefact file (`state.json`): an `engine::Snapshot` as JSON, which keeps it readable
 //! and round-trips every `f64` exactly (shortest representation).
 
 use std::path::Path;
 
-use crate::engine::State;
+use crate::engine::Snapshot;
 
 /// Writes `state` as JSON to `path`.
-pub fn write_state(path: &Path, state: &State) -> anyhow::Result<()> {
+pub fn write_state(path: &Path, state: &Snapshot) -> anyhow::Result<()> {
     let file = std::fs::File::create(path)?;
     let mut w = std::io::BufWriter::new(file);
     serde_json::to_writer(&mut w, state)?;
@@ -15,7 +15,7 @@ pub fn write_state(path: &Path, state: &State) -> anyhow::Result<()> {
 }
 
 /// Reads a state written by [`write_state`].
-pub fn read_state(path: &Path) -> anyhow::Result<State> {
+pub fn read_state(path: &Path) -> anyhow::Result<Snapshot> {
     let file = std::fs::File::open(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     serde_json::from_reader(std::io::BufReader::new(file))
         .map_err(|e| anyhow::anyhow!("{}: not a valid state: {e}", path.display()))

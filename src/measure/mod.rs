@@ -2,5 +2,7 @@
 //! them on a trigger and hand the results to sinks.
 
 pub mod stress;
+pub mod timeseries;
 
 pub use stress::{StressParams, StressSample, TensileSet, VolumeDefinition, convex_hull_volume_m3};
+pub use timeseries::Sample;

@@ -393,8 +393,8 @@ impl super::FrameSink for McapRecorder {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::measure::Sample;
     use crate::record::PlaneContact;
-    use crate::scene::impact::Sample;
 
     #[test]
     fn a_raw_frame_decodes_to_what_was_encoded() {

@@ -20,7 +20,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::engine::World;
-use crate::scene::impact::Sample;
+use crate::measure::Sample;
 
 /// A writer of recording frames: the MCAP and the Rerun recorders.
 pub trait FrameSink {

@@ -273,8 +273,8 @@ impl super::FrameSink for RrdRecorder {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::measure::Sample;
     use crate::record::PairForce;
-    use crate::scene::impact::Sample;
 
     /// Three particles: at rest, falling at v0, rebounding at v0/2; a bridge between the first two.
     fn frame() -> Frame {

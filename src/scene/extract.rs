@@ -10,7 +10,9 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::{Checkpoints, NoCheckpoints, Progress, SinkError, Tick};
-use crate::engine::{Divergence, EngineError, PairRecord, State, World, WorldParams, WorldState};
+use crate::engine::{
+    Divergence, EngineError, PairRecord, Snapshot, World, WorldParams, WorldState,
+};
 use crate::measure::stress::{StressParams, sample};
 use crate::physics::ParamError;
 use crate::physics::params::{require_non_negative, require_positive};
@@ -151,7 +153,7 @@ pub enum ExtractError {
 #[derive(Clone, Debug)]
 pub struct Extracted {
     /// Particles (ids of the cuboid kept) and pairs.
-    pub state: State,
+    pub state: Snapshot,
     /// Probe radius [m].
     pub probe_radius_m: f64,
     /// Agglomerate radius [m]: largest distance of a particle's surface from the centre of mass.
@@ -167,12 +169,12 @@ pub struct Extracted {
 /// Keeps the `n` particles of `cuboid` nearest to the centre of the box `[lo, hi]³` and their pairs; the
 /// probe must stay `margin` largest diameters away from the walls.
 pub fn probe(
-    cuboid: &State,
+    cuboid: &Snapshot,
     lo_m: f64,
     hi_m: f64,
     n: usize,
     margin: f64,
-) -> Result<(State, f64), ExtractError> {
+) -> Result<(Snapshot, f64), ExtractError> {
     let total = cuboid.particles.len();
     if n < 4 || n > total {
         return Err(ParamError::new(
@@ -226,12 +228,12 @@ pub fn probe(
         })
         .collect();
     pairs.sort_by_key(|p| (p.i, p.j));
-    Ok((State { particles, pairs }, probe_m))
+    Ok((Snapshot { particles, pairs }, probe_m))
 }
 
 /// Extracts and relaxes (see the module doc). `world` must carry the bridge parameters.
 pub fn extract(
-    cuboid: &State,
+    cuboid: &Snapshot,
     lo_m: f64,
     hi_m: f64,
     world: &WorldParams,
@@ -271,7 +273,7 @@ impl ExtractCheckpoint {
 /// `checkpoints`), bit for bit as an uninterrupted run.
 #[allow(clippy::too_many_arguments)]
 pub fn extract_resumable(
-    cuboid: &State,
+    cuboid: &Snapshot,
     lo_m: f64,
     hi_m: f64,
     world: &WorldParams,

@@ -16,7 +16,8 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::{Checkpoints, NoCheckpoints, Progress, Tick};
-use crate::engine::{Divergence, EngineError, Plane, State, World, WorldParams, WorldState};
+use crate::engine::{Divergence, EngineError, Plane, Snapshot, World, WorldParams, WorldState};
+use crate::measure::Sample;
 use crate::measure::stress::{StressParams, sample};
 use crate::physics::ParamError;
 use crate::physics::params::require_positive;
@@ -98,39 +99,6 @@ impl Default for ImpactParams {
     }
 }
 
-/// One row of the impact time series.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Sample {
-    /// Time since the first plane contact [s] (negative before).
-    pub t_s: f64,
-    /// `D_p = v0 t/<d>`.
-    pub d_p: f64,
-    /// Tensile `σ_xx` [Pa] (positive in tension).
-    pub sigma_xx_pa: f64,
-    /// Tensile `σ_yy` [Pa].
-    pub sigma_yy_pa: f64,
-    /// Tensile `σ_zz` [Pa].
-    pub sigma_zz_pa: f64,
-    /// `σ_t = (σ_xx + σ_yy)/2` [Pa].
-    pub sigma_t_pa: f64,
-    /// Convex-hull volume `V_a` [m³].
-    pub v_a_m3: f64,
-    /// Liquid bridges.
-    pub n_bridges: usize,
-    /// Tensile bridges.
-    pub n_tensile_bridges: usize,
-    /// Particle–particle contacts.
-    pub n_contacts: usize,
-    /// Kinetic energy [J].
-    pub kinetic_energy_j: f64,
-    /// Normal force on the plane [N] (positive: pushed).
-    pub plane_force_n: f64,
-    /// Centre-of-mass height [m].
-    pub com_z_m: f64,
-    /// Centre-of-mass vertical velocity [m/s].
-    pub com_vz_m_s: f64,
-}
-
 /// The result of an impact.
 #[derive(Clone, Debug)]
 pub struct ImpactRun {
@@ -151,7 +119,7 @@ pub struct ImpactRun {
     /// Time of the first contact, from the start of the run [s].
     pub contact_time_s: f64,
     /// The particles and pair histories at the end (the agglomerate's particle ids).
-    pub final_state: State,
+    pub final_state: Snapshot,
 }
 
 /// Why an impact failed.
@@ -277,7 +245,7 @@ impl ImpactParams {
 
 /// Runs the impact (see the module doc). `mean_d_m` is the sample's `<d>`; `frames` receives the frames.
 pub fn impact(
-    agglomerate: &State,
+    agglomerate: &Snapshot,
     world: &WorldParams,
     params: &ImpactParams,
     mean_d_m: f64,
@@ -320,7 +288,7 @@ pub struct Placement {
 
 /// Places `agglomerate` for its impact (the first part of [`impact`]).
 pub fn place(
-    agglomerate: &State,
+    agglomerate: &Snapshot,
     world: &WorldParams,
     params: &ImpactParams,
 ) -> Result<Placement, ImpactError> {
@@ -397,7 +365,7 @@ pub const ENERGY_BLOW_UP_FACTOR: f64 = 10.0;
 /// uninterrupted run. Frames before the checkpoint are not handed to `frames` again.
 #[allow(clippy::too_many_arguments)]
 pub fn impact_resumable(
-    agglomerate: &State,
+    agglomerate: &Snapshot,
     world: &WorldParams,
     params: &ImpactParams,
     mean_d_m: f64,
@@ -454,7 +422,7 @@ impl LoopMeter for Unmetered {}
 /// [`impact_resumable`] with `meter` stepping the world and told of the loop's chores.
 #[allow(clippy::too_many_arguments)]
 pub fn impact_metered(
-    agglomerate: &State,
+    agglomerate: &Snapshot,
     world: &WorldParams,
     params: &ImpactParams,
     mean_d_m: f64,

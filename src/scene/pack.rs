@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{Checkpoints, NoCheckpoints, Progress, SinkError, Tick};
 use crate::engine::{
-    Divergence, EngineError, ParticleSpec, Plane, State, World, WorldParams, WorldState,
+    Divergence, EngineError, ParticleSpec, Plane, Snapshot, World, WorldParams, WorldState,
 };
 use crate::physics::ContactParams;
 use crate::physics::params::{ParamError, require_positive};
@@ -285,7 +285,7 @@ pub enum PackError {
 #[derive(Clone, Debug)]
 pub struct Packing {
     /// Particles (ids 0..n) and contact histories, walls removed.
-    pub state: State,
+    pub state: Snapshot,
     /// The box: lower corner and upper corner [m].
     pub box_lo_m: [f64; 3],
     /// Upper corner [m].
@@ -326,7 +326,7 @@ pub fn sample_diameters(p: &PackParams, rng: &mut ChaCha8Rng) -> Vec<f64> {
 }
 
 /// Random sequential placement of spheres of diameters `d` (largest first) in the cube `[0, side]³`.
-fn place(
+fn place_at_random(
     d: &[f64],
     side: f64,
     rng: &mut ChaCha8Rng,
@@ -446,7 +446,7 @@ pub fn pack_resumable(
     let side = (solid / params.guess_packing_fraction).cbrt();
     let mut scale = (params.initial_packing_fraction / params.guess_packing_fraction).cbrt();
     let small: Vec<f64> = d.iter().map(|x| x * scale).collect();
-    let pos = place(&small, side, &mut rng, params.initial_packing_fraction)?;
+    let pos = place_at_random(&small, side, &mut rng, params.initial_packing_fraction)?;
     let specs: Vec<ParticleSpec> = pos
         .iter()
         .zip(&small)

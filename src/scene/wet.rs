@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::{EngineError, State, World, WorldParams};
+use crate::engine::{EngineError, Snapshot, World, WorldParams};
 use crate::physics::{BridgeFormation, BridgeParams, LubricationScheme, ParamError};
 
 /// Parameters of the wet stage: the liquid and the bridge model.
@@ -85,7 +85,7 @@ impl WetParams {
 #[derive(Clone, Debug)]
 pub struct Wetted {
     /// Particles and pairs, bridges included.
-    pub state: State,
+    pub state: Snapshot,
     /// Bridges made.
     pub bridges: usize,
     /// Bridges per particle (each bridge counted at both ends).
@@ -95,7 +95,7 @@ pub struct Wetted {
 /// Bridges every pair of `packing` within the rupture distance. `world` carries the contact law and
 /// density; its `bridges` are set from `bridge`.
 pub fn wet(
-    packing: &State,
+    packing: &Snapshot,
     world: &WorldParams,
     bridge: BridgeParams,
 ) -> Result<Wetted, EngineError> {

@@ -44,7 +44,7 @@ pub struct Outcome {
 #[derive(Clone, Debug)]
 pub struct Agglomerate {
     /// Particles and pairs.
-    pub state: crate::engine::State,
+    pub state: crate::engine::Snapshot,
     /// The world parameters (contact law, density, bridges).
     pub world: WorldParams,
     /// `<d>` [m].
@@ -71,7 +71,7 @@ pub fn agglomerate_from_csv(
     let a = crate::io::csv::load_agglomerate(bytes, csv)?;
     let n = a.particles.len();
     let mean_d = a.particles.iter().map(|p| p.diameter_m).sum::<f64>() / n as f64;
-    let state = crate::engine::State {
+    let state = crate::engine::Snapshot {
         particles: a
             .ids
             .iter()
@@ -294,7 +294,7 @@ pub fn impact(
                     if recording { log_bytes } else { 0 },
                 )?);
                 let mut frames = |w: &crate::engine::World,
-                                  s: &scene::impact::Sample|
+                                  s: &crate::measure::Sample|
                  -> Result<(), scene::impact::SinkError> {
                     if recording {
                         log.borrow_mut()
@@ -528,7 +528,7 @@ fn fit_summary(
 
 /// The time series of an impact artefact.
 #[cfg(feature = "tables")]
-fn read_timeseries(impact: &Artefact) -> anyhow::Result<Vec<scene::impact::Sample>> {
+fn read_timeseries(impact: &Artefact) -> anyhow::Result<Vec<crate::measure::Sample>> {
     let path = impact.file(TIMESERIES);
     let mut r = csv::Reader::from_path(&path)?;
     r.deserialize()

@@ -24,7 +24,7 @@ use figures::{Figure, Series};
 
 use crate::analysis::fit::{self, CollapsePoint, Fit};
 use crate::analysis::{AnalyzeParams, ImpactInput};
-use crate::scene::impact::Sample;
+use crate::measure::Sample;
 use crate::stage::Stage;
 
 /// File names of the tables.

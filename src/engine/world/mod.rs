@@ -61,7 +61,7 @@ use serde::{Deserialize, Serialize};
 use super::error::EngineError;
 use super::neighbour::{NeighbourList, Pair};
 use super::particles::{ParticleSpec, Particles};
-use super::snapshot::{PairRecord, ParticleRecord, State};
+use super::snapshot::{PairRecord, ParticleRecord, Snapshot};
 use crate::physics::bridge::{BridgeState, LubricationScheme};
 use crate::physics::kinematics::BodyMotion;
 use crate::physics::params::{require_non_negative, require_positive};
@@ -508,7 +508,7 @@ impl World {
 
     /// The state of the particles and of every pair with a history, with particle ids `ids` (one per
     /// particle, in order).
-    pub fn export_state(&self, ids: &[u64]) -> State {
+    pub fn export_state(&self, ids: &[u64]) -> Snapshot {
         let p = &self.particles;
         let particles = (0..p.len())
             .map(|k| ParticleRecord {
@@ -533,7 +533,7 @@ impl World {
                 bridge_volume_m3: pr.history.bridge.capillary.volume_m3,
             })
             .collect();
-        State { particles, pairs }
+        Snapshot { particles, pairs }
     }
 
     /// Restores pair histories saved by [`World::export_state`] (bridges need a wet world) and
