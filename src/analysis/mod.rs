@@ -44,13 +44,13 @@ impl Default for AnalyzeParams {
 }
 
 /// Which velocity makes the impact rate `γ̇ = v/<d>`. The paper calls `γ̇` "the impact rate" and plots
-/// the strength against `v_i` (Fig. 6), so MODEL.md takes `v_i`; `v0` is the other reading. A constant
+/// the strength against `v_i` (Fig. 6), so docs/MODEL.md takes `v_i`; `v0` is the other reading. A constant
 /// factor on `γ̇` (say `<d>` replaced by the agglomerate's diameter) needs no option: `γ̇ → c γ̇` gives
 /// `I_n(α) → c I_n(α/c)`, the same collapse at `α/c` (REPRODUCTION.md).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ImpactRate {
-    /// `γ̇ = v_i/<d>`, `v_i` the velocity at the first contact with the plane (MODEL.md).
+    /// `γ̇ = v_i/<d>`, `v_i` the velocity at the first contact with the plane (docs/MODEL.md).
     #[default]
     ArrivalVelocity,
     /// `γ̇ = v0/<d>`, `v0` the velocity given at the drop height.

@@ -7,12 +7,12 @@
 //! σ_t = (σ^t_xx + σ^t_yy)/2                                        (eq. 2; z is the impact direction)
 //! ```
 //! A pair is *tensile* when its total normal interaction force (contact spring and dashpot + cohesion +
-//! lubrication) pulls, and (with the default [`TensileSet::Bridges`], MODEL.md) it holds a liquid bridge;
+//! lubrication) pulls, and (with the default [`TensileSet::Bridges`], docs/MODEL.md) it holds a liquid bridge;
 //! every other interacting pair is compressive. `f^k` is the whole pair force, tangential part included,
 //! so that `σ^c − σ^t` is the full internal virial: for a free body at rest it vanishes, the check that
 //! `agglo validate` makes.
 //!
-//! `V_a` ([`VolumeDefinition::ConvexHullOfCentres`], MODEL.md) is the volume of the convex hull of the
+//! `V_a` ([`VolumeDefinition::ConvexHullOfCentres`], docs/MODEL.md) is the volume of the convex hull of the
 //! particle centres, computed with parry3d at each sample.
 
 use nalgebra::{Matrix3, Vector3};
@@ -25,7 +25,7 @@ use crate::engine::World;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TensileSet {
-    /// Pairs that hold a bridge and whose total normal force is tensile (MODEL.md default).
+    /// Pairs that hold a bridge and whose total normal force is tensile (docs/MODEL.md default).
     #[default]
     Bridges,
     /// Every pair whose total normal force is tensile, bridged or not (a dry contact pulls only through
@@ -37,7 +37,7 @@ pub enum TensileSet {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum VolumeDefinition {
-    /// Convex hull of the particle centres (MODEL.md default).
+    /// Convex hull of the particle centres (docs/MODEL.md default).
     #[default]
     ConvexHullOfCentres,
 }

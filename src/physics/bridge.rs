@@ -20,7 +20,7 @@ use super::lubrication_lefebvre_jop2013::LubricationLefebvreJop2013;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum BridgeFormation {
-    /// A new bridge forms whenever two particles touch (MODEL.md default).
+    /// A new bridge forms whenever two particles touch (docs/MODEL.md default).
     #[default]
     OnContact,
     /// Only the bridges made at wetting exist; a broken bridge never comes back.

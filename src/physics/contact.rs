@@ -1,5 +1,5 @@
 //! The dry contact law: normal spring–dashpot plus tangential spring with Coulomb cap, the same for
-//! sphere–sphere and sphere–plane contacts (MODEL.md: "The rigid plane: same normal, tangential and
+//! sphere–sphere and sphere–plane contacts (docs/MODEL.md: "The rigid plane: same normal, tangential and
 //! friction laws").
 
 use nalgebra::Vector3;

@@ -1,7 +1,7 @@
 //! The per-pair kinematics record: geometry and relative motion at a contact, computed once per pair per
 //! step and shared by every sub-law.
 //!
-//! Conventions (MODEL.md, "Forces"): the normal `n` points from body j (or the wall) to body i; the gap
+//! Conventions (docs/MODEL.md, "Forces"): the normal `n` points from body j (or the wall) to body i; the gap
 //! is `h = |x_i − x_j| − (R_i + R_j)` (for a wall: distance of the centre from the plane minus `R_i`),
 //! negative in overlap. Velocities come in two flavours, because the integrator is second order for
 //! velocity-dependent forces (see `engine::world`):

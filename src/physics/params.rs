@@ -142,7 +142,7 @@ impl ContactParams {
 }
 
 /// Liquid-bridge parameters. The paper's choices are the defaults; where it is silent, the default is
-/// MODEL.md's and says so.
+/// docs/MODEL.md's and says so.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BridgeParams {
@@ -157,7 +157,7 @@ pub struct BridgeParams {
     /// Smallest particle diameter `d_min` [m] that the lengths below are scaled by. Paper: 600 µm.
     pub d_min_m: f64,
     /// Rupture distance `δ_max` in units of `d_min`; sets `V_b = (δ_max/(1 + θ/2))³`. The paper gives
-    /// no value; MODEL.md: 0.05 (`V_b ≈ 2.7e-14 m³`). Ignored when `bridge_volume_m3` is set.
+    /// no value; docs/MODEL.md: 0.05 (`V_b ≈ 2.7e-14 m³`). Ignored when `bridge_volume_m3` is set.
     pub rupture_distance_per_d_min: f64,
     /// Bridge volume `V_b` [m³]; when set, overrides `rupture_distance_per_d_min`.
     pub bridge_volume_m3: Option<f64>,
@@ -165,11 +165,11 @@ pub struct BridgeParams {
     pub falloff_prefactor: f64,
     /// Roughness length `δ_0` of the lubrication force in units of `d_min`. Paper: 5e-4.
     pub roughness_per_d_min: f64,
-    /// When bridges form after wetting. Default (MODEL.md): whenever two particles touch.
+    /// When bridges form after wetting. Default (docs/MODEL.md): whenever two particles touch.
     pub formation: BridgeFormation,
     /// Integration of the lubrication term. Default: implicit (stable over the paper's whole range).
     pub lubrication_scheme: LubricationScheme,
-    /// Whether particles form bridges with the plane. Default (MODEL.md): no, the plane is dry.
+    /// Whether particles form bridges with the plane. Default (docs/MODEL.md): no, the plane is dry.
     pub plane_wet: bool,
 }
 
@@ -225,7 +225,7 @@ impl BridgeParams {
                 let ratio = require_positive(
                     "rupture_distance_per_d_min",
                     self.rupture_distance_per_d_min,
-                    "MODEL.md uses 0.05",
+                    "docs/MODEL.md uses 0.05",
                 )?;
                 (ratio * d_min / (1.0 + 0.5 * theta)).powi(3)
             }

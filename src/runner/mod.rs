@@ -3,19 +3,21 @@
 //! `main` calls. `main` only parses the command line, sets up the thread pool and prints errors.
 
 pub mod executor;
+mod inspect;
+mod results;
 pub mod ui;
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-
-use anyhow::Context;
 
 use crate::pipeline::{Case, PipelineFile, Plan, Source};
 use crate::stage::Stage;
 use crate::stages::{Outcome, RunContext};
 use crate::store::{Artefact, KeyInputs, Store};
 use ui::Ui;
+
+pub use inspect::{describe, gc, last_run, status, verify};
+pub use results::{expose, publish};
 
 /// An error caused by the user's input: exit status 2.
 #[derive(Debug, thiserror::Error)]
@@ -75,156 +77,6 @@ pub fn selected<'a>(plan: &'a Plan, wanted: &[usize]) -> anyhow::Result<Vec<&'a 
         .iter()
         .filter(|c| wanted.is_empty() || wanted.contains(&c.index))
         .collect())
-}
-
-/// The keys the last run recorded in `runs/<name>/cases.csv`, by (case, stage); empty if none.
-pub fn last_run(runs: &Path, name: &str) -> std::collections::BTreeMap<(usize, Stage), String> {
-    let mut out = std::collections::BTreeMap::new();
-    let Ok(mut r) = csv::Reader::from_path(runs.join(name).join("cases.csv")) else {
-        return out;
-    };
-    let Ok(header) = r.headers().cloned() else {
-        return out;
-    };
-    for row in r.records().flatten() {
-        let Some(case) = row.get(0).and_then(|c| c.parse().ok()) else {
-            continue;
-        };
-        for (col, value) in header.iter().zip(row.iter()) {
-            if let Some(stage) = col.strip_suffix("_key").and_then(|s| s.parse().ok()) {
-                out.insert((case, stage), value.to_owned());
-            }
-        }
-    }
-    out
-}
-
-/// `agglo status`: which stages of each case are in the store, and what changed since the last run.
-pub fn status(args: &PipelineArgs, runs: &Path) -> anyhow::Result<ExitCode> {
-    let mut out = std::io::stdout().lock();
-    let loaded = load_pipeline(&args.pipeline)?;
-    let last = last_run(runs, &loaded.file.name);
-    let root = store_root(args.store.clone(), &loaded.file);
-    let store = Store::open(&root)?;
-    let plan = &loaded.plan;
-    writeln!(
-        out,
-        "{} ({} case{}), store {}",
-        loaded.file.name,
-        plan.cases.len(),
-        if plan.cases.len() == 1 { "" } else { "s" },
-        root.display()
-    )?;
-    // Distinct stale artefacts (cases share their pack, wet and extract).
-    let mut stale = std::collections::BTreeSet::new();
-    let mut manifests = std::collections::BTreeMap::new();
-    for case in selected(plan, &args.cases)? {
-        writeln!(out, "case {:>3}  {}", case.index, case.label)?;
-        for k in &case.stages {
-            let before = last.get(&(case.index, k.stage));
-            let line = describe(&store, &mut manifests, k, before.map(String::as_str));
-            if !line.starts_with("fresh") {
-                stale.insert(k.key());
-            }
-            writeln!(out, "  {:<8} {}  {line}", k.stage, &k.key()[..12])?;
-        }
-    }
-    let line = describe(&store, &mut manifests, &plan.analyze, None);
-    if !line.starts_with("fresh") {
-        stale.insert(plan.analyze.key());
-    }
-    writeln!(
-        out,
-        "analysis   {:<8} {}  {line}",
-        Stage::Analyze,
-        &plan.analyze.key()[..12]
-    )?;
-    writeln!(out, "{} stage(s) to compute", stale.len())?;
-    executor::status(&mut out, &store, &args.pipeline)?;
-    Ok(ExitCode::SUCCESS)
-}
-
-/// `fresh`, or `stale: ` and why: the differences from the artefact `before` (what the last run made
-/// for this case and stage) if it is in the store, else from the closest artefact of the stage.
-pub fn describe(
-    store: &Store,
-    manifests: &mut std::collections::BTreeMap<Stage, Vec<crate::store::Manifest>>,
-    k: &KeyInputs,
-    before: Option<&str>,
-) -> String {
-    if store.contains(k.stage, &k.key()) {
-        return "fresh".into();
-    }
-    // The stage's manifests, read once per stage (not per case), and not rehashed: only their key
-    // inputs are compared.
-    let known = manifests
-        .entry(k.stage)
-        .or_insert_with(|| store.manifests(k.stage));
-    if let Some(m) = before.and_then(|key| known.iter().find(|m| m.key == key)) {
-        let d = crate::pipeline::differences(&m.key_inputs, k);
-        return format!("stale: {} (since the last run)", d.join("; "));
-    }
-    let best = known
-        .iter()
-        .map(|m| crate::pipeline::differences(&m.key_inputs, k))
-        .min_by_key(Vec::len);
-    match best {
-        None => format!("stale: no {} artefact in the store yet", k.stage),
-        Some(d) if d.is_empty() => "stale: an equal artefact exists under another key".into(),
-        Some(d) => format!("stale: {}", d.join("; ")),
-    }
-}
-
-/// `agglo verify`: rehashes every artefact of the store and lists the damaged ones.
-pub fn verify(root: &Path) -> anyhow::Result<ExitCode> {
-    let mut out = std::io::stdout().lock();
-    let store = Store::open(root)?;
-    let n = store.list()?.len();
-    let problems = store.verify()?;
-    for p in &problems {
-        writeln!(out, "DAMAGED  {}: {}", p.path.display(), p.reason)?;
-    }
-    writeln!(
-        out,
-        "{} artefact{} checked, {} problem{}",
-        n,
-        if n == 1 { "" } else { "s" },
-        problems.len(),
-        if problems.len() == 1 { "" } else { "s" }
-    )?;
-    Ok(if problems.is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
-}
-
-/// `agglo gc`: removes what none of `pipelines` uses (with none, only leftovers of killed runs).
-pub fn gc(pipelines: &[PathBuf], root: &Path, dry_run: bool) -> anyhow::Result<ExitCode> {
-    let mut out = std::io::stdout().lock();
-    let store = Store::open(root)?;
-    let mut keep = std::collections::BTreeSet::new();
-    for p in pipelines {
-        keep.extend(load_pipeline(p)?.plan.keys());
-    }
-    if pipelines.is_empty() {
-        keep.extend(store.list()?);
-    }
-    let r = store.gc(&keep, dry_run)?;
-    let verb = if dry_run { "would remove" } else { "removed" };
-    for a in &r.removed {
-        writeln!(out, "{verb} {a}")?;
-    }
-    writeln!(
-        out,
-        "{verb} {} artefact(s), {} abandoned build folder(s) and {} checkpoint(s), {:.1} MB; kept {}",
-        r.removed.len(),
-        r.removed_tmp,
-        r.removed_checkpoints,
-        r.bytes as f64 / 1e6,
-        keep.len()
-    )?;
-    Ok(ExitCode::SUCCESS)
 }
 
 /// What a [`Runner`] tells as it works: the command line shows bars and lines ([`Ui`]); a test records.
@@ -507,77 +359,6 @@ pub fn execute(
     Ok(ExitCode::SUCCESS)
 }
 
-/// `agglo publish`: copies a finished study into `to/store` without its recordings and final states, and writes `to/<name>/`.
-pub fn publish(args: &PipelineArgs, to: &Path) -> anyhow::Result<ExitCode> {
-    let loaded = load_pipeline(&args.pipeline)?;
-    if !args.cases.is_empty() {
-        return Err(UsageError(
-            "publish takes the whole study (its analysis needs every case): leave out --case"
-                .into(),
-        )
-        .into());
-    }
-    let root = store_root(args.store.clone(), &loaded.file);
-    let store = Store::open(&root)?;
-    let mut wanted: Vec<(Stage, String)> = loaded
-        .plan
-        .cases
-        .iter()
-        .map(|c| (Stage::Impact, c.impact_key()))
-        .collect();
-    wanted.sort();
-    wanted.dedup();
-    wanted.push((Stage::Analyze, loaded.plan.analyze.key()));
-    // Everything checked before anything is copied.
-    let mut found = Vec::with_capacity(wanted.len());
-    for (stage, key) in &wanted {
-        match store.load(*stage, key)? {
-            Some(a) => found.push(a),
-            None => {
-                return Err(UsageError(format!(
-                    "{stage} {} of {} is not in the store {}; run `agglo run {}` first",
-                    &key[..12],
-                    loaded.file.name,
-                    root.display(),
-                    args.pipeline.display()
-                ))
-                .into());
-            }
-        }
-    }
-    let dest = Store::open(to.join("store"))?;
-    // What the analysis does not read: the recordings and the final state (`agglo run` remakes them).
-    let leave_out = [
-        crate::stages::RECORDING_MCAP,
-        crate::stages::RECORDING_RRD,
-        crate::stages::STATE,
-    ];
-    // The network figure's SVG draws every bridge (10 MB at 31,470 particles); its PNG stays.
-    let analysis_leave_out = ["fig2_tensile_network.svg"];
-    let mut bytes = 0;
-    for (stage, key) in &wanted {
-        let skip: &[&str] = if *stage == Stage::Impact {
-            &leave_out
-        } else {
-            &analysis_leave_out
-        };
-        bytes += store.publish(&dest, *stage, key, skip)?;
-    }
-    let analysis = found.pop().expect("the analysis is last");
-    let analysis = dest
-        .load(Stage::Analyze, &analysis.manifest.key)?
-        .expect("just published");
-    let dir = expose(to, &loaded, &dest, &analysis)?;
-    eprintln!(
-        "published {} impacts and the analysis ({:.1} MB copied) to {}; results: {}",
-        wanted.len() - 1,
-        bytes as f64 / 1e6,
-        dest.root().display(),
-        dir.display()
-    );
-    Ok(ExitCode::SUCCESS)
-}
-
 /// Runs (or finds) one stage of a case, given the artefact of the stage before it.
 pub fn run_stage(
     store: &Store,
@@ -603,108 +384,4 @@ pub fn run_stage(
         Stage::Impact => stages::impact(store, k, &p.impact, input()?, run, progress)?,
         Stage::Analyze => anyhow::bail!("the analysis runs over every case, not for one"),
     })
-}
-
-/// Writes `runs/<name>/` for people: the pipeline file as run, `cases.csv` (case, label, stage keys),
-/// `case-NNN/<stage>` links into the store, `case-NNN.mcap` and `case-NNN.rrd` links to the impact recordings, `analysis` linking the analyze artefact, and `impacts.csv`, the Parquet tables and `figures/` from it
-/// its table. Built beside and renamed into place, so the folder is always a whole one.
-pub fn expose(
-    runs: &Path,
-    loaded: &Loaded,
-    store: &Store,
-    analysis: &Artefact,
-) -> anyhow::Result<PathBuf> {
-    let name = &loaded.file.name;
-    if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
-        return Err(UsageError(format!(
-            "name = {name:?}: a pipeline's name must be a plain folder name"
-        ))
-        .into());
-    }
-    std::fs::create_dir_all(runs).with_context(|| format!("creating {}", runs.display()))?;
-    let dest = runs.join(name);
-    let tmp = runs.join(format!(".{name}.tmp-{}", std::process::id()));
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp)?;
-    }
-    std::fs::create_dir_all(&tmp)?;
-    let link = |target: &Path, at: &Path| -> anyhow::Result<()> {
-        let target = std::fs::canonicalize(target)?;
-        let from = std::fs::canonicalize(at.parent().expect("a parent"))?;
-        let rel = pathdiff::diff_paths(&target, &from).unwrap_or(target);
-        std::os::unix::fs::symlink(&rel, at)
-            .with_context(|| format!("linking {} → {}", at.display(), rel.display()))
-    };
-    std::fs::write(tmp.join("pipeline.toml"), &loaded.text)?;
-    let mut table = csv::Writer::from_path(tmp.join("cases.csv"))?;
-    let stages: Vec<Stage> = loaded.plan.cases[0]
-        .stages
-        .iter()
-        .map(|k| k.stage)
-        .collect();
-    let mut header = vec!["case".to_owned(), "label".to_owned()];
-    header.extend(stages.iter().map(|s| format!("{s}_key")));
-    table.write_record(&header)?;
-    for case in &loaded.plan.cases {
-        let cdir = tmp.join(format!("case-{:03}", case.index));
-        std::fs::create_dir_all(&cdir)?;
-        let mut row = vec![case.index.to_string(), case.label.clone()];
-        for k in &case.stages {
-            let key = k.key();
-            let target = store.artefact_dir(k.stage, &key);
-            if target.exists() {
-                link(&target, &cdir.join(k.stage.name()))?;
-            }
-            if k.stage == Stage::Impact {
-                for (file, ext) in [
-                    (crate::stages::RECORDING_MCAP, "mcap"),
-                    (crate::stages::RECORDING_RRD, "rrd"),
-                ] {
-                    let recording = target.join(file);
-                    if recording.exists() {
-                        link(
-                            &recording,
-                            &tmp.join(format!("case-{:03}.{ext}", case.index)),
-                        )?;
-                    }
-                }
-            }
-            row.push(key);
-        }
-        table.write_record(&row)?;
-    }
-    table.flush()?;
-    link(&analysis.dir, &tmp.join("analysis"))?;
-    // The analysis's tables and figures (those this build makes: feature `tables`); the figures
-    // (`fig*.svg`, `fig*.png`) in a folder of their own.
-    for name in [
-        crate::stages::IMPACTS,
-        "timeseries.parquet",
-        "runs.parquet",
-        "fit.parquet",
-        "collapse.parquet",
-    ] {
-        if analysis.dir.join(name).exists() {
-            link(&analysis.dir.join(name), &tmp.join(name))?;
-        }
-    }
-    let mut figures: Vec<PathBuf> = std::fs::read_dir(&analysis.dir)?
-        .flatten()
-        .map(|e| e.path())
-        .filter(|p| {
-            p.file_name()
-                .is_some_and(|n| n.to_string_lossy().starts_with("fig"))
-        })
-        .collect();
-    figures.sort();
-    if !figures.is_empty() {
-        std::fs::create_dir_all(tmp.join("figures"))?;
-        for f in &figures {
-            link(f, &tmp.join("figures").join(f.file_name().expect("a file")))?;
-        }
-    }
-    // Swap: the old folder is moved aside first, so `dest` is never half written.
-    crate::io::atomic::replace_dir(&tmp, &dest)
-        .with_context(|| format!("putting {} in place", dest.display()))?;
-    Ok(dest)
 }

@@ -1,4 +1,4 @@
-//! The impact stage's computation: the relaxed agglomerate hits the rigid plane `z = 0` (MODEL.md).
+//! The impact stage's computation: the relaxed agglomerate hits the rigid plane `z = 0` (docs/MODEL.md).
 //!
 //! Placement: the lowest particle surface is `R/2` above the plane (`R` the agglomerate radius), every
 //! particle gets `v0` downward on top of its own relaxed velocity, gravity acts. Uniform gravity does not
@@ -26,7 +26,7 @@ use crate::physics::params::require_positive;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Approach {
-    /// Skip the free fall exactly (MODEL.md default).
+    /// Skip the free fall exactly (docs/MODEL.md default).
     #[default]
     Ballistic,
     /// Simulate the fall from `R/2`.

@@ -38,7 +38,7 @@ use crate::physics::params::{ParamError, require_positive};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SizeDistribution {
-    /// Uniform by volume fraction: number density ∝ d⁻³ (MODEL.md default).
+    /// Uniform by volume fraction: number density ∝ d⁻³ (docs/MODEL.md default).
     #[default]
     UniformVolumeFraction,
     /// Uniform by number.
@@ -55,13 +55,13 @@ pub struct PackParams {
     pub d_min_m: f64,
     /// `d_max/d_min`. Paper: 2.
     pub d_max_over_d_min: f64,
-    /// Size distribution. MODEL.md: uniform by volume fraction.
+    /// Size distribution. docs/MODEL.md: uniform by volume fraction.
     pub size_distribution: SizeDistribution,
     /// Solid density [kg/m³]. Paper: 2600.
     pub density_kg_m3: f64,
     /// Contact law (Table I of the paper).
     pub contact: ContactParams,
-    /// Friction coefficient during compaction; `None` keeps the contact friction (MODEL.md default).
+    /// Friction coefficient during compaction; `None` keeps the contact friction (docs/MODEL.md default).
     pub friction_during_compaction: Option<f64>,
     /// Confining pressure of the compaction [Pa]. The paper gives none. At 100 kPa the overlaps are
     /// ~1e-4 d (a packing in the rigid limit) and the elastic energy of a contact (~2e-9 J) is a fortieth of

@@ -1,5 +1,5 @@
 //! The wet stage's computation: liquid spread homogeneously over a packing, as a bridge of the same volume
-//! on every pair whose gap is at most the rupture distance (MODEL.md). No dynamics.
+//! on every pair whose gap is at most the rupture distance (docs/MODEL.md). No dynamics.
 
 use serde::{Deserialize, Serialize};
 
@@ -17,7 +17,7 @@ pub struct WetParams {
     pub viscosity_pa_s: f64,
     /// Contact angle [degrees]. Paper: 0.
     pub contact_angle_deg: f64,
-    /// Rupture distance over `d_min` (sets `V_b`). MODEL.md: 0.05.
+    /// Rupture distance over `d_min` (sets `V_b`). docs/MODEL.md: 0.05.
     pub rupture_distance_per_d_min: f64,
     /// Bridge volume [m³], overriding the rupture distance when set.
     pub bridge_volume_m3: Option<f64>,
@@ -25,11 +25,11 @@ pub struct WetParams {
     pub falloff_prefactor: f64,
     /// Lubrication roughness over `d_min`. Paper: 5e-4.
     pub roughness_per_d_min: f64,
-    /// Formation rule. MODEL.md: on contact.
+    /// Formation rule. docs/MODEL.md: on contact.
     pub formation: BridgeFormation,
     /// Lubrication integration. Default: implicit.
     pub lubrication_scheme: LubricationScheme,
-    /// Bridges with the plane. MODEL.md: no.
+    /// Bridges with the plane. docs/MODEL.md: no.
     pub plane_wet: bool,
 }
 

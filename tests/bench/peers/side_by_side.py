@@ -35,7 +35,7 @@ import sys
 import time
 from pathlib import Path
 
-# The paper's dry contact law (MODEL.md, Table I) and liquid.
+# The paper's dry contact law (docs/MODEL.md, Table I) and liquid.
 K_N = 1e6  # N/m
 K_T = 8e5  # N/m
 GAMMA_N = 0.5  # N s/m, absolute
