@@ -29,15 +29,15 @@ pub struct BenchReport {
     pub threads: usize,
     /// With liquid bridges (wet) or not (dry).
     pub wet: bool,
-    /// Time step [s].
+    /// Time step \[s\].
     pub time_step_s: f64,
-    /// Wall time of the steps, sampling included [s] (placement excluded).
+    /// Wall time of the steps, sampling included \[s\] (placement excluded).
     pub wall_s: f64,
     /// Particles × steps / wall time.
     pub particle_steps_per_s: f64,
-    /// Wall time per step [µs].
+    /// Wall time per step \[µs\].
     pub us_per_step: f64,
-    /// Wall time per phase [s]: the step's phases ([`Phase::name`]), then `sampling` (stress, energies)
+    /// Wall time per phase \[s\]: the step's phases ([`Phase::name`]), then `sampling` (stress, energies)
     /// and `health` (the numerical-failure check).
     pub phases_s: Vec<(String, f64)>,
     /// Neighbour-list rebuilds during the run.
@@ -50,13 +50,13 @@ pub struct BenchReport {
     pub bridges_per_particle: f64,
     /// The downward velocity the particles start with [m/s] (the arrival velocity at the clearance).
     pub v_start_m_s: f64,
-    /// Kinetic energy at the end [J].
+    /// Kinetic energy at the end \[J\].
     pub kinetic_energy_j: f64,
     /// Centre-of-mass vertical velocity at the end [m/s].
     pub com_vz_m_s: f64,
-    /// Centre-of-mass height at the end [m].
+    /// Centre-of-mass height at the end \[m\].
     pub com_z_m: f64,
-    /// Peak resident memory of the process [bytes] (filled by the caller; 0 if unknown).
+    /// Peak resident memory of the process \[bytes\] (filled by the caller; 0 if unknown).
     pub peak_rss_bytes: u64,
 }
 
@@ -135,7 +135,7 @@ impl LoopMeter for Clock {
 }
 
 /// Runs `steps` steps of the impact of `agglomerate` with `world` (bridges or not) and `params`: the
-/// impact stage's own loop ([`impact_metered`]) without frames or checkpoints, timed by a [`Clock`].
+/// impact stage's own loop ([`impact_metered`]) without frames or checkpoints, timed by a clock of its own.
 pub fn run(
     agglomerate: &Snapshot,
     world: &WorldParams,

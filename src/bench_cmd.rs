@@ -95,7 +95,7 @@ fn source(args: &BenchArgs) -> anyhow::Result<(Agglomerate, agglo::scene::impact
     }
 }
 
-/// Peak resident memory of this process [bytes] (`VmHWM` of /proc/self/status; 0 where there is none).
+/// Peak resident memory of this process \[bytes\] (`VmHWM` of /proc/self/status; 0 where there is none).
 fn peak_rss_bytes() -> u64 {
     std::fs::read_to_string("/proc/self/status")
         .ok()

@@ -61,6 +61,7 @@ fn validate_table_ends_with_the_counts() {
 }
 
 #[test]
+#[cfg(feature = "tables")] // `--figures` draws with the tables' plotting
 fn validate_benchmarks_passes_and_draws_one_figure_per_oblique_benchmark() {
     let dir = tempfile::tempdir().unwrap();
     let out = succeeded(

@@ -255,16 +255,34 @@ fn forces_are_equal_and_opposite_and_zero_out_of_contact() {
 
 #[test]
 fn fixed_particles_do_not_move() {
+    // A free sphere set on a fixed one, touching, under gravity: it settles on it, and the fixed one
+    // carries its weight without moving.
+    let d = 1e-3;
     let specs = [
-        ParticleSpec::at_rest(Vector3::zeros(), 1e-3).fixed(),
-        ParticleSpec::at_rest(Vector3::new(0.0, 0.0, 1.0005e-3), 1e-3),
+        ParticleSpec::at_rest(Vector3::zeros(), d).fixed(),
+        ParticleSpec::at_rest(Vector3::new(0.0, 0.0, d), d),
     ];
-    let mut w = World::new(&WorldParams::default(), &specs, &[]).unwrap();
-    w.run(10_000);
+    let params = WorldParams::default();
+    let mut w = World::new(&params, &specs, &[]).unwrap();
+    let m = w.particles.mass_kg[1];
+    // The damping time 2m/γ_n is 5.4 µs: 20,000 steps (400 µs) are 70 of them.
+    w.run(20_000);
     assert_eq!(w.particles.pos_m[0], Vector3::zeros());
     assert_eq!(w.particles.vel_m_s[0], Vector3::zeros());
-    // The free one has landed and rests on it.
-    assert!(w.particles.pos_m[1].z < 1.0005e-3 && w.particles.pos_m[1].z > 0.99e-3);
+    // At rest on it, pressed in by its weight: δ = m g/k_n (1.3e-11 m).
+    let overlap = m * 9.81 / params.contact.normal_stiffness_n_per_m;
+    let z = w.particles.pos_m[1];
+    assert!(
+        ((d - z.z) - overlap).abs() < 1e-3 * overlap,
+        "overlap {:e}, expected m g/k_n = {overlap:e}",
+        d - z.z
+    );
+    assert!(z.x == 0.0 && z.y == 0.0, "{z:?}");
+    assert!(
+        w.particles.vel_m_s[1].norm() < 1e-9,
+        "{:?}",
+        w.particles.vel_m_s[1]
+    );
 }
 
 #[test]

@@ -347,8 +347,15 @@ fn an_impact_killed_at_random_moments_resumes_and_ends_bit_for_bit_as_an_uninter
     let p = long_micro(clean.path());
     finish(&p, clean.path(), 2);
     let expected = results(clean.path());
-    assert!(expected.iter().any(|(n, _)| n.ends_with("impact.mcap")));
-    assert!(expected.iter().any(|(n, _)| n.ends_with("runs.parquet")));
+    // The recordings and the tables are compared too, when the build makes them.
+    assert_eq!(
+        expected.iter().any(|(n, _)| n.ends_with("impact.mcap")),
+        cfg!(feature = "mcap")
+    );
+    assert_eq!(
+        expected.iter().any(|(n, _)| n.ends_with("runs.parquet")),
+        cfg!(feature = "tables")
+    );
 
     // Kills a random 0–40 ms after each new checkpoint (seeded, so a failure can be replayed), with one
     // thread; the resumed runs alternate between two and one.

@@ -379,13 +379,14 @@ fn a_sweep_on_slurm_matches_a_local_run_and_a_killed_task_is_rerun_by_the_next_s
             "{name} differs between the local and the Slurm run"
         );
     }
-    // Four impacts with their state, time series and MCAP recording were compared.
-    for file in [
-        "state.json",
-        "timeseries.csv",
-        "impact.mcap",
-        "manifest.json",
-    ] {
+    // Four impacts with their state, time series and MCAP recording (when the build makes one) were
+    // compared.
+    let recording = if cfg!(feature = "mcap") {
+        "impact.mcap"
+    } else {
+        "manifest.json"
+    };
+    for file in ["state.json", "timeseries.csv", recording, "manifest.json"] {
         let n = a
             .keys()
             .filter(|k| k.starts_with("impact/") && k.ends_with(&format!("/{file}")))

@@ -158,8 +158,37 @@ fn impact_raises_the_tensile_stress_and_full_drop_agrees_with_ballistic() {
                     .all(|s| s.plane_force_n == 0.0)
             );
             assert!(ballistic.samples.windows(2).all(|w| w[0].t_s < w[1].t_s));
-            // Same arrival: v_i = √(v0² + g R).
-            assert_eq!(ballistic.v_i_m_s, full.v_i_m_s);
+            // The same arrival, measured: the centre of mass's downward speed in the last sample
+            // before the first contact (the sample at t = 0 has felt the plane's dashpot, γ_n v = 0.5 N,
+            // for a step), from the skipped fall (ballistic) and from the simulated one. Internal
+            // forces leave it alone, so both are the closed form v_i = √(v0² + 2 g h) plus the
+            // agglomerate's own velocity, within g Δt (the contact falls somewhere in its step).
+            let at_contact = |r: &agglo::scene::impact::ImpactRun| {
+                let k = r.samples.iter().position(|s| s.t_s >= 0.0).unwrap();
+                assert_eq!(r.samples[k].t_s, 0.0, "a sample at the first contact");
+                assert!(r.samples[k - 1].plane_force_n == 0.0 && r.samples[k].plane_force_n > 0.0);
+                -r.samples[k - 1].com_vz_m_s
+            };
+            let (vb, vf) = (at_contact(&ballistic), at_contact(&full));
+            let (m, mv) = agg.particles.iter().fold((0.0, 0.0), |(m, mv), p| {
+                let mass = p.d_m.powi(3);
+                (m + mass, mv + mass * p.v_m_s[2])
+            });
+            let closed_form = full.v_i_m_s - mv / m;
+            eprintln!(
+                "speed at first contact: ballistic {vb}, full drop {vf}, closed form {closed_form} \
+                 (v_i {}, own {:e})",
+                full.v_i_m_s,
+                mv / m
+            );
+            let g_dt = 9.81 * ImpactParams::default().time_step_s;
+            for v in [vb, vf] {
+                assert!(
+                    (v - closed_form).abs() <= 2.0 * g_dt,
+                    "{v} at first contact, closed form {closed_form} (± 2 g Δt = {:e})",
+                    2.0 * g_dt
+                );
+            }
             let rel =
                 (ballistic.sigma_t_peak_pa - full.sigma_t_peak_pa).abs() / full.sigma_t_peak_pa;
             assert!(

@@ -221,25 +221,68 @@ fn the_tables_have_the_columns_and_agree_with_the_impacts_records() {
         "best-collapse fit below the scan's best"
     );
 
-    // The figures, both formats, non-trivial.
-    for name in [
-        "fig3_sigma_t_vs_dp_by_v0",
-        "fig4_sigma_t_vs_dp_by_sigma_c",
-        "fig6_strength_vs_v_i",
-        "fig7_strength_vs_i_n",
-        "fig8_strength_vs_i_n_loglog",
-        "fig2_tensile_network",
+    // The figures draw their data: in each SVG, the marks in colour (axes, grid and text are black),
+    // counted against what the six impacts (three v0 × two σ_c) give. Each PNG is a PNG.
+    for (name, want) in [
+        // One curve per v0 at one σ_c, one per σ_c at one v0.
+        (
+            "fig3_sigma_t_vs_dp_by_v0",
+            Marks {
+                curves: 3,
+                ..Marks::default()
+            },
+        ),
+        (
+            "fig4_sigma_t_vs_dp_by_sigma_c",
+            Marks {
+                curves: 2,
+                ..Marks::default()
+            },
+        ),
+        // A point per impact; the fit of eq. 7 as a curve.
+        (
+            "fig6_strength_vs_v_i",
+            Marks {
+                points: 6,
+                ..Marks::default()
+            },
+        ),
+        (
+            "fig7_strength_vs_i_n",
+            Marks {
+                points: 6,
+                curves: 1,
+                ..Marks::default()
+            },
+        ),
+        (
+            "fig8_strength_vs_i_n_loglog",
+            Marks {
+                points: 6,
+                curves: 1,
+                ..Marks::default()
+            },
+        ),
+        // A segment per tensile bridge (the 40-particle agglomerate holds about 80 bridges).
+        (
+            "fig2_tensile_network",
+            Marks {
+                segments: 20,
+                ..Marks::default()
+            },
+        ),
     ] {
-        for ext in ["svg", "png"] {
-            let path = run.join("figures").join(format!("{name}.{ext}"));
-            let len = std::fs::metadata(&path)
-                .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-                .len();
-            assert!(len > 2000, "{}: {len} bytes", path.display());
-        }
+        let path = run.join("figures").join(format!("{name}.svg"));
+        let svg =
+            std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let got = marks(&svg);
+        assert!(
+            got.points == want.points && got.curves == want.curves && got.segments >= want.segments,
+            "{name}: drew {got:?}, expected {want:?} (segments: at least)"
+        );
+        let png = std::fs::read(run.join("figures").join(format!("{name}.png"))).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{name}.png");
     }
-    let png = std::fs::read(run.join("figures/fig7_strength_vs_i_n.png")).unwrap();
-    assert_eq!(&png[1..4], b"PNG");
     // η is not swept: no Fig. 5.
     assert!(!run.join("figures/fig5_sigma_t_vs_dp_by_eta.svg").exists());
 }
@@ -478,4 +521,47 @@ fn cases_that_share_an_impact_are_one_point_of_the_fit() {
     for c in ["alpha", "a", "a_se", "beta", "beta_se", "b", "b_se", "r2"] {
         assert_eq!(f64s(&once, c), f64s(&doubled, c), "{c}");
     }
+}
+
+/// The data marks of a plotters SVG: elements stroked or filled in a colour other than black and
+/// white (the axes, the mesh, the labels and the legend's frame are black or white).
+#[derive(Debug, Default, PartialEq)]
+struct Marks {
+    /// Filled circles (scatter points, legend swatches included).
+    points: usize,
+    /// Polylines of more than two points (time series, fit curves).
+    curves: usize,
+    /// Two-point polylines and lines (bridges of the network, legend swatches).
+    segments: usize,
+}
+
+fn marks(svg: &str) -> Marks {
+    let attr = |tag: &str, name: &str| -> Option<String> {
+        let at = tag.find(&format!(" {name}=\""))? + name.len() + 3;
+        Some(tag[at..].split('"').next()?.to_owned())
+    };
+    let coloured = |tag: &str| {
+        ["stroke", "fill"].iter().any(|a| {
+            attr(tag, a).is_some_and(|c| c.starts_with('#') && c != "#000000" && c != "#FFFFFF")
+        })
+    };
+    let mut m = Marks::default();
+    for tag in svg.split('<').map(|t| t.split('>').next().unwrap_or("")) {
+        if !coloured(tag) {
+            continue;
+        }
+        if tag.starts_with("circle ") {
+            m.points += 1;
+        } else if tag.starts_with("line ") {
+            m.segments += 1;
+        } else if tag.starts_with("polyline ") {
+            let points = attr(tag, "points").map_or(0, |p| p.split_whitespace().count());
+            if points > 2 {
+                m.curves += 1;
+            } else {
+                m.segments += 1;
+            }
+        }
+    }
+    m
 }

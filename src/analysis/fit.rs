@@ -198,11 +198,11 @@ pub fn fit(points: &[(f64, f64)]) -> Result<Fit, FitError> {
 /// What an impact contributes to the choice of α: `I_n(α) = √((σ_i + α σ_v)/σ_c)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CollapsePoint {
-    /// `σ_i` [Pa].
+    /// `σ_i` \[Pa\].
     pub sigma_i_pa: f64,
-    /// `σ_v` [Pa].
+    /// `σ_v` \[Pa\].
     pub sigma_v_pa: f64,
-    /// `σ_c` [Pa].
+    /// `σ_c` \[Pa\].
     pub sigma_c_pa: f64,
     /// `σ_t^p/σ_c`.
     pub strength: f64,

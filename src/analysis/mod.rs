@@ -84,7 +84,7 @@ pub struct ImpactInput {
     pub impact_key: String,
     /// Particles in the agglomerate.
     pub n_particles: u64,
-    /// Number-mean diameter `<d>` [m].
+    /// Number-mean diameter `<d>` \[m\].
     pub mean_diameter_m: f64,
     /// Density [kg/m³].
     pub density_kg_m3: f64,
@@ -96,9 +96,9 @@ pub struct ImpactInput {
     pub v0_m_s: f64,
     /// Arrival velocity `v_i` [m/s].
     pub v_i_m_s: f64,
-    /// Peak tensile stress `σ_t^p` [Pa].
+    /// Peak tensile stress `σ_t^p` \[Pa\].
     pub sigma_t_peak_pa: f64,
-    /// Time of the peak after first contact [s].
+    /// Time of the peak after first contact \[s\].
     pub t_peak_s: f64,
 }
 
@@ -111,7 +111,7 @@ pub struct ImpactRow {
     pub impact_key: String,
     /// Particles in the agglomerate.
     pub n_particles: u64,
-    /// `<d>` [m].
+    /// `<d>` \[m\].
     pub mean_diameter_m: f64,
     /// `v0` [m/s].
     pub v0_m_s: f64,
@@ -121,19 +121,19 @@ pub struct ImpactRow {
     pub viscosity_pa_s: f64,
     /// `γ_s` [N/m].
     pub surface_tension_n_per_m: f64,
-    /// `σ_c = γ_s/<d>` [Pa].
+    /// `σ_c = γ_s/<d>` \[Pa\].
     pub sigma_c_pa: f64,
-    /// `σ_t^p` [Pa].
+    /// `σ_t^p` \[Pa\].
     pub sigma_t_peak_pa: f64,
-    /// Time of the peak after first contact [s].
+    /// Time of the peak after first contact \[s\].
     pub t_peak_s: f64,
     /// Tensile strength `σ_t^p/σ_c`.
     pub strength: f64,
     /// `γ̇ = v_i/<d>` (or `v0/<d>`) [1/s].
     pub impact_rate_per_s: f64,
-    /// `σ_i = ρ <d>² γ̇²` [Pa].
+    /// `σ_i = ρ <d>² γ̇²` \[Pa\].
     pub sigma_i_pa: f64,
-    /// `σ_v = η γ̇` [Pa].
+    /// `σ_v = η γ̇` \[Pa\].
     pub sigma_v_pa: f64,
     /// Stokes number `St = σ_i/σ_v`.
     pub stokes: f64,

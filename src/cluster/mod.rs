@@ -11,8 +11,8 @@
 //! ```
 //!
 //! The module's parts: the plan ([`arrays`], here), the batch scripts and `sbatch` arguments
-//! ([`script`]), the submission folder's files ([`files`]), and Slurm's commands and what they say of
-//! each task ([`queue`]).
+//! ([`script`]), the submission folder's files ([`SubmissionDir`]), and Slurm's commands and what they
+//! say of each task ([`Slurm`], [`TaskState`]).
 //!
 //! [`arrays`] plans, from the pipeline's plan and what the store holds, one array per stage with one task
 //! per distinct missing key (cases share their packing, so one pack task serves them all), each array

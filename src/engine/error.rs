@@ -20,7 +20,7 @@ pub enum EngineError {
         limit.effective_mass_kg, limit.limit_s
     )]
     TimeStepTooLarge {
-        /// The requested time step [s].
+        /// The requested time step \[s\].
         dt_s: f64,
         /// The limiting mode.
         limit: ModeLimit,
@@ -61,7 +61,7 @@ pub enum EngineError {
 pub struct Divergence {
     /// The step at which it was found.
     pub step: u64,
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub time_s: f64,
     /// The particle at fault, by index.
     pub particle: Option<usize>,

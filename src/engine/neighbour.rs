@@ -24,7 +24,7 @@ use crate::physics::bridge::BridgeState;
 /// What a pair remembers from step to step (survives neighbour-list rebuilds).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PairHistory {
-    /// Accumulated tangential displacement of the contact [m]; zero while the pair is not in contact.
+    /// Accumulated tangential displacement of the contact \[m\]; zero while the pair is not in contact.
     pub tangential_displacement_m: Vector3<f64>,
     /// The pair's liquid bridge, if any.
     pub bridge: BridgeState,
@@ -46,7 +46,7 @@ pub struct Pair {
     pub idle: bool,
     /// True when the two particles overlapped in the last step.
     pub in_contact: bool,
-    /// Force on particle i [N] (particle j gets the opposite).
+    /// Force on particle i \[N\] (particle j gets the opposite).
     pub force_on_i_n: Vector3<f64>,
     /// Torque on particle i [N m].
     pub torque_on_i_n_m: Vector3<f64>,
@@ -56,18 +56,18 @@ pub struct Pair {
     pub lubrication_coefficient_n_s_per_m: f64,
     /// History carried across steps and rebuilds.
     pub history: PairHistory,
-    /// Normal contact force [N] (spring + dashpot; positive: repulsive), 0 out of contact.
+    /// Normal contact force \[N\] (spring + dashpot; positive: repulsive), 0 out of contact.
     pub normal_force_n: f64,
-    /// Capillary force [N] along the normal on i (negative: attractive), 0 without a bridge.
+    /// Capillary force \[N\] along the normal on i (negative: attractive), 0 without a bridge.
     pub cohesion_force_n: f64,
-    /// Lubrication force [N] along the normal on i in the last step, 0 without a bridge.
+    /// Lubrication force \[N\] along the normal on i in the last step, 0 without a bridge.
     pub lubrication_force_n: f64,
     /// Unit normal from j to i at the last force evaluation (set while a bridge or contact exists).
     pub normal: Vector3<f64>,
 }
 
 impl Pair {
-    /// Total normal interaction force on i [N]: contact + cohesion + lubrication (negative: tensile).
+    /// Total normal interaction force on i \[N\]: contact + cohesion + lubrication (negative: tensile).
     pub fn total_normal_force_n(&self) -> f64 {
         self.normal_force_n + self.cohesion_force_n + self.lubrication_force_n
     }
@@ -103,13 +103,13 @@ pub struct NeighbourList {
     incident: Vec<u32>,
     /// Positions at the last build.
     reference_pos_m: Vec<Vector3<f64>>,
-    /// Skin [m].
+    /// Skin \[m\].
     pub skin_m: f64,
-    /// Interaction range beyond contact [m] (0 for dry contacts).
+    /// Interaction range beyond contact \[m\] (0 for dry contacts).
     pub range_m: f64,
     /// Builds so far (the first counts).
     pub builds: u64,
-    /// Part of the half skin used up by particle growth since the last build [m].
+    /// Part of the half skin used up by particle growth since the last build \[m\].
     grown_m: f64,
     /// `pairs[k].idle` for every k, as one dense column: the gather reads it for each incident pair and
     /// touches the record only when the pair is active (a few bytes per pair instead of a cache line).

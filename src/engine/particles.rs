@@ -7,9 +7,9 @@ use std::f64::consts::PI;
 /// A particle as the user describes it: where, how big, how fast.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ParticleSpec {
-    /// Centre position [m].
+    /// Centre position \[m\].
     pub pos_m: Vector3<f64>,
-    /// Diameter [m].
+    /// Diameter \[m\].
     pub diameter_m: f64,
     /// Initial velocity [m/s].
     pub vel_m_s: Vector3<f64>,
@@ -63,19 +63,19 @@ impl ParticleSpec {
 /// have zero inverse mass and inverse inertia, so the integrator keeps their velocities.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
-    /// Centre positions [m].
+    /// Centre positions \[m\].
     pub pos_m: Vec<Vector3<f64>>,
     /// Velocities [m/s] (between steps: at the end of the last step).
     pub vel_m_s: Vec<Vector3<f64>>,
     /// Angular velocities [rad/s].
     pub omega_rad_s: Vec<Vector3<f64>>,
-    /// Total force of the last step [N] (contacts + gravity).
+    /// Total force of the last step \[N\] (contacts + gravity).
     pub force_n: Vec<Vector3<f64>>,
     /// Total torque of the last step [N m].
     pub torque_n_m: Vec<Vector3<f64>>,
-    /// Radii [m].
+    /// Radii \[m\].
     pub radius_m: Vec<f64>,
-    /// Masses [kg].
+    /// Masses \[kg\].
     pub mass_kg: Vec<f64>,
     /// Moments of inertia `2/5 m R²` [kg m²].
     pub inertia_kg_m2: Vec<f64>,
@@ -138,7 +138,7 @@ impl Particles {
         self.inv_mass_per_kg[i] == 0.0
     }
 
-    /// Translational plus rotational kinetic energy of the free (non-kinematic) particles [J].
+    /// Translational plus rotational kinetic energy of the free (non-kinematic) particles \[J\].
     pub fn kinetic_energy_j(&self) -> f64 {
         (0..self.len())
             .filter(|&i| !self.is_kinematic(i))
@@ -149,14 +149,14 @@ impl Particles {
             .sum()
     }
 
-    /// Centre distance and surface gap `h = |x_i − x_j| − (R_i + R_j)` [m] of particles `i` and `j`.
+    /// Centre distance and surface gap `h = |x_i − x_j| − (R_i + R_j)` \[m\] of particles `i` and `j`.
     #[inline]
     pub fn pair_gap_m(&self, i: usize, j: usize) -> (f64, f64) {
         let dist = (self.pos_m[i] - self.pos_m[j]).norm();
         (dist, dist - (self.radius_m[i] + self.radius_m[j]))
     }
 
-    /// Translational kinetic energy of the free (non-kinematic) particles [J].
+    /// Translational kinetic energy of the free (non-kinematic) particles \[J\].
     pub fn translational_kinetic_energy_j(&self) -> f64 {
         (0..self.len())
             .filter(|&i| !self.is_kinematic(i))
@@ -172,7 +172,7 @@ impl Particles {
             .sum()
     }
 
-    /// Mass-weighted centre [m] of the free (non-kinematic) particles.
+    /// Mass-weighted centre \[m\] of the free (non-kinematic) particles.
     pub fn centre_of_mass_m(&self) -> Vector3<f64> {
         let mut m = 0.0;
         let mut s = Vector3::zeros();

@@ -12,9 +12,9 @@ use super::ParticleSpec;
 pub struct ParticleRecord {
     /// Stable particle id (kept through extraction).
     pub id: u64,
-    /// Position [m].
+    /// Position \[m\].
     pub x_m: [f64; 3],
-    /// Diameter [m].
+    /// Diameter \[m\].
     pub d_m: f64,
     /// Velocity [m/s].
     pub v_m_s: [f64; 3],
@@ -30,9 +30,9 @@ pub struct PairRecord {
     pub i: u32,
     /// Higher particle index.
     pub j: u32,
-    /// Tangential displacement of a contact [m].
+    /// Tangential displacement of a contact \[m\].
     pub tangential_m: [f64; 3],
-    /// Liquid-bridge volume [m³] (0: none).
+    /// Liquid-bridge volume \[m³\] (0: none).
     pub bridge_volume_m3: f64,
 }
 

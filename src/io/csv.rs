@@ -88,11 +88,11 @@ const COINCIDENT_PER_D: f64 = 1e-6;
 pub struct Overlap {
     /// The two particles' ids.
     pub ids: (u64, u64),
-    /// `R_i + R_j − |x_i − x_j|` [m].
+    /// `R_i + R_j − |x_i − x_j|` \[m\].
     pub overlap_m: f64,
     /// The overlap over the smaller diameter of the two.
     pub per_d: f64,
-    /// Midpoint of the two centres [m].
+    /// Midpoint of the two centres \[m\].
     pub at_m: Vector3<f64>,
 }
 

@@ -6,11 +6,11 @@ use std::path::Path;
 use crate::engine::Snapshot;
 
 /// Writes `state` as JSON to `path`.
+/// A write error is the `std::io::Error` itself (not wrapped in serde's), so that the store can tell a
+/// full or read-only disk.
 pub fn write_state(path: &Path, state: &Snapshot) -> anyhow::Result<()> {
-    let file = std::fs::File::create(path)?;
-    let mut w = std::io::BufWriter::new(file);
-    serde_json::to_writer(&mut w, state)?;
-    std::io::Write::flush(&mut w)?;
+    let text = serde_json::to_vec(state)?;
+    std::fs::write(path, text)?;
     Ok(())
 }
 

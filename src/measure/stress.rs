@@ -55,11 +55,11 @@ pub struct StressParams {
 /// One stress sample.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StressSample {
-    /// `V_a` [m³].
+    /// `V_a` \[m³\].
     pub volume_m3: f64,
-    /// Tensile part `σ^t` [Pa], positive in tension.
+    /// Tensile part `σ^t` \[Pa\], positive in tension.
     pub tensile_pa: Matrix3<f64>,
-    /// Compressive part `σ^c` [Pa], positive in compression.
+    /// Compressive part `σ^c` \[Pa\], positive in compression.
     pub compressive_pa: Matrix3<f64>,
     /// Number of tensile pairs.
     pub n_tensile: usize,
@@ -68,18 +68,18 @@ pub struct StressSample {
 }
 
 impl StressSample {
-    /// `σ_t = (σ^t_xx + σ^t_yy)/2` [Pa] (eq. 2), positive in tension.
+    /// `σ_t = (σ^t_xx + σ^t_yy)/2` \[Pa\] (eq. 2), positive in tension.
     pub fn sigma_t_pa(&self) -> f64 {
         0.5 * (self.tensile_pa[(0, 0)] + self.tensile_pa[(1, 1)])
     }
 
-    /// The full internal stress `σ^c − σ^t` [Pa] (positive in compression).
+    /// The full internal stress `σ^c − σ^t` \[Pa\] (positive in compression).
     pub fn total_pa(&self) -> Matrix3<f64> {
         self.compressive_pa - self.tensile_pa
     }
 }
 
-/// Volume [m³] of the convex hull of `points`; `None` if they span no volume (fewer than four points, or
+/// Volume \[m³\] of the convex hull of `points`; `None` if they span no volume (fewer than four points, or
 /// all in a plane).
 pub fn convex_hull_volume_m3(points: &[Vector3<f64>]) -> Option<f64> {
     use parry3d_f64::math::Vector3 as PVec;

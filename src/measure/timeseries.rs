@@ -6,19 +6,19 @@ use serde::{Deserialize, Serialize};
 /// One row of the impact time series.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Sample {
-    /// Time since the first plane contact [s] (negative before).
+    /// Time since the first plane contact \[s\] (negative before).
     pub t_s: f64,
     /// `D_p = v0 t/<d>`.
     pub d_p: f64,
-    /// Tensile `σ_xx` [Pa] (positive in tension).
+    /// Tensile `σ_xx` \[Pa\] (positive in tension).
     pub sigma_xx_pa: f64,
-    /// Tensile `σ_yy` [Pa].
+    /// Tensile `σ_yy` \[Pa\].
     pub sigma_yy_pa: f64,
-    /// Tensile `σ_zz` [Pa].
+    /// Tensile `σ_zz` \[Pa\].
     pub sigma_zz_pa: f64,
-    /// `σ_t = (σ_xx + σ_yy)/2` [Pa].
+    /// `σ_t = (σ_xx + σ_yy)/2` \[Pa\].
     pub sigma_t_pa: f64,
-    /// Convex-hull volume `V_a` [m³].
+    /// Convex-hull volume `V_a` \[m³\].
     pub v_a_m3: f64,
     /// Liquid bridges.
     pub n_bridges: usize,
@@ -26,11 +26,11 @@ pub struct Sample {
     pub n_tensile_bridges: usize,
     /// Particle–particle contacts.
     pub n_contacts: usize,
-    /// Kinetic energy [J].
+    /// Kinetic energy \[J\].
     pub kinetic_energy_j: f64,
-    /// Normal force on the plane [N] (positive: pushed).
+    /// Normal force on the plane \[N\] (positive: pushed).
     pub plane_force_n: f64,
-    /// Centre-of-mass height [m].
+    /// Centre-of-mass height \[m\].
     pub com_z_m: f64,
     /// Centre-of-mass vertical velocity [m/s].
     pub com_vz_m_s: f64,

@@ -47,7 +47,7 @@ pub struct LiquidBridge {
     pub capillary: CapillaryRichefeu2006,
     /// Lubrication.
     pub lubrication: LubricationLefebvreJop2013,
-    /// Volume `V_b` of every bridge [m³].
+    /// Volume `V_b` of every bridge \[m³\].
     pub volume_m3: f64,
     /// The formation rule.
     pub formation: BridgeFormation,
@@ -86,7 +86,7 @@ impl BridgeState {
 }
 
 impl LiquidBridge {
-    /// Rupture distance of a new bridge [m]: the interaction range the neighbour list must cover.
+    /// Rupture distance of a new bridge \[m\]: the interaction range the neighbour list must cover.
     pub fn rupture_distance_m(&self) -> f64 {
         self.capillary.rupture_distance_m(self.volume_m3)
     }

@@ -10,8 +10,8 @@
 //! λ = c h(r) √(V_b/R'),   R' = 2 R_i R_j/(R_i + R_j),   r = max(R_i/R_j, R_j/R_i),   h(r) = r^{-1/2}   (A4)
 //! ```
 //! `f_c` is the force on body i along the normal from j to i (negative: attractive), `h` the surface gap
-//! [m], `γ_s` the liquid–vapour surface tension [N/m], `θ` the contact angle [rad], `V_b` the bridge
-//! volume [m³], and `c` ≈ 0.9 a fitted prefactor. The force is continuous at contact and drops to zero at
+//! \[m\], `γ_s` the liquid–vapour surface tension [N/m], `θ` the contact angle \[rad\], `V_b` the bridge
+//! volume \[m³\], and `c` ≈ 0.9 a fitted prefactor. The force is continuous at contact and drops to zero at
 //! rupture (to `exp(−δ_max/λ)` of its maximum, about 3 % with the paper's bridges).
 //!
 //! Sources: V. Richefeu, M. S. El Youssoufi, F. Radjai, Phys. Rev. E 73, 051304 (2006); G. Lian, C. Thornton,
@@ -33,7 +33,7 @@ use std::f64::consts::PI;
 pub struct CapillaryRichefeu2006 {
     /// Liquid–vapour surface tension `γ_s` [N/m].
     pub surface_tension_n_per_m: f64,
-    /// Contact angle `θ` [rad].
+    /// Contact angle `θ` \[rad\].
     pub contact_angle_rad: f64,
     /// Prefactor `c` of the fall-off length `λ` [-] (Richefeu et al.: 0.9).
     pub falloff_prefactor: f64,
@@ -42,18 +42,18 @@ pub struct CapillaryRichefeu2006 {
 /// The constants of one bridge between two given spheres, computed once when the bridge forms.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct BridgeConstants {
-    /// Liquid volume `V_b` [m³]; 0 means "no bridge".
+    /// Liquid volume `V_b` \[m³\]; 0 means "no bridge".
     pub volume_m3: f64,
-    /// Rupture distance `δ_max` [m].
+    /// Rupture distance `δ_max` \[m\].
     pub rupture_distance_m: f64,
-    /// Fall-off length `λ` [m].
+    /// Fall-off length `λ` \[m\].
     pub falloff_m: f64,
-    /// Force scale `κR` [N].
+    /// Force scale `κR` \[N\].
     pub force_scale_n: f64,
 }
 
 impl CapillaryRichefeu2006 {
-    /// A law for surface tension `γ_s` [N/m], contact angle `θ` [rad] and fall-off prefactor `c`.
+    /// A law for surface tension `γ_s` [N/m], contact angle `θ` \[rad\] and fall-off prefactor `c`.
     pub fn new(
         surface_tension_n_per_m: f64,
         contact_angle_rad: f64,
@@ -71,7 +71,7 @@ impl CapillaryRichefeu2006 {
         2.0 * PI * self.surface_tension_n_per_m * self.contact_angle_rad.cos()
     }
 
-    /// Rupture distance `δ_max = (1 + θ/2) V_b^{1/3}` [m] of a bridge of volume `volume_m3`.
+    /// Rupture distance `δ_max = (1 + θ/2) V_b^{1/3}` \[m\] of a bridge of volume `volume_m3`.
     pub fn rupture_distance_m(&self, volume_m3: f64) -> f64 {
         (1.0 + 0.5 * self.contact_angle_rad) * volume_m3.cbrt()
     }
@@ -98,7 +98,7 @@ impl BridgeConstants {
         self.volume_m3 > 0.0
     }
 
-    /// Capillary force on body i along the normal [N] at gap `gap_m` (negative: attractive).
+    /// Capillary force on body i along the normal \[N\] at gap `gap_m` (negative: attractive).
     #[inline]
     pub fn force_n(&self, gap_m: f64) -> f64 {
         if gap_m < 0.0 {
@@ -110,7 +110,7 @@ impl BridgeConstants {
         }
     }
 
-    /// Potential energy of the bridge [J], zero at rupture, so that rupture conserves energy:
+    /// Potential energy of the bridge \[J\], zero at rupture, so that rupture conserves energy:
     /// `U = κRλ (e^{−δ_max/λ} − e^{−h/λ})` for `0 ≤ h ≤ δ_max`, `U(0) + κR h` in contact.
     pub fn potential_energy_j(&self, gap_m: f64) -> f64 {
         let (s, l) = (self.force_scale_n, self.falloff_m);

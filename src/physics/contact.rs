@@ -12,14 +12,14 @@ use super::tangential_spring_coulomb::TangentialSpringCoulomb;
 /// The force a contact puts on body i (body j gets the opposite force).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ContactForce {
-    /// Normal contact force [N] along the normal (positive: repulsive); 0 out of contact.
+    /// Normal contact force \[N\] along the normal (positive: repulsive); 0 out of contact.
     pub normal_n: f64,
-    /// Tangential force on i [N], in the tangent plane.
+    /// Tangential force on i \[N\], in the tangent plane.
     pub tangential_n: Vector3<f64>,
 }
 
 impl ContactForce {
-    /// Total force on body i [N].
+    /// Total force on body i \[N\].
     #[inline]
     pub fn total_on_i(&self, normal: &Vector3<f64>) -> Vector3<f64> {
         normal * self.normal_n + self.tangential_n
@@ -52,7 +52,7 @@ impl DryContact {
         }
     }
 
-    /// Elastic energy stored in the contact [J] (normal and tangential springs).
+    /// Elastic energy stored in the contact \[J\] (normal and tangential springs).
     pub fn elastic_energy_j(&self, kin: &PairKinematics, history: &Vector3<f64>) -> f64 {
         if kin.gap_m >= 0.0 {
             return 0.0;

@@ -25,9 +25,9 @@ use nalgebra::Vector3;
 /// scheme uses. A wall is `BodyMotion::at_rest`.
 #[derive(Clone, Copy, Debug)]
 pub struct BodyMotion {
-    /// Centre position [m].
+    /// Centre position \[m\].
     pub pos_m: Vector3<f64>,
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius_m: f64,
     /// Predicted end-of-step velocity [m/s].
     pub vel_m_s: Vector3<f64>,
@@ -44,19 +44,19 @@ pub struct BodyMotion {
 pub struct PairKinematics {
     /// Unit normal from j (or the wall) to i.
     pub normal: Vector3<f64>,
-    /// Centre-to-centre distance [m] (for a wall: centre-to-plane distance).
+    /// Centre-to-centre distance \[m\] (for a wall: centre-to-plane distance).
     pub distance_m: f64,
-    /// Surface gap `h` [m]; negative in overlap.
+    /// Surface gap `h` \[m\]; negative in overlap.
     pub gap_m: f64,
     /// `dh/dt` [m/s] at the predicted end-of-step velocities; positive when the bodies separate.
     pub gap_rate_m_s: f64,
     /// Tangential velocity of i relative to j at the contact point [m/s] (mid-step).
     pub tangential_velocity_m_s: Vector3<f64>,
-    /// Tangential displacement of i relative to j at the contact point over this step [m].
+    /// Tangential displacement of i relative to j at the contact point over this step \[m\].
     pub tangential_increment_m: Vector3<f64>,
-    /// Distance from centre i to the contact point [m].
+    /// Distance from centre i to the contact point \[m\].
     pub arm_i_m: f64,
-    /// Distance from centre j to the contact point [m] (0 for a wall).
+    /// Distance from centre j to the contact point \[m\] (0 for a wall).
     pub arm_j_m: f64,
 }
 
@@ -170,7 +170,7 @@ impl PairKinematics {
         }
     }
 
-    /// Overlap δ = max(−h, 0) [m].
+    /// Overlap δ = max(−h, 0) \[m\].
     #[inline]
     pub fn overlap_m(&self) -> f64 {
         (-self.gap_m).max(0.0)

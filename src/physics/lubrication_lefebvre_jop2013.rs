@@ -4,9 +4,9 @@
 //! f_v = −(3/2) π R² η  (dh/dt) / (max(h, 0) + δ_0)      h ≤ δ_max
 //! f_v = 0                                               h > δ_max
 //! ```
-//! `f_v` is the force on body i along the normal from j to i [N]: it opposes the normal relative velocity
-//! `dh/dt` [m/s] (approach and separation alike). `R = √(R_i R_j)` [m], `η` the liquid viscosity [Pa s], and
-//! `δ_0` [m] a roughness length that keeps the force finite in contact (the paper: `5e-4 d_min`). As a
+//! `f_v` is the force on body i along the normal from j to i \[N\]: it opposes the normal relative velocity
+//! `dh/dt` [m/s] (approach and separation alike). `R = √(R_i R_j)` \[m\], `η` the liquid viscosity [Pa s], and
+//! `δ_0` \[m\] a roughness length that keeps the force finite in contact (the paper: `5e-4 d_min`). As a
 //! dashpot, `f_v = −c(h) dh/dt` with coefficient `c(h) = (3/2) π R² η/(max(h,0) + δ_0)` [N s/m].
 //!
 //! Sources: G. Lefebvre, P. Jop, Phys. Rev. E 88, 032205 (2013); T.-T. Vo, J. Rheol. 64, 1133 (2020);
@@ -32,12 +32,12 @@ use std::f64::consts::PI;
 pub struct LubricationLefebvreJop2013 {
     /// Liquid viscosity `η` [Pa s].
     pub viscosity_pa_s: f64,
-    /// Roughness length `δ_0` [m].
+    /// Roughness length `δ_0` \[m\].
     pub roughness_m: f64,
 }
 
 impl LubricationLefebvreJop2013 {
-    /// A law for viscosity `η` [Pa s] and roughness length `δ_0` [m].
+    /// A law for viscosity `η` [Pa s] and roughness length `δ_0` \[m\].
     pub fn new(viscosity_pa_s: f64, roughness_m: f64) -> Self {
         Self {
             viscosity_pa_s,

@@ -3,7 +3,7 @@
 //! ```text
 //! f_n = k_n δ + γ_n δ̇        while δ > 0,      0 otherwise
 //! ```
-//! with δ = −h the overlap [m] and δ̇ = −dh/dt its rate [m/s]; `f_n > 0` is repulsive and acts along the
+//! with δ = −h the overlap \[m\] and δ̇ = −dh/dt its rate [m/s]; `f_n > 0` is repulsive and acts along the
 //! normal on body i. `k_n` [N/m] is the normal stiffness, `γ_n` [N s/m] the normal damping coefficient.
 //! The force is *not* clamped at zero: near the end of a damped contact the dashpot pulls, exactly as in
 //! LAMMPS `pair granular hooke` with `damping velocity`, which keeps the closed forms below exact and the
@@ -45,7 +45,7 @@ impl LinearSpringDashpot {
         }
     }
 
-    /// Normal force on body i along the normal [N]; positive is repulsive, 0 without overlap.
+    /// Normal force on body i along the normal \[N\]; positive is repulsive, 0 without overlap.
     #[inline]
     pub fn force_n(&self, kin: &PairKinematics) -> f64 {
         if kin.gap_m < 0.0 {
@@ -55,14 +55,14 @@ impl LinearSpringDashpot {
         }
     }
 
-    /// Elastic energy stored in the normal spring [J].
+    /// Elastic energy stored in the normal spring \[J\].
     #[inline]
     pub fn elastic_energy_j(&self, kin: &PairKinematics) -> f64 {
         let d = kin.overlap_m();
         0.5 * self.stiffness_n_per_m * d * d
     }
 
-    /// Damped angular frequency `ω_d` [rad/s] for effective mass `m*` [kg]; `None` if overdamped.
+    /// Damped angular frequency `ω_d` [rad/s] for effective mass `m*` \[kg\]; `None` if overdamped.
     pub fn damped_frequency_rad_s(&self, effective_mass_kg: f64) -> Option<f64> {
         let w0_sq = self.stiffness_n_per_m / effective_mass_kg;
         let beta = self.damping_n_s_per_m / (2.0 * effective_mass_kg);
@@ -70,7 +70,7 @@ impl LinearSpringDashpot {
         (wd_sq > 0.0).then(|| wd_sq.sqrt())
     }
 
-    /// Closed-form contact duration `t_c = π/ω_d` [s]; `None` if overdamped (the bodies never separate).
+    /// Closed-form contact duration `t_c = π/ω_d` \[s\]; `None` if overdamped (the bodies never separate).
     pub fn contact_duration_s(&self, effective_mass_kg: f64) -> Option<f64> {
         self.damped_frequency_rad_s(effective_mass_kg)
             .map(|wd| std::f64::consts::PI / wd)

@@ -152,14 +152,14 @@ pub struct BridgeParams {
     pub surface_tension_n_per_m: f64,
     /// Liquid viscosity `η` [Pa s]. Default: 1 Pa s (the paper's Fig. 3).
     pub viscosity_pa_s: f64,
-    /// Contact angle `θ` [degrees]. Paper: 0 (perfect wetting).
+    /// Contact angle `θ` \[degrees\]. Paper: 0 (perfect wetting).
     pub contact_angle_deg: f64,
-    /// Smallest particle diameter `d_min` [m] that the lengths below are scaled by. Paper: 600 µm.
+    /// Smallest particle diameter `d_min` \[m\] that the lengths below are scaled by. Paper: 600 µm.
     pub d_min_m: f64,
     /// Rupture distance `δ_max` in units of `d_min`; sets `V_b = (δ_max/(1 + θ/2))³`. The paper gives
     /// no value; docs/MODEL.md: 0.05 (`V_b ≈ 2.7e-14 m³`). Ignored when `bridge_volume_m3` is set.
     pub rupture_distance_per_d_min: f64,
-    /// Bridge volume `V_b` [m³]; when set, overrides `rupture_distance_per_d_min`.
+    /// Bridge volume `V_b` \[m³\]; when set, overrides `rupture_distance_per_d_min`.
     pub bridge_volume_m3: Option<f64>,
     /// Prefactor `c` of the capillary fall-off length (eq. A4). Paper: 0.9.
     pub falloff_prefactor: f64,

@@ -64,8 +64,8 @@ fn spectral_radius(stiffness: f64, damping: f64, mass: f64, dt: f64, alpha: f64)
         .fold(0.0, f64::max)
 }
 
-/// The largest stable time step [s] of the scheme for one linear mode of stiffness [N/m], damping
-/// [N s/m] and mass [kg], with the dashpot seeing `velocity`. Relative precision about 1e-12.
+/// The largest stable time step \[s\] of the scheme for one linear mode of stiffness [N/m], damping
+/// [N s/m] and mass \[kg\], with the dashpot seeing `velocity`. Relative precision about 1e-12.
 pub fn critical_time_step_s(
     stiffness_n_per_m: f64,
     damping_n_s_per_m: f64,
@@ -104,13 +104,13 @@ pub struct ModeLimit {
     pub stiffness_n_per_m: f64,
     /// Damping of the mode [N s/m].
     pub damping_n_s_per_m: f64,
-    /// Effective mass of the mode [kg].
+    /// Effective mass of the mode \[kg\].
     pub effective_mass_kg: f64,
-    /// The largest stable Δt [s].
+    /// The largest stable Δt \[s\].
     pub limit_s: f64,
 }
 
-/// The most restrictive single-contact mode for `law`, given the two lightest free particle masses [kg]
+/// The most restrictive single-contact mode for `law`, given the two lightest free particle masses \[kg\]
 /// (`second_lightest_kg` = `f64::INFINITY` if there is only one) and whether walls or fixed particles exist.
 pub fn contact_time_step_limit(
     law: &DryContact,

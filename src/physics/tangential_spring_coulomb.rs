@@ -5,11 +5,11 @@
 //! f_t = −(k_t δ_t + γ_t v_t)             trial force
 //! if |f_t| > μ max(f_n, 0):  f_t ← μ max(f_n, 0) f_t/|f_t|,   δ_t ← −(f_t + γ_t v_t)/k_t
 //! ```
-//! `δ_t` [m] is the accumulated tangential displacement of the contact point of i relative to j, carried
+//! `δ_t` \[m\] is the accumulated tangential displacement of the contact point of i relative to j, carried
 //! from step to step while the contact lasts and reset when it opens; `R` projects it onto the tangent plane
 //! of the current normal and restores its length (the contact plane turns as the bodies roll). `v_t` [m/s] is
 //! the tangential relative velocity at the contact point, `k_t` [N/m] the tangential stiffness, `γ_t`
-//! [N s/m] the tangential damping, `μ` the friction coefficient, and `f_n` [N] the normal *contact* force
+//! [N s/m] the tangential damping, `μ` the friction coefficient, and `f_n` \[N\] the normal *contact* force
 //! (spring + dashpot, never cohesion). On sliding, the history is rescaled so that spring plus dashpot sit
 //! exactly on the cap: the same rule as LAMMPS `gran/hooke/history`.
 //!
@@ -57,8 +57,8 @@ impl TangentialSpringCoulomb {
         }
     }
 
-    /// Tangential force on body i [N] for a contact with normal contact force `normal_force_n`; updates the
-    /// tangential displacement `history` [m] in place. Call only while the bodies overlap.
+    /// Tangential force on body i \[N\] for a contact with normal contact force `normal_force_n`; updates the
+    /// tangential displacement `history` \[m\] in place. Call only while the bodies overlap.
     #[inline]
     pub fn force_n(
         &self,
@@ -94,7 +94,7 @@ impl TangentialSpringCoulomb {
         }
     }
 
-    /// Elastic energy stored in the tangential spring [J].
+    /// Elastic energy stored in the tangential spring \[J\].
     #[inline]
     pub fn elastic_energy_j(&self, history: &Vector3<f64>) -> f64 {
         0.5 * self.stiffness_n_per_m * history.norm_squared()

@@ -93,11 +93,11 @@ pub fn encode_frame(f: &Frame) -> Vec<u8> {
 /// The part of a raw frame that drawings need: time, centres and every bridge.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RawFrame {
-    /// Time since first contact [s].
+    /// Time since first contact \[s\].
     pub t_s: f64,
     /// `D_p`.
     pub d_p: f64,
-    /// Particle centres [m].
+    /// Particle centres \[m\].
     pub pos_m: Vec<[f32; 3]>,
     /// Every liquid bridge with its total normal force (tensile when positive).
     pub bridges: Vec<PairForce>,

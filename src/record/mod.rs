@@ -4,7 +4,7 @@
 //! [`Frame`] is the borrowed world turned into plain columns (positions, radii, velocities as `f32`, which
 //! is plenty for viewing: 1e-7 relative on a centimetre), every liquid bridge and every compressive
 //! contact as a pair record with its total normal force, the plane contacts, and the sample's scalars.
-//! Writers turn frames into files: [`mcap`] (feature `mcap`) and [`rrd`] (Rerun, feature `rerun`).
+//! Writers turn frames into files: `mcap` (feature `mcap`) and `rrd` (Rerun, feature `rerun`).
 //! Both implement [`FrameSink`]; [`sinks`] opens those this build has. Building a frame is pure and
 //! tested here.
 
@@ -86,28 +86,28 @@ pub struct RecordingSummary {
     pub frames: u64,
     /// Messages per topic (MCAP) or rows per entity (Rerun).
     pub messages: BTreeMap<String, u64>,
-    /// File size [bytes].
+    /// File size \[bytes\].
     pub bytes: u64,
 }
 
 /// A pair in a frame: particles `i < j` and the total normal force of the pair (contact, damping,
-/// cohesion, lubrication) [N], positive in tension.
+/// cohesion, lubrication) \[N\], positive in tension.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PairForce {
     /// First particle (index in the frame's columns).
     pub i: u32,
     /// Second particle.
     pub j: u32,
-    /// Total normal force, positive when the pair pulls its particles together [N].
+    /// Total normal force, positive when the pair pulls its particles together \[N\].
     pub tension_n: f32,
 }
 
-/// A particle touching the plane and the force the plane exerts on it [N].
+/// A particle touching the plane and the force the plane exerts on it \[N\].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlaneContact {
     /// Particle index.
     pub particle: u32,
-    /// Force on the particle [N].
+    /// Force on the particle \[N\].
     pub force_n: [f32; 3],
 }
 
@@ -116,13 +116,13 @@ pub struct PlaneContact {
 pub struct Frame {
     /// Steps since the start of the impact run.
     pub step: u64,
-    /// Time since first contact [s].
+    /// Time since first contact \[s\].
     pub t_s: f64,
     /// `D_p = v0 t/<d>`.
     pub d_p: f64,
-    /// Particle centres [m].
+    /// Particle centres \[m\].
     pub pos_m: Vec<[f32; 3]>,
-    /// Particle radii [m].
+    /// Particle radii \[m\].
     pub radius_m: Vec<f32>,
     /// Particle velocities [m/s].
     pub vel_m_s: Vec<[f32; 3]>,
@@ -143,14 +143,14 @@ impl Frame {
         (self.t_s.max(0.0) * 1e9).round() as u64
     }
 
-    /// The mean particle radius [m] (0 for no particles).
+    /// The mean particle radius \[m\] (0 for no particles).
     pub fn mean_radius_m(&self) -> f32 {
         self.radius_m.iter().sum::<f32>() / self.radius_m.len().max(1) as f32
     }
 
     /// The square patch of the plane z = 0 that both writers draw: centred under the particles'
     /// centroid, reaching 1.5 times as far as the farthest particle (plus its radius) horizontally.
-    /// Returns the centre `(x, y)` and the half side [m].
+    /// Returns the centre `(x, y)` and the half side \[m\].
     pub fn plane_patch_m(&self) -> ([f32; 2], f32) {
         let n = self.pos_m.len().max(1) as f32;
         let cx = self.pos_m.iter().map(|p| p[0]).sum::<f32>() / n;

@@ -193,10 +193,9 @@ pub fn submit(
     for i in 0..record.arrays.len() {
         let a = &record.arrays[i];
         let script = dir.0.join(format!("{}.sh", a.stage));
-        std::fs::write(
-            &script,
-            cluster::script(&agglo, &dir.0, a.stage, checkpoints)?,
-        )?;
+        let text = cluster::script(&agglo, &dir.0, a.stage, checkpoints)?;
+        crate::io::atomic::write(&script, text.as_bytes())
+            .with_context(|| format!("writing {}", script.display()))?;
         let after: Vec<String> = a
             .after
             .iter()

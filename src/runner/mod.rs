@@ -5,6 +5,7 @@
 pub mod executor;
 mod inspect;
 mod results;
+mod tools;
 pub mod ui;
 
 use std::path::{Path, PathBuf};
@@ -18,6 +19,7 @@ use ui::Ui;
 
 pub use inspect::{describe, gc, last_run, status, verify};
 pub use results::{expose, publish};
+pub use tools::{csv_info, validate};
 
 /// An error caused by the user's input: exit status 2.
 #[derive(Debug, thiserror::Error)]

@@ -26,7 +26,7 @@ pub struct ExtractParams {
     /// The probe must stay this many largest diameters away from the cuboid's walls (their layering
     /// reaches a few diameters into a packing). The paper gives no value.
     pub wall_margin_per_d_max: f64,
-    /// Time step of the relaxation [s]. Paper: 2e-8.
+    /// Time step of the relaxation \[s\]. Paper: 2e-8.
     pub time_step_s: f64,
     /// Steps between relaxation checks.
     pub check_every_steps: u64,
@@ -127,9 +127,9 @@ pub enum ExtractError {
     CuboidTooSmall {
         /// Requested particles.
         n: usize,
-        /// Probe radius [m].
+        /// Probe radius \[m\].
         probe_m: f64,
-        /// Half the cuboid side [m].
+        /// Half the cuboid side \[m\].
         half_side_m: f64,
         /// A cuboid size that would do.
         suggest: usize,
@@ -154,11 +154,11 @@ pub enum ExtractError {
 pub struct Extracted {
     /// Particles (ids of the cuboid kept) and pairs.
     pub state: Snapshot,
-    /// Probe radius [m].
+    /// Probe radius \[m\].
     pub probe_radius_m: f64,
-    /// Agglomerate radius [m]: largest distance of a particle's surface from the centre of mass.
+    /// Agglomerate radius \[m\]: largest distance of a particle's surface from the centre of mass.
     pub radius_m: f64,
-    /// σ_t at rest [Pa].
+    /// σ_t at rest \[Pa\].
     pub sigma_t_pa: f64,
     /// Bridges per particle.
     pub bridges_per_particle: f64,

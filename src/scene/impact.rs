@@ -61,18 +61,18 @@ pub struct ImpactParams {
     pub sample_every_steps: u64,
     /// Steps between the full frames (particles, bridges, contacts) handed to the recording sinks, from
     /// first contact on; 0 records none. 150 steps (3 µs at the paper's Δt) give 267 frames over the
-    /// default impact (v0 = 1 m/s to D_p = 1 with <d> = 0.8 mm), a smooth scrub in a viewer, and keep
+    /// default impact (v0 = 1 m/s to D_p = 1 with `<d>` = 0.8 mm), a smooth scrub in a viewer, and keep
     /// the cost of writing them near a tenth of the impact's (examples/bench_recording.rs).
     pub frame_every_steps: u64,
     /// What colours the particles in the Rerun recording: `speed`, `vertical_velocity` or `bridges`.
     pub colour_particles_by: ParticleColour,
-    /// Time step [s]. Paper: 2e-8.
+    /// Time step \[s\]. Paper: 2e-8.
     pub time_step_s: f64,
     /// Gravity [m/s²], downward. Paper: 9.81.
     pub gravity_m_s2: f64,
     /// Ballistic approach: gap left under the lowest particle, in units of `d_min`.
     pub clearance_per_d_min: f64,
-    /// Smallest diameter parameter `d_min` [m] (for the clearance).
+    /// Smallest diameter parameter `d_min` \[m\] (for the clearance).
     pub d_min_m: f64,
     /// Give up after this many steps.
     pub max_steps: u64,
@@ -108,15 +108,15 @@ pub struct ImpactRun {
     pub v_i_m_s: f64,
     /// The downward velocity every particle starts with, at the clearance [m/s].
     pub v_start_m_s: f64,
-    /// Simulated time skipped by the ballistic approach [s].
+    /// Simulated time skipped by the ballistic approach \[s\].
     pub skipped_s: f64,
-    /// Peak of σ_t after the first contact [Pa].
+    /// Peak of σ_t after the first contact \[Pa\].
     pub sigma_t_peak_pa: f64,
-    /// Time of the peak [s].
+    /// Time of the peak \[s\].
     pub t_peak_s: f64,
     /// Steps run.
     pub steps: u64,
-    /// Time of the first contact, from the start of the run [s].
+    /// Time of the first contact, from the start of the run \[s\].
     pub contact_time_s: f64,
     /// The particles and pair histories at the end (the agglomerate's particle ids).
     pub final_state: Snapshot,
@@ -278,11 +278,11 @@ pub struct Placement {
     /// The downward velocity every particle starts with, on top of its own [m/s] (`v_i` at the
     /// clearance for the ballistic approach, `v0` for the full drop).
     pub v_start_m_s: f64,
-    /// Simulated time skipped by the ballistic approach [s].
+    /// Simulated time skipped by the ballistic approach \[s\].
     pub skipped_s: f64,
-    /// The box the centres must stay in (lower, upper corner) [m].
+    /// The box the centres must stay in (lower, upper corner) \[m\].
     pub domain: (Vector3<f64>, Vector3<f64>),
-    /// The energy the scene holds [J] (arrival kinetic, potential, capillary).
+    /// The energy the scene holds \[J\] (arrival kinetic, potential, capillary).
     pub available_j: f64,
 }
 
@@ -353,7 +353,7 @@ pub fn place(
 }
 
 /// How often the impact checks its particles for numerical failure (a NaN, a particle leaving the
-/// domain, a kinetic-energy blow-up) [steps].
+/// domain, a kinetic-energy blow-up) \[steps\].
 pub const HEALTH_EVERY_STEPS: u64 = 100;
 
 /// Kinetic energy above this multiple of the energy available (the arrival kinetic energy, the drop's

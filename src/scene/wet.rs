@@ -10,16 +10,16 @@ use crate::physics::{BridgeFormation, BridgeParams, LubricationScheme, ParamErro
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WetParams {
-    /// Cohesive stress `σ_c = γ_s/<d>` [Pa]; the surface tension follows with the packing's `<d>`.
+    /// Cohesive stress `σ_c = γ_s/<d>` \[Pa\]; the surface tension follows with the packing's `<d>`.
     /// Default: the paper's Fig. 3, 46.4 kPa.
     pub cohesive_stress_pa: f64,
     /// Liquid viscosity `η` [Pa s]. Default: the paper's Fig. 3, 1 Pa s.
     pub viscosity_pa_s: f64,
-    /// Contact angle [degrees]. Paper: 0.
+    /// Contact angle \[degrees\]. Paper: 0.
     pub contact_angle_deg: f64,
     /// Rupture distance over `d_min` (sets `V_b`). docs/MODEL.md: 0.05.
     pub rupture_distance_per_d_min: f64,
-    /// Bridge volume [m³], overriding the rupture distance when set.
+    /// Bridge volume \[m³\], overriding the rupture distance when set.
     pub bridge_volume_m3: Option<f64>,
     /// Prefactor of the capillary fall-off length. Paper: 0.9.
     pub falloff_prefactor: f64,

@@ -47,7 +47,7 @@ pub struct Agglomerate {
     pub state: crate::engine::Snapshot,
     /// The world parameters (contact law, density, bridges).
     pub world: WorldParams,
-    /// `<d>` [m].
+    /// `<d>` \[m\].
     pub mean_diameter_m: f64,
 }
 

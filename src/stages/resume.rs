@@ -195,7 +195,13 @@ impl<S: Serialize + DeserializeOwned> Checkpoints<S> for FileCheckpoints<'_> {
         std::fs::create_dir_all(&self.slot.dir)?;
         let steps_path: &Path = &self.slot.dir.join(CHECKPOINT);
         checkpoint::write::<Saved<S>>(steps_path, &self.slot.owner, &Saved { state, log_bytes })
-            .map_err(|e| -> SinkError { e.into() })?;
+            .map_err(|e| -> SinkError {
+                // An I/O error goes on as itself, so that the store can tell a full or read-only disk.
+                match e.downcast::<std::io::Error>() {
+                    Ok(io) => Box::new(io),
+                    Err(e) => e.into(),
+                }
+            })?;
         self.last_time = Instant::now();
         self.written += 1;
         if self.stop.requested() {

@@ -67,15 +67,15 @@ pub struct PackSummary {
     pub coordination_without_rattlers: f64,
     /// Fraction of particles with fewer than 2 contacts.
     pub rattler_fraction: f64,
-    /// `<d>` [m].
+    /// `<d>` \[m\].
     pub mean_diameter_m: f64,
-    /// Smallest diameter of the size distribution [m].
+    /// Smallest diameter of the size distribution \[m\].
     pub d_min_m: f64,
-    /// Lower corner of the cubic box [m] (the same on each axis).
+    /// Lower corner of the cubic box \[m\] (the same on each axis).
     pub box_lo_m: f64,
-    /// Upper corner of the cubic box [m].
+    /// Upper corner of the cubic box \[m\].
     pub box_hi_m: f64,
-    /// Mean confining pressure at the end [Pa].
+    /// Mean confining pressure at the end \[Pa\].
     pub pressure_pa: f64,
     /// Steps of the compaction.
     pub steps: u64,
@@ -96,13 +96,13 @@ pub struct WetSummary {
     pub bridges_per_particle: f64,
     /// The liquid's surface tension, from σ_c (eq. 2) [N/m].
     pub surface_tension_n_per_m: f64,
-    /// `<d>` [m].
+    /// `<d>` \[m\].
     pub mean_diameter_m: f64,
-    /// Smallest diameter [m].
+    /// Smallest diameter \[m\].
     pub d_min_m: f64,
-    /// The packing's box [m].
+    /// The packing's box \[m\].
     pub box_lo_m: f64,
-    /// The packing's box [m].
+    /// The packing's box \[m\].
     pub box_hi_m: f64,
     /// The world parameters, bridges included.
     pub world: WorldParams,
@@ -117,17 +117,17 @@ impl Summary for WetSummary {
 pub struct ExtractSummary {
     /// Particles of the agglomerate.
     pub n_particles: usize,
-    /// Radius of the probe sphere the agglomerate was cut with [m].
+    /// Radius of the probe sphere the agglomerate was cut with \[m\].
     pub probe_radius_m: f64,
-    /// The agglomerate's radius after relaxation [m].
+    /// The agglomerate's radius after relaxation \[m\].
     pub radius_m: f64,
-    /// σ_t at rest after relaxation [Pa].
+    /// σ_t at rest after relaxation \[Pa\].
     pub sigma_t_rest_pa: f64,
     /// Bridges per particle.
     pub bridges_per_particle: f64,
     /// Steps of the relaxation.
     pub relax_steps: u64,
-    /// `<d>` [m].
+    /// `<d>` \[m\].
     pub mean_diameter_m: f64,
     /// [N/m].
     pub surface_tension_n_per_m: f64,
@@ -150,9 +150,9 @@ pub struct ImportSummary {
     pub bridges_per_particle: f64,
     /// [N/m].
     pub surface_tension_n_per_m: f64,
-    /// `<d>` [m].
+    /// `<d>` \[m\].
     pub mean_diameter_m: f64,
-    /// Smallest diameter, as the pipeline gives it [m].
+    /// Smallest diameter, as the pipeline gives it \[m\].
     pub d_min_m: f64,
     /// The world parameters, bridges included.
     pub world: WorldParams,
@@ -167,7 +167,7 @@ impl Summary for ImportSummary {
 pub struct AgglomerateSummary {
     /// The world parameters, bridges included.
     pub world: WorldParams,
-    /// `<d>` [m].
+    /// `<d>` \[m\].
     pub mean_diameter_m: f64,
     /// [N/m].
     pub surface_tension_n_per_m: f64,
@@ -190,11 +190,11 @@ pub struct ImpactSummary {
     pub v0_m_s: f64,
     /// The centre of mass's velocity at first contact [m/s].
     pub v_i_m_s: f64,
-    /// The peak of σ_t [Pa].
+    /// The peak of σ_t \[Pa\].
     pub sigma_t_peak_pa: f64,
-    /// When the peak came, from first contact [s].
+    /// When the peak came, from first contact \[s\].
     pub t_peak_s: f64,
-    /// The ballistic approach skipped in closed form [s].
+    /// The ballistic approach skipped in closed form \[s\].
     pub skipped_s: f64,
     /// Steps run.
     pub steps: u64,
@@ -204,7 +204,7 @@ pub struct ImpactSummary {
     pub recording_mcap: Option<RecordingSummary>,
     /// The Rerun recording (none when not recorded or built without feature `rerun`).
     pub recording_rrd: Option<RecordingSummary>,
-    /// `<d>` [m].
+    /// `<d>` \[m\].
     pub mean_diameter_m: f64,
     /// [N/m].
     pub surface_tension_n_per_m: f64,

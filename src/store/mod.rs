@@ -163,7 +163,7 @@ impl KeyInputs {
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FileRecord {
-    /// Size [bytes].
+    /// Size \[bytes\].
     pub bytes: u64,
     /// blake3 of the content, hex.
     pub blake3: String,
@@ -181,7 +181,7 @@ pub struct Manifest {
     pub software_version: String,
     /// When it was committed [s since the Unix epoch].
     pub created_unix_s: u64,
-    /// How long the computation took [s].
+    /// How long the computation took \[s\].
     pub elapsed_s: f64,
     /// Threads used (not part of the key: results do not depend on it).
     pub threads: usize,
@@ -298,18 +298,22 @@ impl Store {
                     .collect()
                 }
             };
-            chain
-                .into_iter()
-                .filter_map(|c| c.downcast_ref::<std::io::Error>())
-                .find_map(|io| {
-                    use std::io::ErrorKind as K;
-                    match (io.kind(), io.raw_os_error()) {
-                        (K::StorageFull | K::QuotaExceeded, _) => Some(28),
-                        (K::ReadOnlyFilesystem, _) => Some(30),
-                        (K::PermissionDenied, _) => Some(13),
-                        (_, code) => code,
-                    }
-                })
+            use std::io::ErrorKind as K;
+            let of_kind = |kind: K| match kind {
+                K::StorageFull | K::QuotaExceeded => Some(28),
+                K::ReadOnlyFilesystem => Some(30),
+                K::PermissionDenied => Some(13),
+                _ => None,
+            };
+            chain.into_iter().find_map(|c| {
+                if let Some(io) = c.downcast_ref::<std::io::Error>() {
+                    of_kind(io.kind()).or(io.raw_os_error())
+                } else {
+                    // serde_json keeps the I/O error of a writer inside its own.
+                    let json = c.downcast_ref::<serde_json::Error>()?;
+                    of_kind(json.io_error_kind()?)
+                }
+            })
         };
         let root = self.root.display();
         let disk = || mount_of(&self.root);

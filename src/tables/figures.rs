@@ -18,7 +18,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-/// Width and height of every figure [px].
+/// Width and height of every figure \[px\].
 pub const SIZE: (u32, u32) = (800, 560);
 
 /// One curve or cloud of a figure.
@@ -221,7 +221,7 @@ pub struct NetworkPanel<'a> {
     pub frame: &'a crate::record::mcap::RawFrame,
 }
 
-/// Widest line of a network panel [px] (the panel's strongest bridge).
+/// Widest line of a network panel \[px\] (the panel's strongest bridge).
 const NETWORK_MAX_WIDTH_PX: f64 = 5.0;
 
 fn draw_network<DB: DrawingBackend>(

@@ -52,7 +52,7 @@ pub struct CaseData<'a> {
     pub recording: Option<std::path::PathBuf>,
 }
 
-/// What [`write`] fitted, for the artefact's summary.
+/// What [`write()`] fitted, for the artefact's summary.
 #[derive(Clone, Debug)]
 pub struct Tables {
     /// Eq. 7 at the paper's α.
@@ -334,7 +334,7 @@ const SWEEPS: [(&str, &str, &str, f64, &str); 3] = [
     ),
 ];
 
-/// The figures of [`figures`] from the tables (the fit curves when there is a fit).
+/// The figures of [`figures`](mod@figures) from the tables (the fit curves when there is a fit).
 pub fn figures(
     ts: &DataFrame,
     runs: &DataFrame,

@@ -71,11 +71,11 @@ pub fn force_against_gap(d1_m: f64, d2_m: f64) -> (f64, usize) {
 /// What the pull-apart and come-back run measured.
 #[derive(Clone, Copy, Debug)]
 pub struct PullApart {
-    /// Gap at the first step without a bridge [m].
+    /// Gap at the first step without a bridge \[m\].
     pub break_gap_m: f64,
-    /// Gap at the last step with a bridge [m].
+    /// Gap at the last step with a bridge \[m\].
     pub last_bridged_gap_m: f64,
-    /// `δ_max` [m].
+    /// `δ_max` \[m\].
     pub rupture_distance_m: f64,
     /// Largest `|f − (cohesion + lubrication)| / κR` while bridged.
     pub force_error: f64,

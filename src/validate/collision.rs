@@ -15,7 +15,7 @@ use super::{CaseResult, Tolerance};
 use crate::engine::{ParticleSpec, Plane, World, WorldParams};
 use crate::physics::LinearSpringDashpot;
 
-/// Time step of the collision cases [s].
+/// Time step of the collision cases \[s\].
 pub const DT_S: f64 = 1e-9;
 /// Approach speed [m/s].
 pub const APPROACH_M_S: f64 = 1.0;
@@ -27,7 +27,7 @@ pub const TOLERANCE: f64 = 0.01;
 pub struct Measured {
     /// Coefficient of normal restitution.
     pub restitution: f64,
-    /// Contact duration [s].
+    /// Contact duration \[s\].
     pub duration_s: f64,
 }
 

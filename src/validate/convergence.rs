@@ -15,13 +15,13 @@ use super::scenes::sphere_mass_kg;
 use super::{CaseResult, Tolerance};
 use crate::engine::{ParticleSpec, Plane, World, WorldParams};
 
-/// Diameter of the oscillating sphere [m].
+/// Diameter of the oscillating sphere \[m\].
 pub const DIAMETER_M: f64 = 1.2e-3;
-/// Preload overlap on each plane [m].
+/// Preload overlap on each plane \[m\].
 pub const PRELOAD_M: f64 = 1e-6;
 
-/// The largest trajectory error [m] over two periods for `steps_per_period` steps per period, and
-/// the amplitude [m].
+/// The largest trajectory error \[m\] over two periods for `steps_per_period` steps per period, and
+/// the amplitude \[m\].
 pub fn max_error_m(steps_per_period: u32) -> (f64, f64) {
     let base = WorldParams::default();
     let k = base.contact.normal_stiffness_n_per_m;

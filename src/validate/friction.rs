@@ -21,7 +21,7 @@ use crate::physics::ContactParams;
 
 /// Initial sliding speed [m/s].
 pub const V0_M_S: f64 = 0.05;
-/// Diameter of the sphere [m].
+/// Diameter of the sphere \[m\].
 pub const DIAMETER_M: f64 = 1.2e-3;
 
 /// Measurements of one slide-then-roll run.
@@ -31,11 +31,11 @@ pub struct SlideRoll {
     pub cap_ratio_mean: f64,
     /// Largest deviation of `|f_t| / (μ f_n)` from 1 over the sliding phase.
     pub cap_ratio_max_dev: f64,
-    /// Measured sliding time [s]: first time the slip velocity reaches zero.
+    /// Measured sliding time \[s\]: first time the slip velocity reaches zero.
     pub sliding_time_s: f64,
     /// Speed after the slip has ended and the tangential spring has settled [m/s].
     pub final_speed_m_s: f64,
-    /// Closed-form sliding time [s].
+    /// Closed-form sliding time \[s\].
     pub expected_sliding_time_s: f64,
 }
 
@@ -87,10 +87,10 @@ pub fn slide_then_roll() -> SlideRoll {
     }
 }
 
-/// Start angle of the sphere rolling off the fixed one [rad].
+/// Start angle of the sphere rolling off the fixed one \[rad\].
 pub const ROLL_OFF_START_RAD: f64 = 0.3;
 
-/// The angle from the vertical [rad] at which a sphere released at [`ROLL_OFF_START_RAD`] on a fixed
+/// The angle from the vertical \[rad\] at which a sphere released at [`ROLL_OFF_START_RAD`] on a fixed
 /// sphere leaves it (the gap opens), interpolated between steps; NaN if it never does.
 pub fn roll_off_angle_rad() -> f64 {
     let params = WorldParams {

@@ -8,10 +8,10 @@ use rand_chacha::ChaCha8Rng;
 use crate::engine::{ParticleSpec, Plane, WorldParams};
 use crate::physics::BridgeParams;
 
-/// The paper's smallest diameter [m].
+/// The paper's smallest diameter \[m\].
 pub const D_MIN_M: f64 = 600e-6;
 
-/// Mass [kg] of a sphere of diameter `d_m` at the paper's density 2600 kg/m³.
+/// Mass \[kg\] of a sphere of diameter `d_m` at the paper's density 2600 kg/m³.
 pub fn sphere_mass_kg(d_m: f64) -> f64 {
     2600.0 * std::f64::consts::PI / 6.0 * d_m * d_m * d_m
 }

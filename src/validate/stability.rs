@@ -50,7 +50,7 @@ pub fn stays_bounded(dt_s: f64) -> bool {
     true
 }
 
-/// The predicted limit [s] of the squeezed sphere's mode.
+/// The predicted limit \[s\] of the squeezed sphere's mode.
 pub fn predicted_limit_s() -> f64 {
     let c = ContactParams::default();
     critical_time_step_s(

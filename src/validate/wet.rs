@@ -26,7 +26,7 @@ use super::{CaseResult, Tolerance};
 use crate::engine::{ParticleSpec, World, WorldParams};
 use crate::measure::stress::{StressParams, sample};
 
-/// Mean diameter of the FCC balls [m].
+/// Mean diameter of the FCC balls \[m\].
 pub const D0_M: f64 = 0.6e-3;
 
 /// Largest accepted rise of the mechanical energy between samples, over the energy scale: the bounded
@@ -41,7 +41,7 @@ pub struct EnergyHistory {
     pub largest_rise: f64,
     /// Final kinetic energy over the largest kinetic energy seen.
     pub final_over_peak_kinetic: f64,
-    /// Energy scale used [J]: the largest of |E(0)| and the peak kinetic energy.
+    /// Energy scale used \[J\]: the largest of |E(0)| and the peak kinetic energy.
     pub scale_j: f64,
     /// All positions finite at the end.
     pub finite: bool,

@@ -6,7 +6,7 @@ use super::World;
 use crate::physics::kinematics::PairKinematics;
 
 impl World {
-    /// Energy stored in the contact springs, pairs and planes [J].
+    /// Energy stored in the contact springs, pairs and planes \[J\].
     pub fn elastic_energy_j(&self) -> f64 {
         let p = &self.particles;
         let dry = &self.law.dry;
@@ -29,7 +29,7 @@ impl World {
         e
     }
 
-    /// Potential energy of the liquid bridges [J] (zero at rupture; see `CapillaryRichefeu2006`).
+    /// Potential energy of the liquid bridges \[J\] (zero at rupture; see `CapillaryRichefeu2006`).
     pub fn capillary_energy_j(&self) -> f64 {
         let p = &self.particles;
         let mut e = 0.0;
@@ -47,7 +47,7 @@ impl World {
         e
     }
 
-    /// Kinetic plus elastic plus capillary energy [J] (gravity's potential not included).
+    /// Kinetic plus elastic plus capillary energy \[J\] (gravity's potential not included).
     pub fn mechanical_energy_j(&self) -> f64 {
         self.particles.kinetic_energy_j() + self.elastic_energy_j() + self.capillary_energy_j()
     }

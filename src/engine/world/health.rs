@@ -9,7 +9,7 @@ use crate::physics::bridge::LubricationScheme;
 
 impl World {
     /// Checks for numerical failure: every particle's position, velocity and angular velocity finite,
-    /// every centre inside the box `domain` = (lower corner, upper corner) [m], the kinetic energy at most
+    /// every centre inside the box `domain` = (lower corner, upper corner) \[m\], the kinetic energy at most
     /// `max_kinetic_j`. The error names the step, the first particle at fault and the likely cause.
     pub fn check_health(
         &self,

@@ -79,15 +79,15 @@ pub struct WorldParams {
     pub contact: ContactParams,
     /// Solid density [kg/m³]. Paper: 2600.
     pub density_kg_m3: f64,
-    /// Time step [s]. Paper: 2e-8.
+    /// Time step \[s\]. Paper: 2e-8.
     pub time_step_s: f64,
     /// Gravity [m/s²]. Paper: 9.81 downward (−z).
     pub gravity_m_s2: [f64; 3],
-    /// Verlet skin [m]; `None` takes a tenth of the smallest diameter, which for the paper's impacts means a
+    /// Verlet skin \[m\]; `None` takes a tenth of the smallest diameter, which for the paper's impacts means a
     /// rebuild every few hundred steps, few enough that the list costs little, while the skin adds only
     /// ~30 % to the listed pairs.
     pub neighbour_skin_m: Option<f64>,
-    /// How far beyond contact pairs are listed [m]. With bridges the range is at least their rupture
+    /// How far beyond contact pairs are listed \[m\]. With bridges the range is at least their rupture
     /// distance, whatever is given here.
     pub interaction_range_m: f64,
     /// Liquid-bridge parameters; `None` (the default) for dry particles.
@@ -605,7 +605,7 @@ impl World {
         self.refresh_candidates_of_plane(k);
     }
 
-    /// Simulated time [s] since the world was built.
+    /// Simulated time \[s\] since the world was built.
     pub fn time_s(&self) -> f64 {
         self.time_s
     }
@@ -615,7 +615,7 @@ impl World {
         self.steps
     }
 
-    /// The time step [s].
+    /// The time step \[s\].
     pub fn dt_s(&self) -> f64 {
         self.dt_s
     }
@@ -671,7 +671,7 @@ impl World {
             .sum()
     }
 
-    /// The force on particle i of pair `pair` in the last step [N]: contact, cohesion and lubrication.
+    /// The force on particle i of pair `pair` in the last step \[N\]: contact, cohesion and lubrication.
     pub fn pair_force_on_i_n(&self, pair: &Pair) -> Vector3<f64> {
         if self.implicit_lubrication {
             pair.force_on_i_n + pair.normal * pair.lubrication_force_n

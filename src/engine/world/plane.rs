@@ -9,7 +9,7 @@ use crate::physics::bridge::BridgeState;
 /// A rigid, fixed, infinite plane. Particles interact with it on the side its normal points to.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Plane {
-    /// A point of the plane [m].
+    /// A point of the plane \[m\].
     pub point_m: Vector3<f64>,
     /// Unit normal, pointing to the side where the particles are.
     pub normal: Vector3<f64>,
@@ -24,7 +24,7 @@ impl Plane {
         }
     }
 
-    /// Surface gap [m] of a sphere of radius `radius_m` centred at `pos_m` (negative in overlap).
+    /// Surface gap \[m\] of a sphere of radius `radius_m` centred at `pos_m` (negative in overlap).
     #[inline]
     pub fn gap_m(&self, pos_m: &Vector3<f64>, radius_m: f64) -> f64 {
         (pos_m - self.point_m).dot(&self.normal) - radius_m
@@ -80,7 +80,7 @@ impl World {
         );
     }
 
-    /// Force of plane `plane` on particle `k` in the last step [N], lubrication included.
+    /// Force of plane `plane` on particle `k` in the last step \[N\], lubrication included.
     pub fn plane_force_on_particle_n(&self, plane: usize, k: usize) -> Vector3<f64> {
         let st = &self.plane_state[plane];
         let lub = if self.implicit_lubrication {
@@ -91,7 +91,7 @@ impl World {
         st.force_n[k] + lub
     }
 
-    /// Total force that the particles exert on plane `plane` [N].
+    /// Total force that the particles exert on plane `plane` \[N\].
     pub fn force_on_plane_n(&self, plane: usize) -> Vector3<f64> {
         -(0..self.particles.len())
             .map(|k| self.plane_force_on_particle_n(plane, k))

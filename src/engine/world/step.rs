@@ -293,16 +293,16 @@ impl World {
 struct Interaction {
     /// Contact force (normal spring–dashpot and tangential).
     contact: ContactForce,
-    /// Capillary force along the normal [N].
+    /// Capillary force along the normal \[N\].
     cohesion_n: f64,
-    /// Explicit lubrication force along the normal [N] (0 with the implicit scheme).
+    /// Explicit lubrication force along the normal \[N\] (0 with the implicit scheme).
     lubrication_n: f64,
     /// Lubrication coefficient `c(h)` [N s/m].
     coefficient_n_s_per_m: f64,
 }
 
 impl Interaction {
-    /// Force on body i [N], without the implicit lubrication.
+    /// Force on body i \[N\], without the implicit lubrication.
     fn force_on_i_n(&self, normal: &Vector3<f64>) -> Vector3<f64> {
         normal * (self.contact.normal_n + self.cohesion_n + self.lubrication_n)
             + self.contact.tangential_n

@@ -54,9 +54,9 @@ pub use suite::{
     curve_results, curves, normal_cases, run, test4, test5, test6, test7, test8, test8_bodies,
 };
 
-/// Time step of the engine in every benchmark [s]: the collision cases' 1e-9 s (the paper's 2e-8 s / 20).
+/// Time step of the engine in every benchmark \[s\]: the collision cases' 1e-9 s (the paper's 2e-8 s / 20).
 pub const DT_S: f64 = 1e-9;
-/// Diameter of the benchmarks' sphere [m]: the paper's largest.
+/// Diameter of the benchmarks' sphere \[m\]: the paper's largest.
 pub const DIAMETER_M: f64 = 1.2e-3;
 /// Density of the benchmarks' sphere [kg/m³]: the paper's.
 pub const DENSITY_KG_M3: f64 = 2600.0;
@@ -66,13 +66,13 @@ pub const DENSE_KG_M3: f64 = 7800.0;
 /// A sphere in the x–z plane of an impact, spinning about `y`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Body {
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius_m: f64,
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub mass_kg: f64,
     /// Moment of inertia `2/5 m R²` [kg m²].
     pub inertia_kg_m2: f64,
-    /// Centre [m] (`y` = 0).
+    /// Centre \[m\] (`y` = 0).
     pub pos_m: [f64; 3],
     /// Velocity [m/s] (`y` = 0).
     pub vel_m_s: [f64; 3],
@@ -166,7 +166,7 @@ impl Impact {
         }
     }
 
-    /// Effective mass `m*` of the pair [kg] (`m_a` against the plane).
+    /// Effective mass `m*` of the pair \[kg\] (`m_a` against the plane).
     pub fn effective_mass_kg(&self) -> f64 {
         match &self.b {
             Partner::Plane => self.a.mass_kg,
@@ -227,11 +227,11 @@ pub struct Outcome {
     pub vel_b_m_s: [f64; 3],
     /// Angular velocity of b about `+y` [rad/s].
     pub omega_b_rad_s: f64,
-    /// How long the bodies overlapped [s].
+    /// How long the bodies overlapped \[s\].
     pub contact_duration_s: f64,
-    /// Largest overlap [m].
+    /// Largest overlap \[m\].
     pub max_overlap_m: f64,
-    /// Largest normal force on a [N] (its `z` component).
+    /// Largest normal force on a \[N\] (its `z` component).
     pub max_normal_force_n: f64,
     /// The contact slid at the Coulomb cap at every instant (reference only; the engine reports false).
     pub sliding_throughout: bool,
@@ -242,7 +242,7 @@ pub struct Outcome {
 /// `δ(t) = (v/ω_d) e^{−βt} sin ω_d t`, `f_n(t) = m* (ω_0² δ + 2β δ')`.
 #[derive(Clone, Copy, Debug)]
 pub struct NormalClosedForm {
-    /// `m*` [kg].
+    /// `m*` \[kg\].
     pub effective_mass_kg: f64,
     /// `ω_0` [rad/s].
     pub omega0_rad_s: f64,
@@ -265,7 +265,7 @@ impl NormalClosedForm {
         }
     }
 
-    /// Contact duration `t_c = π/ω_d` [s].
+    /// Contact duration `t_c = π/ω_d` \[s\].
     pub fn duration_s(&self) -> f64 {
         std::f64::consts::PI / self.omega_d_rad_s
     }
@@ -275,14 +275,14 @@ impl NormalClosedForm {
         (-self.beta_per_s * self.duration_s()).exp()
     }
 
-    /// Largest overlap [m] at approach speed `v`: at `ω_d t = atan2(ω_d, β)`, where `δ' = 0`.
+    /// Largest overlap \[m\] at approach speed `v`: at `ω_d t = atan2(ω_d, β)`, where `δ' = 0`.
     pub fn max_overlap_m(&self, v_m_s: f64) -> f64 {
         let wd = self.omega_d_rad_s;
         let t = self.omega_d_rad_s.atan2(self.beta_per_s) / wd;
         v_m_s / wd * (-self.beta_per_s * t).exp() * (wd * t).sin()
     }
 
-    /// Largest normal force [N] at approach speed `v`: `f_n = m* v ω_0²/ω_d e^{−βt} sin(ω_d t + φ)`
+    /// Largest normal force \[N\] at approach speed `v`: `f_n = m* v ω_0²/ω_d e^{−βt} sin(ω_d t + φ)`
     /// with `φ = atan2(2βω_d, ω_0² − 2β²)`, largest where `ω_d t + φ = atan2(ω_d, β)`, or at `t = 0`
     /// (`γ_n v`) when that comes before the contact.
     pub fn max_force_n(&self, v_m_s: f64) -> f64 {
@@ -292,7 +292,7 @@ impl NormalClosedForm {
         self.effective_mass_kg * v_m_s * w0 * w0 / wd * (-b * t).exp() * (wd * t + phi).sin()
     }
 
-    /// The end of the push, `t*` [s], where `f_n = 0`: `ω_d t* = π − φ`.
+    /// The end of the push, `t*` \[s\], where `f_n = 0`: `ω_d t* = π − φ`.
     fn push_end_s(&self) -> f64 {
         let (w0, b, wd) = (self.omega0_rad_s, self.beta_per_s, self.omega_d_rad_s);
         let phi = (2.0 * b * wd).atan2(w0 * w0 - 2.0 * b * b);

@@ -51,7 +51,7 @@ pub enum SizeDistribution {
 pub struct PackParams {
     /// Particles in the cuboid. It must be large enough for the probe of the extract stage.
     pub n_particles: usize,
-    /// Smallest diameter [m]. Paper: 600 µm.
+    /// Smallest diameter \[m\]. Paper: 600 µm.
     pub d_min_m: f64,
     /// `d_max/d_min`. Paper: 2.
     pub d_max_over_d_min: f64,
@@ -63,7 +63,7 @@ pub struct PackParams {
     pub contact: ContactParams,
     /// Friction coefficient during compaction; `None` keeps the contact friction (docs/MODEL.md default).
     pub friction_during_compaction: Option<f64>,
-    /// Confining pressure of the compaction [Pa]. The paper gives none. At 100 kPa the overlaps are
+    /// Confining pressure of the compaction \[Pa\]. The paper gives none. At 100 kPa the overlaps are
     /// ~1e-4 d (a packing in the rigid limit) and the elastic energy of a contact (~2e-9 J) is a fortieth of
     /// the energy of one bridge at the weakest cohesion of the study (σ_c = 4 kPa), so releasing the walls
     /// does not disturb the wetted agglomerate; a lower pressure sits so close to jamming that the
@@ -78,7 +78,7 @@ pub struct PackParams {
     /// Relative radius growth per step through the loose gas, and the cap of the servo's rate either way
     /// once jammed. Small steps keep the growth from kicking the contacts.
     pub growth_per_step: f64,
-    /// Time step [s]. The compaction is dry and quasi-static; 5e-8 s is a third of the single-contact
+    /// Time step \[s\]. The compaction is dry and quasi-static; 5e-8 s is a third of the single-contact
     /// limit for 0.6 mm spheres and 2.5 × the paper's Δt of the wet stages.
     pub time_step_s: f64,
     /// Background damping `ζ` [1/s] during compaction (drag `−m ζ v`), draining the kinetic energy of the
@@ -123,7 +123,7 @@ impl Default for PackParams {
     }
 }
 
-/// The largest `d_min` taken as a grain size [m]; larger values are a unit mistake (micrometres or
+/// The largest `d_min` taken as a grain size \[m\]; larger values are a unit mistake (micrometres or
 /// millimetres written as metres).
 pub const MAX_PLAUSIBLE_DIAMETER_M: f64 = 0.1;
 
@@ -272,11 +272,11 @@ pub enum PackError {
     NotConverged {
         /// Steps run.
         steps: u64,
-        /// Last wall pressure [Pa].
+        /// Last wall pressure \[Pa\].
         pressure_pa: f64,
-        /// Target [Pa].
+        /// Target \[Pa\].
         target_pa: f64,
-        /// Last kinetic energy [J].
+        /// Last kinetic energy \[J\].
         kinetic_j: f64,
     },
 }
@@ -286,9 +286,9 @@ pub enum PackError {
 pub struct Packing {
     /// Particles (ids 0..n) and contact histories, walls removed.
     pub state: Snapshot,
-    /// The box: lower corner and upper corner [m].
+    /// The box: lower corner and upper corner \[m\].
     pub box_lo_m: [f64; 3],
-    /// Upper corner [m].
+    /// Upper corner \[m\].
     pub box_hi_m: [f64; 3],
     /// Packing fraction.
     pub packing_fraction: f64,
@@ -298,9 +298,9 @@ pub struct Packing {
     pub coordination_without_rattlers: f64,
     /// Fraction of rattlers.
     pub rattler_fraction: f64,
-    /// Number-mean diameter `<d>` [m].
+    /// Number-mean diameter `<d>` \[m\].
     pub mean_diameter_m: f64,
-    /// Final wall pressure [Pa].
+    /// Final wall pressure \[Pa\].
     pub pressure_pa: f64,
     /// Steps taken.
     pub steps: u64,
@@ -591,74 +591,4 @@ fn finish(world: &World, lo: f64, hi: f64, solid: f64, mean_d: f64, pressure: f6
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn volume_fraction_distribution_has_the_closed_form_mean() {
-        let p = PackParams {
-            n_particles: 200_000,
-            ..PackParams::default()
-        };
-        let d = sample_diameters(&p, &mut ChaCha8Rng::seed_from_u64(3));
-        let mean = d.iter().sum::<f64>() / d.len() as f64;
-        // Number density ∝ d⁻³ on [0.6, 1.2] mm: <d> = 0.8 mm.
-        assert!((mean - 0.8e-3).abs() < 2e-6, "{mean}");
-        assert!(d.iter().all(|&x| (0.6e-3..=1.2e-3).contains(&x)));
-    }
-
-    #[test]
-    fn a_small_cuboid_reaches_static_equilibrium_at_the_target_pressure() {
-        let p = PackParams {
-            n_particles: 300,
-            ..PackParams::default()
-        };
-        let r = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap()
-            .install(|| pack(&p, &mut |_| {}))
-            .unwrap();
-        let target = p.confining_pressure_pa;
-        assert!(
-            (r.pressure_pa - target).abs() <= p.pressure_tolerance * target,
-            "{}",
-            r.pressure_pa
-        );
-        // A frictional random packing in a small box: loose, and with mechanical coordination.
-        assert!(
-            (0.45..0.64).contains(&r.packing_fraction),
-            "φ = {}",
-            r.packing_fraction
-        );
-        assert!(
-            r.coordination_without_rattlers > 3.0,
-            "Z = {}",
-            r.coordination_without_rattlers
-        );
-        // Back at the true sizes: the smallest diameter is d_min or more.
-        let d_min = r
-            .state
-            .particles
-            .iter()
-            .map(|q| q.d_m)
-            .fold(f64::INFINITY, f64::min);
-        assert!(d_min >= p.d_min_m * (1.0 - 1e-12), "{d_min}");
-        assert!(
-            r.state
-                .particles
-                .iter()
-                .all(|q| q.d_m <= 2.0 * p.d_min_m * (1.0 + 1e-12))
-        );
-    }
-
-    #[test]
-    fn d_max_below_d_min_is_refused() {
-        let p = PackParams {
-            d_max_over_d_min: 0.5,
-            ..PackParams::default()
-        };
-        let e = p.validate().unwrap_err().to_string();
-        assert!(e.contains("pack.d_max_over_d_min = 0.5"), "{e}");
-    }
-}
+mod tests;
