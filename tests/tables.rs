@@ -239,7 +239,7 @@ fn the_tables_have_the_columns_and_agree_with_the_impacts_records() {
                 ..Marks::default()
             },
         ),
-        // A point per impact; the fit of eq. 7 as a curve.
+        // A point per impact; the two fits of eq. 7 (the paper's α, the best collapse) as curves.
         (
             "fig6_strength_vs_v_i",
             Marks {
@@ -251,7 +251,7 @@ fn the_tables_have_the_columns_and_agree_with_the_impacts_records() {
             "fig7_strength_vs_i_n",
             Marks {
                 points: 6,
-                curves: 1,
+                curves: 2,
                 ..Marks::default()
             },
         ),
@@ -259,7 +259,7 @@ fn the_tables_have_the_columns_and_agree_with_the_impacts_records() {
             "fig8_strength_vs_i_n_loglog",
             Marks {
                 points: 6,
-                curves: 1,
+                curves: 2,
                 ..Marks::default()
             },
         ),

@@ -31,6 +31,17 @@ pub fn sync_dir(dir: &Path) -> io::Result<()> {
     File::open(dir)?.sync_all()
 }
 
+/// Syncs the files of the folder `dir` (not what its links point to), then the folder.
+fn sync_folder(dir: &Path) -> io::Result<()> {
+    for entry in fs::read_dir(dir)? {
+        let entry = entry?;
+        if entry.file_type()?.is_file() {
+            File::open(entry.path())?.sync_all()?;
+        }
+    }
+    sync_dir(dir)
+}
+
 /// Writes the file `path` atomically: `fill` writes into the temporary file beside it, which is then
 /// synced and renamed over `path`, and `path`'s folder synced. On an error the temporary file is
 /// removed and `path` is as it was.
@@ -62,14 +73,7 @@ pub fn write(path: &Path, bytes: &[u8]) -> io::Result<()> {
 /// Moves the finished folder `built` to `dest` (which must not exist) in one rename: `built` and its
 /// files are synced first, the parent of `dest` after, so `dest` is either absent or whole.
 pub fn commit_dir(built: &Path, dest: &Path) -> io::Result<()> {
-    for entry in fs::read_dir(built)? {
-        let entry = entry?;
-        // Files only: a link's target is not the folder's to sync.
-        if entry.file_type()?.is_file() {
-            File::open(entry.path())?.sync_all()?;
-        }
-    }
-    sync_dir(built)?;
+    sync_folder(built)?;
     let parent = dest.parent().unwrap_or(Path::new("."));
     fs::create_dir_all(parent)?;
     fs::rename(built, dest)?;
@@ -81,13 +85,7 @@ pub fn commit_dir(built: &Path, dest: &Path) -> io::Result<()> {
 /// the renames leaves the old folder beside it, under `<dest>.old-<host>-<pid>-<n>`). Two processes
 /// replacing one folder at once both succeed, and `dest` is one of theirs, whole.
 pub fn replace_dir(built: &Path, dest: &Path) -> io::Result<()> {
-    for entry in fs::read_dir(built)? {
-        let entry = entry?;
-        if entry.file_type()?.is_file() {
-            File::open(entry.path())?.sync_all()?;
-        }
-    }
-    sync_dir(built)?;
+    sync_folder(built)?;
     let parent = dest.parent().unwrap_or(Path::new("."));
     fs::create_dir_all(parent)?;
     let mut aside = Vec::new();

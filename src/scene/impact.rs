@@ -252,15 +252,17 @@ pub fn impact(
     frames: &mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>,
     progress: Progress,
 ) -> Result<ImpactRun, ImpactError> {
-    impact_resumable(
+    let no_checkpoints = &mut NoCheckpoints;
+    impact_metered(
         agglomerate,
         world,
         params,
         mean_d_m,
         frames,
         None,
-        &mut NoCheckpoints,
+        no_checkpoints,
         progress,
+        &mut Unmetered,
     )
 }
 
@@ -398,7 +400,7 @@ pub enum Chore {
 }
 
 /// How the impact loop steps and what it says on the way: the one loop of [`impact_resumable`], which
-/// `agglo bench` ([`crate::bench`]) runs with a meter that reads the clock (the loop reads none).
+/// `agglo bench` (module `bench`) runs with a meter that reads the clock (the loop reads none).
 pub trait LoopMeter {
     /// The loop starts `chore`.
     fn begin(&mut self, _chore: Chore) {}
