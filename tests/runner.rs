@@ -189,3 +189,47 @@ fn a_failing_stage_is_reported_abandoned_and_nothing_of_it_is_committed() {
     let kept: Vec<Stage> = store.list().unwrap().into_iter().map(|(s, _)| s).collect();
     assert_eq!(kept, [Stage::Pack, Stage::Wet]);
 }
+
+#[test]
+fn an_impact_with_every_measure_writes_them_beside_its_time_series_under_its_own_key() {
+    let work = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string("tests/data/micro.toml").unwrap()
+        + "\n[impact.stress]\nmeasures = true\n";
+    let pipeline = work.path().join("measured.toml");
+    std::fs::write(&pipeline, text).unwrap();
+    let (plain, measured) = (
+        load_pipeline(Path::new("tests/data/micro.toml")).unwrap(),
+        load_pipeline(&pipeline).unwrap(),
+    );
+    // The agglomerate is the same; the impact is another.
+    let (a, b) = (&plain.plan.cases[0], &measured.plan.cases[0]);
+    assert_eq!(a.key(Stage::Extract), b.key(Stage::Extract));
+    assert_ne!(a.impact_key(), b.impact_key());
+    let store = Store::open(work.path().join("store")).unwrap();
+    let log = Log::default();
+    let report = Runner::new(&measured, &pipeline, &store, &log)
+        .run(Some(Stage::Pack), &[0])
+        .and_then(|_| Runner::new(&measured, &pipeline, &store, &log).run(Some(Stage::Wet), &[0]))
+        .and_then(|_| {
+            Runner::new(&measured, &pipeline, &store, &log).run(Some(Stage::Extract), &[0])
+        })
+        .and_then(|_| {
+            Runner::new(&measured, &pipeline, &store, &log).run(Some(Stage::Impact), &[0])
+        })
+        .unwrap();
+    let impact = &report.artefacts[&(Stage::Impact, b.impact_key())];
+    let text = std::fs::read_to_string(impact.file(agglo::stages::MEASURES)).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    assert!(
+        header.starts_with("t_s,d_p,sigma_t_net_pull_pa,"),
+        "{header}"
+    );
+    let series = std::fs::read_to_string(impact.file(agglo::stages::TIMESERIES)).unwrap();
+    assert_eq!(
+        lines.count(),
+        series.lines().count() - 1,
+        "a row per sample"
+    );
+    assert!(impact.manifest.files.contains_key(agglo::stages::MEASURES));
+}

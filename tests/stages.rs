@@ -199,3 +199,63 @@ fn impact_raises_the_tensile_stress_and_full_drop_agrees_with_ballistic() {
             );
         });
 }
+
+#[test]
+fn every_reading_of_the_tensile_stress_comes_with_the_samples_and_the_default_is_among_them() {
+    use agglo::measure::StressParams;
+    use agglo::scene::impact::{ImpactParams, impact};
+    let (e, world) = extracted(100);
+    let p = ImpactParams {
+        v0_m_s: 2.0,
+        duration_d_p: 0.2,
+        sample_every_steps: 50,
+        frame_every_steps: 0,
+        stress: StressParams {
+            measures: true,
+            ..StressParams::default()
+        },
+        ..ImpactParams::default()
+    };
+    let r = impact(
+        &e.state,
+        &world,
+        &p,
+        0.6e-3,
+        &mut |_, _| Ok(()),
+        &mut |_| {},
+    )
+    .unwrap();
+    let (names, rows) = r.measures.as_ref().expect("measures asked for");
+    assert_eq!(rows.len(), r.samples.len());
+    let col = |name: &str| names.iter().position(|n| n == name).unwrap();
+    let (net, parts) = (
+        col("sigma_t_net_pull_pa"),
+        ["contact_normal", "capillary", "lubrication", "tangential"]
+            .map(|t| col(&format!("sigma_t_part_{t}_pa"))),
+    );
+    let mut loaded = 0;
+    for (s, row) in r.samples.iter().zip(rows) {
+        assert_eq!(row.len(), names.len());
+        // The default reading is the time series' σ_t, and its parts add up to it.
+        let tol = 1e-12 * s.sigma_t_pa.abs().max(1.0);
+        assert!(
+            (row[net] - s.sigma_t_pa).abs() <= tol,
+            "{} vs {}",
+            row[net],
+            s.sigma_t_pa
+        );
+        let sum: f64 = parts.iter().map(|&k| row[k]).sum();
+        assert!((sum - row[net]).abs() <= tol);
+        if s.plane_force_n > 0.0 {
+            loaded += 1;
+            // Loaded by the plane, the slabs near it carry tension.
+            assert!(names.iter().any(|n| n.starts_with("sigma_t_slab_")));
+        }
+    }
+    assert!(loaded > 0, "the run reached the plane");
+    // Off by default, and then absent from the parameters (and so from every key).
+    let json = serde_json::to_value(ImpactParams::default()).unwrap();
+    assert!(json["stress"].get("measures").is_none(), "{json}");
+    let json = serde_json::to_value(p).unwrap();
+    assert_eq!(json["stress"]["measures"], true);
+}

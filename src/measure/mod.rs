@@ -3,6 +3,7 @@
 
 pub mod stress;
 pub mod timeseries;
+pub mod variants;
 
 pub use stress::{StressParams, StressSample, TensileSet, VolumeDefinition, convex_hull_volume_m3};
 pub use timeseries::Sample;

@@ -50,6 +50,11 @@ pub struct StressParams {
     pub tensile_set: TensileSet,
     /// How `V_a` is measured.
     pub volume: VolumeDefinition,
+    /// Also write every reading of σ_t of [`crate::measure::variants`] at each sample (the impact's
+    /// `measures.csv`). Off by default; left out of the parameters (and so of the keys) when off, so
+    /// that the impacts made before it existed keep their keys.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub measures: bool,
 }
 
 /// One stress sample.

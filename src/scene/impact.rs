@@ -19,6 +19,7 @@ use super::{Checkpoints, NoCheckpoints, Progress, Tick};
 use crate::engine::{Divergence, EngineError, Plane, Snapshot, World, WorldParams, WorldState};
 use crate::measure::Sample;
 use crate::measure::stress::{StressParams, sample};
+use crate::measure::variants::{self, MeasureContext};
 use crate::physics::ParamError;
 use crate::physics::params::require_positive;
 
@@ -120,6 +121,9 @@ pub struct ImpactRun {
     pub contact_time_s: f64,
     /// The particles and pair histories at the end (the agglomerate's particle ids).
     pub final_state: Snapshot,
+    /// With `impact.stress.measures`: the names of [`crate::measure::variants::measure`]'s values and a
+    /// row of them per sample (NaN where the centres spanned no volume).
+    pub measures: Option<(Vec<String>, Vec<Vec<f64>>)>,
 }
 
 /// Why an impact failed.
@@ -145,6 +149,11 @@ pub enum ImpactError {
     /// The simulation went numerically wrong.
     #[error(transparent)]
     Diverged(#[from] Divergence),
+    /// The agglomerate's centres span no volume, so the measures have none.
+    #[error(
+        "impact.stress.measures: the agglomerate's centres span no volume (fewer than four particles, or flat)"
+    )]
+    Flat,
     /// A checkpoint does not continue this impact.
     #[error("the checkpoint at step {0} does not fit this impact (other particles or planes)")]
     ForeignCheckpoint(u64),
@@ -198,6 +207,8 @@ pub struct ImpactCheckpoint {
     contact: Option<(f64, u64)>,
     /// Step of the last progress report.
     last_report: u64,
+    /// The rows of the measures so far (with `impact.stress.measures`).
+    measures: Vec<Vec<f64>>,
 }
 
 impl ImpactCheckpoint {
@@ -448,13 +459,20 @@ pub fn impact_metered(
     let mut raw: Vec<Sample> = Vec::new();
     let mut t_contact: Option<(f64, u64)> = None;
     let mut last_report = 0;
+    // The measures' context is the placed agglomerate's, resumed or not.
+    let measures = if params.stress.measures {
+        Some(MeasureContext::at_start(&w, mean_d_m).ok_or(ImpactError::Flat)?)
+    } else {
+        None
+    };
+    let mut rows: Vec<Vec<f64>> = Vec::new();
     if let Some(cp) = resume {
         let steps = cp.steps();
         if cp.world.particle_count() != w.particles.len() {
             return Err(ImpactError::ForeignCheckpoint(steps));
         }
         w = World::resume(&wp, cp.world)?;
-        (raw, t_contact, last_report) = (cp.samples, cp.contact, cp.last_report);
+        (raw, t_contact, last_report, rows) = (cp.samples, cp.contact, cp.last_report, cp.measures);
     }
     let end_t = params.duration_d_p * mean_d_m / v0;
     let frame_every = (params.frame_every_steps > 0).then_some(params.frame_every_steps);
@@ -465,6 +483,7 @@ pub fn impact_metered(
                 samples: raw.clone(),
                 contact: t_contact,
                 last_report,
+                measures: rows.clone(),
             };
             checkpoints.save(&cp).map_err(ImpactError::Checkpoint)?;
         }
@@ -482,6 +501,11 @@ pub fn impact_metered(
         if w.steps() % params.sample_every_steps == 0 {
             meter.begin(Chore::Sample);
             raw.push(take_sample(&w, params, 0.0, mean_d_m));
+            if let Some(ctx) = &measures {
+                rows.push(
+                    variants::measure(&w, ctx).unwrap_or_else(|| vec![f64::NAN; ctx.names().len()]),
+                );
+            }
             meter.end(Chore::Sample, &w);
         }
         if let (Some((t0, s0)), Some(every)) = (t_contact, frame_every)
@@ -540,6 +564,7 @@ pub fn impact_metered(
         t_peak_s,
         steps: w.steps(),
         contact_time_s: t0,
+        measures: measures.map(|ctx| (ctx.names(), rows)),
         final_state: w.export_state(
             &agglomerate
                 .particles

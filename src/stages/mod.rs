@@ -23,6 +23,9 @@ pub use summary::{
 pub const STATE: &str = "state.json";
 /// File name of the impact time series.
 pub const TIMESERIES: &str = "timeseries.csv";
+/// File name of every reading of σ_t per sample (with `impact.stress.measures`): `t_s`, `d_p`, then the
+/// columns of [`crate::measure::variants`].
+pub const MEASURES: &str = "measures.csv";
 /// File name of the impact recording (MCAP), with feature `mcap`.
 pub const RECORDING_MCAP: &str = crate::record::Format::Mcap.file_name();
 /// The impact recording as a Rerun file (feature `rerun`), frames as in [`RECORDING_MCAP`].
@@ -329,6 +332,18 @@ pub fn impact(
             w.serialize(s)?;
         }
         w.flush()?;
+        if let Some((names, rows)) = &r.measures {
+            let mut w = csv::Writer::from_path(dir.join(MEASURES))?;
+            let mut header = vec!["t_s".to_owned(), "d_p".to_owned()];
+            header.extend(names.iter().cloned());
+            w.write_record(&header)?;
+            for (s, row) in r.samples.iter().zip(rows) {
+                let mut record = vec![s.t_s.to_string(), s.d_p.to_string()];
+                record.extend(row.iter().map(f64::to_string));
+                w.write_record(&record)?;
+            }
+            w.flush()?;
+        }
         let bridges = world.bridges.as_ref();
         Ok(ImpactSummary {
             n_particles: state.particles.len(),

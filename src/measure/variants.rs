@@ -1,0 +1,466 @@
+//! The tensile stress read every way the paper can be read (issue 19), summed in one pass over the
+//! pairs: the default σ_t of eq. 1–2 ([`crate::measure::stress`]) among them, so that each variant can be
+//! told from it on the same impact.
+//!
+//! Every σ_t below is `(σ^t_xx + σ^t_yy)/2` of a tensile part `σ^t = −(1/V) Σ_k f^k ⊗ ℓ^k` (positive in
+//! tension), `ℓ^k = x_i − x_j`, `f^k` the force of j on i; they differ in which pairs or which forces
+//! are summed, or in the volume `V`:
+//!
+//! | column | pairs and forces | `V` |
+//! |---|---|---|
+//! | `sigma_t_net_pull_pa` | bridged pairs whose total normal force pulls, whole force (the default) | hull of centres |
+//! | `sigma_t_all_pulling_pa` | every pair whose total normal force pulls | hull of centres |
+//! | `sigma_t_gap_bridges_pa` | bridges with an open gap `h > 0` whose force pulls: the `f_c + f_v` of eq. A1 | hull of centres |
+//! | `sigma_t_component_pa` | every interacting pair, each axis on its own: `f_a ℓ_a < 0` | hull of centres |
+//! | `sigma_t_capillary_pa` | every bridge, its capillary force alone | hull of centres |
+//! | `sigma_t_no_lubrication_pa` | bridged pairs pulling without their lubrication force, that force left out | hull of centres |
+//! | `sigma_t_no_dashpot_pa` | bridged pairs pulling without the contact dashpot, the dashpot left out | hull of centres |
+//! | `sigma_t_part_<type>_pa` | the default set, one force type: `contact_normal` (spring and dashpot), `capillary`, `lubrication`, `tangential`; they add up to the default | hull of centres |
+//! | `tensile_<ab>_pa` | the default tensor's six components | hull of centres |
+//! | `sigma_t_net_pull_v_<volume>_pa` | the default set, under another `V`: `hull_surfaces`, `sphere`, `solid_over_phi` | below |
+//! | `sigma_t_slab_<k>_pa` | the default set, pairs whose midpoint lies in the horizontal slab `k ⟨d⟩ ≤ z < (k+1) ⟨d⟩` over the plane | `V_s(slab)/φ` |
+//!
+//! The volumes (also columns, `v_<volume>_m3`): `hull_centres`, the convex hull of the centres (the
+//! default); `hull_surfaces`, the hull of the particles' surfaces (the hull of [`SURFACE_POINTS`] points
+//! on each sphere whose centre is a vertex of the centres' hull); `sphere`, `4/3 π R³` with `R` the largest
+//! `|x − x_cm| + r`; `solid_over_phi`, the solid volume over the packing fraction of the agglomerate at
+//! rest (`V_s/φ_0`, `φ_0 = V_s/V_hull_surfaces` as the impact starts: a volume that does not follow the
+//! deformation). A slab's volume is its solid volume (the spheres whose centre is in it) over the
+//! current `φ = V_s/V_hull_centres`.
+//!
+//! Pure: a borrowed world in, numbers out.
+
+use std::collections::HashMap;
+use std::f64::consts::PI;
+
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::stress::convex_hull_volume_m3;
+use crate::engine::World;
+
+/// Points on each sphere of the surface hull: the 12 vertices of an icosahedron and the 20 of a
+/// dodecahedron, at the distance that gives their hull the sphere's volume (1.064 r), so that the hull
+/// of one sphere is exact and that of a cluster within a few per cent of its Minkowski volume (tested
+/// on a cube of spheres against Steiner's formula).
+pub const SURFACE_POINTS: usize = 32;
+
+/// What the measures need besides the world: `⟨d⟩`, the slabs, and the agglomerate's packing
+/// fraction as the impact starts.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MeasureContext {
+    /// `⟨d⟩` \[m\]: the slabs' thickness.
+    pub mean_d_m: f64,
+    /// Number of slabs over the plane (they cover the agglomerate as it starts).
+    pub slabs: usize,
+    /// `V_s/V_hull_surfaces` as the impact starts.
+    pub phi_rest: f64,
+}
+
+impl MeasureContext {
+    /// The context of `world` as the impact starts (the agglomerate over the plane `z = 0`); `None` if
+    /// its centres span no volume.
+    pub fn at_start(world: &World, mean_d_m: f64) -> Option<MeasureContext> {
+        let p = &world.particles;
+        let top = (0..p.len())
+            .map(|k| p.pos_m[k].z + p.radius_m[k])
+            .fold(0.0, f64::max);
+        let solid = solid_volume_m3(&p.radius_m);
+        Some(MeasureContext {
+            mean_d_m,
+            slabs: (top / mean_d_m).ceil().max(1.0) as usize,
+            phi_rest: solid / hull_of_surfaces_m3(&p.pos_m, &p.radius_m)?,
+        })
+    }
+
+    /// The column names of [`measure`]'s values, in order.
+    pub fn names(&self) -> Vec<String> {
+        let mut out: Vec<String> = FIXED.iter().map(|s| (*s).to_owned()).collect();
+        out.extend((0..self.slabs).map(|k| format!("sigma_t_slab_{k:02}_pa")));
+        out
+    }
+}
+
+/// The columns before the slabs.
+const FIXED: [&str; 24] = [
+    "sigma_t_net_pull_pa",
+    "sigma_t_all_pulling_pa",
+    "sigma_t_gap_bridges_pa",
+    "sigma_t_component_pa",
+    "sigma_t_capillary_pa",
+    "sigma_t_no_lubrication_pa",
+    "sigma_t_no_dashpot_pa",
+    "sigma_t_part_contact_normal_pa",
+    "sigma_t_part_capillary_pa",
+    "sigma_t_part_lubrication_pa",
+    "sigma_t_part_tangential_pa",
+    "tensile_xx_pa",
+    "tensile_yy_pa",
+    "tensile_zz_pa",
+    "tensile_xy_pa",
+    "tensile_xz_pa",
+    "tensile_yz_pa",
+    "v_hull_centres_m3",
+    "v_hull_surfaces_m3",
+    "v_sphere_m3",
+    "v_solid_over_phi_m3",
+    "sigma_t_net_pull_v_hull_surfaces_pa",
+    "sigma_t_net_pull_v_sphere_pa",
+    "sigma_t_net_pull_v_solid_over_phi_pa",
+];
+
+fn solid_volume_m3(radii: &[f64]) -> f64 {
+    radii.iter().map(|r| 4.0 / 3.0 * PI * r * r * r).sum()
+}
+
+/// `(xx + yy)/2` of `−Σ f ⊗ ℓ` for one pair: its contribution to a σ_t before dividing by `V`.
+fn pull(f: Vector3<f64>, l: Vector3<f64>) -> f64 {
+    -0.5 * (f.x * l.x + f.y * l.y)
+}
+
+/// The directions of [`SURFACE_POINTS`].
+fn directions() -> Vec<Vector3<f64>> {
+    let g = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut out = Vec::with_capacity(SURFACE_POINTS);
+    for (a, b) in [(1.0, g), (-1.0, g), (1.0, -g), (-1.0, -g)] {
+        // The icosahedron: cyclic permutations of (0, ±1, ±g).
+        out.push(Vector3::new(0.0, a, b));
+        out.push(Vector3::new(a, b, 0.0));
+        out.push(Vector3::new(b, 0.0, a));
+    }
+    for sx in [-1.0, 1.0] {
+        for sy in [-1.0, 1.0] {
+            for sz in [-1.0, 1.0] {
+                out.push(Vector3::new(sx, sy, sz));
+            }
+        }
+    }
+    let ig = 1.0 / g;
+    for (a, b) in [(ig, g), (-ig, g), (ig, -g), (-ig, -g)] {
+        // The dodecahedron's other twelve: cyclic permutations of (0, ±1/g, ±g).
+        out.push(Vector3::new(0.0, a, b));
+        out.push(Vector3::new(a, b, 0.0));
+        out.push(Vector3::new(b, 0.0, a));
+    }
+    let unit: Vec<Vector3<f64>> = out.into_iter().map(|v| v.normalize()).collect();
+    // Scaled so that their hull has the unit sphere's volume.
+    let v = convex_hull_volume_m3(&unit).expect("a solid");
+    let s = (4.0 / 3.0 * PI / v).cbrt();
+    unit.into_iter().map(|u| s * u).collect()
+}
+
+/// The hull of the particles' surfaces (see the module doc); `None` if the centres span no volume.
+pub fn hull_of_surfaces_m3(pos_m: &[Vector3<f64>], radius_m: &[f64]) -> Option<f64> {
+    use parry3d_f64::math::Vector3 as PVec;
+    if pos_m.len() < 4 {
+        return None;
+    }
+    let n = pos_m.len() as f64;
+    let centre = pos_m.iter().sum::<Vector3<f64>>() / n;
+    let rel: Vec<PVec> = pos_m
+        .iter()
+        .map(|p| {
+            let d = p - centre;
+            PVec::new(d.x, d.y, d.z)
+        })
+        .collect();
+    let (vertices, _) = parry3d_f64::transformation::try_convex_hull(&rel).ok()?;
+    // The hull's vertices are input points, bit for bit: find their particles.
+    let index: HashMap<[u64; 3], usize> = rel
+        .iter()
+        .enumerate()
+        .map(|(k, v)| ([v.x.to_bits(), v.y.to_bits(), v.z.to_bits()], k))
+        .collect();
+    let dirs = directions();
+    let mut points = Vec::with_capacity(vertices.len() * dirs.len());
+    for v in &vertices {
+        let k = index[&[v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]];
+        let c = pos_m[k] - centre;
+        for u in &dirs {
+            points.push(c + radius_m[k] * u);
+        }
+    }
+    convex_hull_volume_m3(&points)
+}
+
+/// Every measure of the module doc for `world` (in the order of [`MeasureContext::names`]); `None` if
+/// the centres span no volume.
+pub fn measure(world: &World, ctx: &MeasureContext) -> Option<Vec<f64>> {
+    let p = &world.particles;
+    let v_centres = convex_hull_volume_m3(&p.pos_m)?;
+    let v_surfaces = hull_of_surfaces_m3(&p.pos_m, &p.radius_m)?;
+    let solid = solid_volume_m3(&p.radius_m);
+    let com = p.centre_of_mass_m();
+    let r_max = (0..p.len())
+        .map(|k| (p.pos_m[k] - com).norm() + p.radius_m[k])
+        .fold(0.0, f64::max);
+    let v_sphere = 4.0 / 3.0 * PI * r_max.powi(3);
+    let v_solid_over_phi = solid / ctx.phi_rest;
+    let k_n = world.law().dry.normal.stiffness_n_per_m;
+
+    // Sums of `pull` before dividing by the volume.
+    let (mut net, mut all, mut gap, mut component, mut capillary) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut no_lub, mut no_dashpot) = (0.0, 0.0);
+    let (mut part_contact, mut part_cap, mut part_lub, mut part_tan) = (0.0, 0.0, 0.0, 0.0);
+    let mut tensor = Matrix3::zeros();
+    let mut slab = vec![0.0; ctx.slabs];
+    for pair in world.pairs() {
+        if !(pair.in_contact || pair.has_bridge()) {
+            continue;
+        }
+        let (i, j) = (pair.i as usize, pair.j as usize);
+        let l = p.pos_m[i] - p.pos_m[j];
+        let f = world.pair_force_on_i_n(pair);
+        let n = pair.normal;
+        let normal_total = pair.total_normal_force_n();
+        let bridge = pair.has_bridge();
+        if normal_total < 0.0 {
+            all += pull(f, l);
+        }
+        for a in 0..2 {
+            if f[a] * l[a] < 0.0 {
+                component -= 0.5 * f[a] * l[a];
+            }
+        }
+        if !bridge {
+            continue;
+        }
+        capillary += pull(pair.cohesion_force_n * n, l);
+        let h = l.norm() - p.radius_m[i] - p.radius_m[j];
+        if normal_total < 0.0 && h > 0.0 {
+            gap += pull(f, l);
+        }
+        if normal_total - pair.lubrication_force_n < 0.0 {
+            no_lub += pull(f - pair.lubrication_force_n * n, l);
+        }
+        let dashpot = if pair.in_contact {
+            pair.normal_force_n - k_n * (-h).max(0.0)
+        } else {
+            0.0
+        };
+        if normal_total - dashpot < 0.0 {
+            no_dashpot += pull(f - dashpot * n, l);
+        }
+        if normal_total < 0.0 {
+            let c = pull(f, l);
+            net += c;
+            tensor -= f * l.transpose();
+            part_contact += pull(pair.normal_force_n * n, l);
+            part_cap += pull(pair.cohesion_force_n * n, l);
+            part_lub += pull(pair.lubrication_force_n * n, l);
+            part_tan += pull(f - normal_total * n, l);
+            let mid_z = 0.5 * (p.pos_m[i].z + p.pos_m[j].z);
+            let k = (mid_z / ctx.mean_d_m).floor();
+            if k >= 0.0 && (k as usize) < ctx.slabs {
+                slab[k as usize] += c;
+            }
+        }
+    }
+    // The slabs' solid volumes, over the current packing fraction.
+    let phi = solid / v_centres;
+    let mut slab_solid = vec![0.0; ctx.slabs];
+    for k in 0..p.len() {
+        let s = (p.pos_m[k].z / ctx.mean_d_m).floor();
+        if s >= 0.0 && (s as usize) < ctx.slabs {
+            slab_solid[s as usize] += 4.0 / 3.0 * PI * p.radius_m[k].powi(3);
+        }
+    }
+    let mut out = vec![
+        net / v_centres,
+        all / v_centres,
+        gap / v_centres,
+        component / v_centres,
+        capillary / v_centres,
+        no_lub / v_centres,
+        no_dashpot / v_centres,
+        part_contact / v_centres,
+        part_cap / v_centres,
+        part_lub / v_centres,
+        part_tan / v_centres,
+        tensor[(0, 0)] / v_centres,
+        tensor[(1, 1)] / v_centres,
+        tensor[(2, 2)] / v_centres,
+        0.5 * (tensor[(0, 1)] + tensor[(1, 0)]) / v_centres,
+        0.5 * (tensor[(0, 2)] + tensor[(2, 0)]) / v_centres,
+        0.5 * (tensor[(1, 2)] + tensor[(2, 1)]) / v_centres,
+        v_centres,
+        v_surfaces,
+        v_sphere,
+        v_solid_over_phi,
+        net / v_surfaces,
+        net / v_sphere,
+        net / v_solid_over_phi,
+    ];
+    out.extend(slab.iter().zip(&slab_solid).map(
+        |(&c, &s)| {
+            if s > 0.0 { c * phi / s } else { 0.0 }
+        },
+    ));
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::{ParticleSpec, WorldParams};
+    use crate::measure::stress::{StressParams, sample};
+    use crate::physics::{BridgeParams, ContactParams};
+
+    /// Eight spheres of 1 mm at the corners of a cube of side `1 mm + gap`, lifted `lift` over the
+    /// plane `z = 0`, bridged along the twelve edges; one corner pushed `push` into its neighbour.
+    fn cube(gap: f64, push: f64, viscosity: f64, damping: f64) -> World {
+        let (d, a) = (1e-3, 1e-3 + gap);
+        let mut specs = Vec::new();
+        for k in 0..8 {
+            let c = Vector3::new((k & 1) as f64, ((k >> 1) & 1) as f64, ((k >> 2) & 1) as f64);
+            specs.push(ParticleSpec::at_rest(
+                c * a + Vector3::new(0.0, 0.0, 0.6e-3),
+                d,
+            ));
+        }
+        specs[1].pos_m.x -= gap + push;
+        let params = WorldParams {
+            gravity_m_s2: [0.0; 3],
+            contact: ContactParams {
+                normal_damping_n_s_per_m: damping,
+                ..ContactParams::default()
+            },
+            bridges: Some(BridgeParams {
+                viscosity_pa_s: viscosity,
+                ..BridgeParams::default()
+            }),
+            ..WorldParams::default()
+        };
+        let mut w = World::new(&params, &specs, &[]).unwrap();
+        w.wet();
+        assert_eq!(w.bridge_count(), 12, "the twelve edges");
+        w
+    }
+
+    fn by_name(w: &World, ctx: &MeasureContext) -> HashMap<String, f64> {
+        let values = measure(w, ctx).unwrap();
+        let names = ctx.names();
+        assert_eq!(names.len(), values.len());
+        names.into_iter().zip(values).collect()
+    }
+
+    fn close(a: f64, b: f64, rel: f64) -> bool {
+        (a - b).abs() <= rel * a.abs().max(b.abs()).max(1e-300)
+    }
+
+    #[test]
+    fn the_default_is_eq_1_and_its_parts_add_up() {
+        // A moving, wet, partly compressed cube: every force type acts.
+        let mut w = cube(10e-6, 2e-6, 1.0, 0.5);
+        w.run(200);
+        let ctx = MeasureContext::at_start(&w, 1e-3).unwrap();
+        let m = by_name(&w, &ctx);
+        let eq1 = sample(&w, &StressParams::default()).unwrap();
+        let net = m["sigma_t_net_pull_pa"];
+        assert!(net > 0.0);
+        assert!(
+            close(net, eq1.sigma_t_pa(), 1e-12),
+            "{net} vs {}",
+            eq1.sigma_t_pa()
+        );
+        assert!(close(m["v_hull_centres_m3"], eq1.volume_m3, 0.0));
+        let parts: f64 = ["contact_normal", "capillary", "lubrication", "tangential"]
+            .iter()
+            .map(|t| m[&format!("sigma_t_part_{t}_pa")])
+            .sum();
+        assert!(close(parts, net, 1e-12), "{parts} vs {net}");
+        assert!(m["sigma_t_part_lubrication_pa"] != 0.0);
+        assert!(m["sigma_t_part_contact_normal_pa"] != 0.0);
+        assert!(close(
+            0.5 * (m["tensile_xx_pa"] + m["tensile_yy_pa"]),
+            net,
+            1e-12
+        ));
+        assert!(close(m["tensile_xx_pa"], eq1.tensile_pa[(0, 0)], 1e-12));
+        // The slabs partition the default sum: Σ σ_k V_s(k)/φ = σ_t V_a.
+        let (p, phi) = (&w.particles, 0.0);
+        let _ = phi;
+        let solid: f64 = p.radius_m.iter().map(|r| 4.0 / 3.0 * PI * r.powi(3)).sum();
+        let phi = solid / m["v_hull_centres_m3"];
+        let mut total = 0.0;
+        for k in 0..ctx.slabs {
+            let in_slab: f64 = (0..p.len())
+                .filter(|&q| (p.pos_m[q].z / 1e-3).floor() as usize == k)
+                .map(|q| 4.0 / 3.0 * PI * p.radius_m[q].powi(3))
+                .sum();
+            total += m[&format!("sigma_t_slab_{k:02}_pa")] * in_slab / phi;
+        }
+        assert_eq!(ctx.slabs, 3, "the cube spans 0.1 to 2.11 mm over the plane");
+        assert!(close(total, net * m["v_hull_centres_m3"], 1e-12), "{total}");
+        // Other volumes, the same sum.
+        for v in ["hull_surfaces", "sphere", "solid_over_phi"] {
+            let s = m[&format!("sigma_t_net_pull_v_{v}_pa")];
+            assert!(close(
+                s * m[&format!("v_{v}_m3")],
+                net * m["v_hull_centres_m3"],
+                1e-12
+            ));
+        }
+    }
+
+    #[test]
+    fn without_viscosity_and_damping_the_readings_that_remove_them_agree() {
+        // At rest, open gaps only: every bridge pulls with its capillary force alone.
+        let mut w = cube(10e-6, -5e-6, 0.0, 0.0);
+        w.step();
+        let ctx = MeasureContext::at_start(&w, 1e-3).unwrap();
+        let m = by_name(&w, &ctx);
+        let net = m["sigma_t_net_pull_pa"];
+        assert!(net > 0.0);
+        for other in [
+            "sigma_t_all_pulling_pa",
+            "sigma_t_gap_bridges_pa",
+            "sigma_t_capillary_pa",
+            "sigma_t_no_lubrication_pa",
+            "sigma_t_no_dashpot_pa",
+            "sigma_t_part_capillary_pa",
+        ] {
+            assert!(close(m[other], net, 1e-9), "{other}: {} vs {net}", m[other]);
+        }
+        // Forces along the edges only: each axis pulls where the whole pair does.
+        assert!(close(m["sigma_t_component_pa"], net, 1e-9));
+        // With a contact pushed in a little (its spring, k_n · 50 nm, below the capillary κR ≈ 0.12 N:
+        // the pair still pulls), the gap-only reading loses that pair and the no-dashpot one does not.
+        let mut w = cube(10e-6, 5e-8, 0.0, 0.0);
+        w.step();
+        let m = by_name(&w, &ctx);
+        assert!(m["sigma_t_gap_bridges_pa"] < m["sigma_t_net_pull_pa"]);
+        assert!(close(
+            m["sigma_t_no_dashpot_pa"],
+            m["sigma_t_net_pull_pa"],
+            1e-9
+        ));
+    }
+
+    #[test]
+    fn the_volumes_of_a_cube_of_spheres_have_their_closed_forms() {
+        let w = cube(10e-6, -10e-6, 0.0, 0.0);
+        let ctx = MeasureContext::at_start(&w, 1e-3).unwrap();
+        let m = by_name(&w, &ctx);
+        let (a, r) = (1.01e-3, 0.5e-3);
+        assert!(close(m["v_hull_centres_m3"], a * a * a, 1e-12));
+        // The sphere about the centre of mass through the farthest surface point.
+        let big = 3f64.sqrt() / 2.0 * a + r;
+        assert!(close(m["v_sphere_m3"], 4.0 / 3.0 * PI * big.powi(3), 1e-12));
+        // The hull of the surfaces is the cube grown by r (Steiner): a³ + 6a²r + 3πar² + 4πr³/3, less
+        // the corner caps the 32 points of each sphere miss.
+        let steiner =
+            a.powi(3) + 6.0 * a * a * r + 3.0 * PI * a * r * r + 4.0 / 3.0 * PI * r.powi(3);
+        let hull = m["v_hull_surfaces_m3"];
+        assert!(close(hull, steiner, 0.03), "{hull:e} vs {steiner:e}");
+        // One sphere's points: the sphere's volume.
+        let unit = convex_hull_volume_m3(&directions()).unwrap();
+        assert!(close(unit, 4.0 / 3.0 * PI, 1e-12), "{unit}");
+        // At the start, the solid volume over the packing fraction is the hull of the surfaces.
+        assert!(close(m["v_solid_over_phi_m3"], hull, 1e-12));
+        assert_eq!(
+            hull_of_surfaces_m3(&w.particles.pos_m[..3], &w.particles.radius_m[..3]),
+            None
+        );
+    }
+}
