@@ -565,3 +565,102 @@ fn marks(svg: &str) -> Marks {
     }
     m
 }
+
+#[test]
+fn every_reading_of_the_tensile_stress_is_analysed_and_the_default_one_as_the_default_tables() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("tables-micro-sweep-measures");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string("tests/data/micro_sweep.toml")
+        .unwrap()
+        .replace("name = \"micro_sweep\"", "name = \"measured\"")
+        .replace(
+            "[sweep.grid]",
+            "[impact.stress]\nmeasures = true\n\n[sweep.grid]",
+        );
+    let pipeline = dir.join("measured.toml");
+    std::fs::write(&pipeline, text).unwrap();
+    succeeded(
+        Command::new(env!("CARGO_BIN_EXE_agglo"))
+            .args(["--threads", "2", "run"])
+            .arg(&pipeline)
+            .arg("--store")
+            .arg(dir.join("store"))
+            .arg("--runs")
+            .arg(dir.join("runs"))
+            .output()
+            .unwrap(),
+    );
+    let run = dir.join("runs/measured");
+    let (runs, by) = (
+        read(&run.join("runs.parquet")),
+        read(&run.join("runs_by_measure.parquet")),
+    );
+    let fit_by = read(&run.join("fit_by_measure.parquet"));
+    assert_eq!(names(&by)[..2], ["measure", "case_id"]);
+    let measure = |df: &DataFrame, m: &str| {
+        df.clone()
+            .lazy()
+            .filter(col("measure").eq(lit(m)))
+            .collect()
+            .unwrap()
+    };
+    // The default reading is the default analysis.
+    let net = measure(&by, "sigma_t_net_pull_pa");
+    assert_eq!(net.height(), 6);
+    for (a, b) in f64s(&net, "strength").iter().zip(f64s(&runs, "strength")) {
+        assert!((a - b).abs() <= 1e-12 * b.abs(), "{a} vs {b}");
+    }
+    let fit = read(&run.join("fit.parquet"));
+    let net_fit = measure(&fit_by, "sigma_t_net_pull_pa");
+    for (a, b) in f64s(&net_fit, "r2").iter().zip(f64s(&fit, "r2")) {
+        assert!((a - b).abs() <= 1e-6, "R² {a} vs {b}");
+    }
+    // Every reading of σ_t has its six runs and its two fits; the others differ from the default.
+    let readings: std::collections::BTreeSet<String> = by
+        .column("measure")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .map(|m| m.unwrap().to_owned())
+        .collect();
+    for m in [
+        "sigma_t_all_pulling_pa",
+        "sigma_t_gap_bridges_pa",
+        "sigma_t_component_pa",
+        "sigma_t_capillary_pa",
+        "sigma_t_no_lubrication_pa",
+        "sigma_t_no_dashpot_pa",
+        "sigma_t_net_pull_v_sphere_pa",
+        "sigma_t_slab_00_pa",
+    ] {
+        assert!(readings.contains(m), "{m} in {readings:?}");
+        assert_eq!(measure(&by, m).height(), 6, "{m}");
+        assert_eq!(measure(&fit_by, m).height(), 2, "{m}");
+    }
+    let sphere = f64s(&measure(&by, "sigma_t_net_pull_v_sphere_pa"), "strength");
+    let default = f64s(&net, "strength");
+    assert!(
+        sphere.iter().zip(&default).all(|(s, d)| s < d),
+        "the sphere holds the hull"
+    );
+    // The figure: a fit curve per reading (slabs aside) and the paper's.
+    let svg = std::fs::read_to_string(run.join("figures/fig_measures_collapse.svg")).unwrap();
+    let drawn = marks(&svg);
+    let not_slabs = readings
+        .iter()
+        .filter(|m| !m.contains("_slab_") && !m.contains("_part_"))
+        .count();
+    assert!(
+        drawn.curves >= not_slabs,
+        "{drawn:?} for {not_slabs} readings"
+    );
+    for f in [
+        "runs_by_measure.parquet",
+        "fit_by_measure.parquet",
+        "collapse_by_measure.parquet",
+    ] {
+        assert!(run.join(f).exists(), "{f} linked");
+    }
+}

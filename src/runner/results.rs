@@ -159,6 +159,9 @@ pub fn expose(
         "runs.parquet",
         "fit.parquet",
         "collapse.parquet",
+        "runs_by_measure.parquet",
+        "fit_by_measure.parquet",
+        "collapse_by_measure.parquet",
     ] {
         if analysis.dir.join(name).exists() {
             link(&analysis.dir.join(name), &tmp.join(name))?;

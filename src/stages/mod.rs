@@ -471,17 +471,25 @@ pub fn analyze(
                 .iter()
                 .map(read_timeseries)
                 .collect::<anyhow::Result<Vec<_>>>()?;
+            let readings = impacts
+                .iter()
+                .map(read_measures)
+                .collect::<anyhow::Result<Vec<_>>>()?;
             let cases: Vec<crate::tables::CaseData> = inputs
                 .iter()
                 .zip(case_keys)
                 .zip(&samples)
                 .zip(impacts)
-                .map(|(((input, keys), samples), a)| crate::tables::CaseData {
-                    input,
-                    keys,
-                    samples,
-                    recording: Some(a.file(RECORDING_MCAP)).filter(|p| p.exists()),
-                })
+                .zip(&readings)
+                .map(
+                    |((((input, keys), samples), a), readings)| crate::tables::CaseData {
+                        input,
+                        keys,
+                        samples,
+                        recording: Some(a.file(RECORDING_MCAP)).filter(|p| p.exists()),
+                        readings: readings.as_ref(),
+                    },
+                )
                 .collect();
             match crate::tables::write(dir, &cases, params)? {
                 Ok(t) => {
@@ -549,4 +557,31 @@ fn read_timeseries(impact: &Artefact) -> anyhow::Result<Vec<crate::measure::Samp
     r.deserialize()
         .map(|s| s.map_err(|e| anyhow!("{}: {e}", path.display())))
         .collect()
+}
+
+/// The readings of σ_t of an impact artefact (`measures.csv`), if it has them.
+#[cfg(feature = "tables")]
+fn read_measures(impact: &Artefact) -> anyhow::Result<Option<crate::tables::measures::Readings>> {
+    let path = impact.file(MEASURES);
+    if !impact.manifest.files.contains_key(MEASURES) {
+        return Ok(None);
+    }
+    let mut r = csv::Reader::from_path(&path)?;
+    let header = r.headers()?.clone();
+    let names: Vec<String> = header.iter().skip(2).map(str::to_owned).collect();
+    let mut out = crate::tables::measures::Readings {
+        names,
+        ..Default::default()
+    };
+    for record in r.records() {
+        let record = record.map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        let values: Vec<f64> = record
+            .iter()
+            .map(|v| v.parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        out.t_s.push(values[0]);
+        out.rows.push(values[2..].to_vec());
+    }
+    Ok(Some(out))
 }

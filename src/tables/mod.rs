@@ -22,6 +22,8 @@ use polars::prelude::*;
 
 use figures::{Figure, Series};
 
+pub mod measures;
+
 use crate::analysis::fit::{self, CollapsePoint, Fit};
 use crate::analysis::{AnalyzeParams, ImpactInput};
 use crate::measure::Sample;
@@ -50,6 +52,8 @@ pub struct CaseData<'a> {
     pub samples: &'a [Sample],
     /// The impact's MCAP recording, if it has one (for the network figure).
     pub recording: Option<std::path::PathBuf>,
+    /// Every reading of σ_t per sample, if the impact made them (`impact.stress.measures`).
+    pub readings: Option<&'a measures::Readings>,
 }
 
 /// What [`write()`] fitted, for the artefact's summary.
@@ -556,5 +560,6 @@ pub fn write(
         figures::write(dir, &f)?;
     }
     network_figure(dir, &runs, cases)?;
+    measures::write(dir, &runs, cases)?;
     Ok(tables)
 }
