@@ -20,8 +20,9 @@ use polars::prelude::*;
 const RESULTS: &str = "data/results/vo2021";
 const DOC: &str = "REPRODUCTION.md";
 /// The committed studies: the results folder's name is the pipeline's.
-const STUDIES: [&str; 7] = [
+const STUDIES: [&str; 8] = [
     "vo2021_reduced",
+    "vo2021_reduced_measures_v0",
     "vo2021_reduced_long",
     "vo2021_full_long",
     "vo2021_reduced_rate_v0",
@@ -35,6 +36,12 @@ const TABLES: [&str; 5] = [
     "fit.parquet",
     "collapse.parquet",
     "timeseries.parquet",
+];
+/// The tables of every reading of σ_t, in the studies whose impacts have them.
+const BY_MEASURE: [&str; 3] = [
+    "runs_by_measure.parquet",
+    "fit_by_measure.parquet",
+    "collapse_by_measure.parquet",
 ];
 
 fn read(path: &Path) -> DataFrame {
@@ -89,7 +96,9 @@ fn every_committed_study_reanalyses_from_its_impacts_to_its_tables() {
             Some(key),
             "{study}: the committed pipeline plans the committed analysis key"
         );
-        for table in TABLES {
+        let measured = published.join(BY_MEASURE[0]).exists();
+        let by_measure = BY_MEASURE.iter().filter(|_| measured);
+        for table in TABLES.iter().chain(by_measure) {
             let (a, b) = (published.join(table), again.join(table));
             assert!(
                 std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
@@ -424,6 +433,47 @@ fn delta_max_block() -> String {
     s
 }
 
+/// Eq. 7 on every reading of σ_t of `name` (`fit_by_measure.parquet`): at the paper's α and at the
+/// best collapse.
+fn measures_block(name: &str) -> String {
+    let f = read(&Path::new(RESULTS).join(name).join(BY_MEASURE[1]));
+    let measure = f.column("measure").unwrap().str().unwrap().clone();
+    let choice = f.column("alpha_choice").unwrap().str().unwrap().clone();
+    let (alpha, a, beta, b, r2) = (
+        f64s(&f, "alpha"),
+        f64s(&f, "a"),
+        f64s(&f, "beta"),
+        f64s(&f, "b"),
+        f64s(&f, "r2"),
+    );
+    let mut s = String::from(
+        "| reading of σ_t | A | β | B | R² (α = 0.113) | best α | its R² |\n|---|---|---|---|---|---|---|\n",
+    );
+    s.push_str("| the paper | 3.1 | 1.05 | 0.115 | 0.9756 | 0.113 | |\n");
+    for k in 0..f.height() {
+        if choice.get(k) != Some("paper") {
+            continue;
+        }
+        let m = measure.get(k).unwrap();
+        let best = (0..f.height())
+            .find(|&j| measure.get(j) == Some(m) && choice.get(j) == Some("best_collapse"));
+        let (best_alpha, best_r2) = best.map_or((f64::NAN, f64::NAN), |j| (alpha[j], r2[j]));
+        writeln!(
+            s,
+            "| `{}` | {:.2} | {:.2} | {:.3} | {:.4} | {:.3} | {:.4} |",
+            m.trim_start_matches("sigma_t_").trim_end_matches("_pa"),
+            a[k],
+            beta[k],
+            b[k],
+            r2[k],
+            best_alpha,
+            best_r2
+        )
+        .unwrap();
+    }
+    s
+}
+
 fn blocks() -> Vec<(&'static str, String)> {
     vec![
         // The studies that vary σ_c, η and v0 (the others hold two of them, or mix δ_max).
@@ -437,6 +487,7 @@ fn blocks() -> Vec<(&'static str, String)> {
         ("size", size_block()),
         ("window", window_block()),
         ("delta_max", delta_max_block()),
+        ("measures_v0", measures_block("vo2021_reduced_measures_v0")),
     ]
 }
 
