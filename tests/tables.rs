@@ -664,3 +664,49 @@ fn every_reading_of_the_tensile_stress_is_analysed_and_the_default_one_as_the_de
         assert!(run.join(f).exists(), "{f} linked");
     }
 }
+
+#[test]
+fn replicates_are_summarised_per_point_with_their_spread() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("tables-micro-replicates");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string("tests/data/micro.toml")
+        .unwrap()
+        .replace("name = \"micro\"", "name = \"replicated\"")
+        // The tiny agglomerate of the second packing settles more slowly.
+        .replace(
+            "kinetic_tolerance = 1e-4",
+            "kinetic_tolerance = 1e-3\nstress_tolerance = 0.05",
+        )
+        .replace("[sweep.grid]", "[sweep]\nreplicates = 2\n[sweep.grid]");
+    let pipeline = dir.join("replicated.toml");
+    std::fs::write(&pipeline, text).unwrap();
+    succeeded(
+        Command::new(env!("CARGO_BIN_EXE_agglo"))
+            .args(["--threads", "2", "run"])
+            .arg(&pipeline)
+            .arg("--store")
+            .arg(dir.join("store"))
+            .arg("--runs")
+            .arg(dir.join("runs"))
+            .output()
+            .unwrap(),
+    );
+    let run = dir.join("runs/replicated");
+    let (runs, rep) = (
+        read(&run.join("runs.parquet")),
+        read(&run.join("replicates.parquet")),
+    );
+    // Two velocities, two packings each.
+    assert_eq!(runs.height(), 4);
+    assert_eq!(rep.height(), 2);
+    let strength = f64s(&runs, "strength");
+    let (mean, sd) = (f64s(&rep, "strength_mean"), f64s(&rep, "strength_sd"));
+    for p in 0..2 {
+        let (a, b) = (strength[2 * p], strength[2 * p + 1]);
+        assert_ne!(a, b, "another packing, another strength");
+        assert!((mean[p] - (a + b) / 2.0).abs() < 1e-12);
+        assert!((sd[p] - (a - b).abs() / 2f64.sqrt()).abs() < 1e-12);
+    }
+    assert_eq!(f64s(&rep, "v0_m_s"), [1.0, 2.0]);
+}

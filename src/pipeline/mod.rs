@@ -51,6 +51,10 @@ pub struct Sweep {
     pub grid: BTreeMap<String, Vec<toml::Value>>,
     /// These cases, in order.
     pub cases: Vec<BTreeMap<String, toml::Value>>,
+    /// Each case this many times, on packings of different seeds: the case itself, then copies with
+    /// `pack.seed` raised by 1, 2, …; the analysis gives the mean and the spread of each point
+    /// (`replicates.parquet`). Leaving it out (or 1) changes no key.
+    pub replicates: Option<usize>,
 }
 
 /// A pipeline file.
@@ -130,6 +134,9 @@ pub enum PipelineError {
         /// What is wrong.
         message: String,
     },
+    /// Replicates that cannot be made.
+    #[error("{0}")]
+    Replicates(String),
     /// Both a grid and a list of cases.
     #[error("a sweep takes either `grid` or `cases`, not both")]
     GridAndCases,
@@ -180,6 +187,8 @@ impl Plan {
 pub struct Case {
     /// Position in the sweep.
     pub index: usize,
+    /// The parameter point: its position in the sweep before replicates (= `index` without them).
+    pub point: usize,
     /// A readable label of the overrides (`impact.v0_m_s=1, wet.cohesive_stress_pa=46400`).
     pub label: String,
     /// The parameters after overrides.
@@ -410,6 +419,46 @@ pub fn plan(file: &PipelineFile, base: &Path) -> Result<Plan, PipelineError> {
         }
         overrides = next;
     }
+    let replicates = sweep.replicates.unwrap_or(1);
+    let mut points = Vec::with_capacity(overrides.len());
+    if replicates == 0 {
+        return Err(PipelineError::Replicates(
+            "sweep.replicates = 0: give at least 1 (1, or leaving it out, is each case once)"
+                .into(),
+        ));
+    }
+    if replicates > 1 {
+        if matches!(source, Source::Csv { .. }) {
+            return Err(PipelineError::Replicates(format!(
+                "sweep.replicates = {replicates}: replicates vary pack.seed, and an agglomerate from \
+                 agglomerate_csv has no packing; leave replicates out"
+            )));
+        }
+        if overrides.iter().any(|o| o.contains_key("pack.seed")) {
+            return Err(PipelineError::Replicates(format!(
+                "sweep.replicates = {replicates} with pack.seed swept: replicates set pack.seed \
+                 themselves; sweep one or the other"
+            )));
+        }
+        let seed = file.stages.pack.seed;
+        let mut expanded = Vec::with_capacity(overrides.len() * replicates);
+        for (point, o) in overrides.into_iter().enumerate() {
+            for r in 0..replicates as u64 {
+                let mut c = o.clone();
+                if r > 0 {
+                    let s = seed.checked_add(r).ok_or_else(|| {
+                        PipelineError::Replicates(format!("pack.seed = {seed} + {r} overflows"))
+                    })?;
+                    c.insert("pack.seed".into(), toml::Value::Integer(s as i64));
+                }
+                expanded.push(c);
+                points.push(point);
+            }
+        }
+        overrides = expanded;
+    } else {
+        points = (0..overrides.len()).collect();
+    }
     let base = serde_json::to_value(&file.stages).expect("parameters serialise");
     let mut cases = Vec::new();
     for (index, o) in overrides.into_iter().enumerate() {
@@ -434,6 +483,7 @@ pub fn plan(file: &PipelineFile, base: &Path) -> Result<Plan, PipelineError> {
         })?;
         cases.push(Case {
             index,
+            point: points[index],
             stages: stage_chain(&params, &source),
             label,
             params,
@@ -444,11 +494,17 @@ pub fn plan(file: &PipelineFile, base: &Path) -> Result<Plan, PipelineError> {
         .iter()
         .map(|c| (format!("case-{:03}", c.index), c.impact_key()))
         .collect();
+    let mut analyze_params = json(&file.stages.analyze);
+    if replicates > 1 {
+        // The grouping is the analysis's business, so it is in its key (only with replicates: no other
+        // key changes).
+        analyze_params["replicate_points"] = json(&points);
+    }
     let analyze = KeyInputs {
         stage: Stage::Analyze,
         stage_version: Stage::Analyze.version(),
         numerics_version: NUMERICS_VERSION,
-        params: json(&file.stages.analyze),
+        params: analyze_params,
         inputs: impacts.into_iter().collect(),
     };
     Ok(Plan { cases, analyze })

@@ -157,3 +157,62 @@ fn a_mistyped_sweep_value_is_refused() {
     let e = plan_of(&f).unwrap_err().to_string();
     assert!(e.contains("sweep case 0"), "{e}");
 }
+
+#[test]
+fn replicates_add_seeds_and_keep_the_first_replicate_s_keys() {
+    let plain = plan(&parse(QUICK, "q").unwrap(), Path::new(".")).unwrap();
+    let text = QUICK.replace("[sweep.grid]", "[sweep]\nreplicates = 3\n[sweep.grid]");
+    let rep = plan(&parse(&text, "q").unwrap(), Path::new(".")).unwrap();
+    assert_eq!(rep.cases.len(), 3 * plain.cases.len());
+    for (k, c) in rep.cases.iter().enumerate() {
+        assert_eq!((c.index, c.point), (k, k / 3));
+        let base = &plain.cases[k / 3];
+        assert_eq!(c.params.pack.seed, base.params.pack.seed + (k % 3) as u64);
+        if k % 3 == 0 {
+            // The first replicate is the case itself: every key as without replicates.
+            assert_eq!(c.stages, base.stages, "case {k}");
+            assert_eq!(c.label, base.label);
+        } else {
+            assert_ne!(c.key(Stage::Pack), base.key(Stage::Pack));
+            assert_eq!(c.params.impact, base.params.impact);
+            assert!(
+                c.label.contains(&format!("pack.seed={}", 1 + k % 3)),
+                "{}",
+                c.label
+            );
+        }
+    }
+    // The analysis knows the points (in its key); without replicates nothing changes.
+    assert_eq!(
+        rep.analyze.params["replicate_points"],
+        serde_json::json!((0..18).map(|k| k / 3).collect::<Vec<_>>())
+    );
+    let once = QUICK.replace("[sweep.grid]", "[sweep]\nreplicates = 1\n[sweep.grid]");
+    let once = plan(&parse(&once, "q").unwrap(), Path::new(".")).unwrap();
+    assert_eq!(once.analyze.key(), plain.analyze.key());
+    assert!(plain.analyze.params.get("replicate_points").is_none());
+}
+
+#[test]
+fn replicates_that_cannot_be_made_are_refused() {
+    for (extra, want) in [
+        ("[sweep]\nreplicates = 0\n", "sweep.replicates = 0"),
+        (
+            "[sweep]\nreplicates = 2\n[sweep.grid]\n\"pack.seed\" = [1, 2]\n",
+            "with pack.seed swept",
+        ),
+    ] {
+        let text = format!(
+            "name = \"r\"\n[pack]\nn_particles = 500\n[extract]\nn_particles = 100\n{extra}"
+        );
+        let e = plan(&parse(&text, "r").unwrap(), Path::new("."))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(want), "{e}");
+    }
+    let csv = "name = \"c\"\nagglomerate_csv = \"two_spheres.csv\"\n[sweep]\nreplicates = 2\n";
+    let e = plan(&parse(csv, "c").unwrap(), Path::new("tests/data"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("agglomerate_csv has no packing"), "{e}");
+}

@@ -162,6 +162,7 @@ pub fn expose(
         "runs_by_measure.parquet",
         "fit_by_measure.parquet",
         "collapse_by_measure.parquet",
+        "replicates.parquet",
     ] {
         if analysis.dir.join(name).exists() {
             link(&analysis.dir.join(name), &tmp.join(name))?;

@@ -491,7 +491,14 @@ pub fn analyze(
                     },
                 )
                 .collect();
-            match crate::tables::write(dir, &cases, params)? {
+            // With replicates, the plan put each case's parameter point into the analysis's key.
+            let points: Option<Vec<usize>> = key
+                .params
+                .get("replicate_points")
+                .map(|p| serde_json::from_value(p.clone()))
+                .transpose()
+                .context("the analysis key's replicate_points")?;
+            match crate::tables::write(dir, &cases, params, points.as_deref())? {
                 Ok(t) => {
                     let best = t.fit_best_alpha;
                     Eq7::Fitted {

@@ -23,6 +23,7 @@ use polars::prelude::*;
 use figures::{Figure, Series};
 
 pub mod measures;
+pub mod replicates;
 
 use crate::analysis::fit::{self, CollapsePoint, Fit};
 use crate::analysis::{AnalyzeParams, ImpactInput};
@@ -546,6 +547,7 @@ pub fn write(
     dir: &Path,
     cases: &[CaseData],
     params: &AnalyzeParams,
+    replicate_points: Option<&[usize]>,
 ) -> anyhow::Result<Result<Tables, fit::FitError>> {
     let mut ts = timeseries(cases)?;
     let mut runs = runs(&ts, cases, params)?;
@@ -561,5 +563,8 @@ pub fn write(
     }
     network_figure(dir, &runs, cases)?;
     measures::write(dir, &runs, cases)?;
+    if let Some(points) = replicate_points {
+        replicates::write(dir, &runs, points)?;
+    }
     Ok(tables)
 }
