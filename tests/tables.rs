@@ -566,19 +566,16 @@ fn marks(svg: &str) -> Marks {
     m
 }
 
-#[test]
-fn every_reading_of_the_tensile_stress_is_analysed_and_the_default_one_as_the_default_tables() {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("tables-micro-sweep-measures");
+/// Runs `tests/data/<base>` as the pipeline `name`, its text edited by `edit`, in a fresh folder under
+/// the target's; returns its results folder (`runs/<name>`).
+fn run_edited(base: &str, name: &str, edit: impl Fn(String) -> String) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("tables-{name}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let text = std::fs::read_to_string("tests/data/micro_sweep.toml")
-        .unwrap()
-        .replace("name = \"micro_sweep\"", "name = \"measured\"")
-        .replace(
-            "[sweep.grid]",
-            "[impact.stress]\nmeasures = true\n\n[sweep.grid]",
-        );
-    let pipeline = dir.join("measured.toml");
+    let text = std::fs::read_to_string(Path::new("tests/data").join(base)).unwrap();
+    let stem = base.trim_end_matches(".toml");
+    let text = edit(text.replace(&format!("name = \"{stem}\""), &format!("name = \"{name}\"")));
+    let pipeline = dir.join(format!("{name}.toml"));
     std::fs::write(&pipeline, text).unwrap();
     succeeded(
         Command::new(env!("CARGO_BIN_EXE_agglo"))
@@ -591,7 +588,17 @@ fn every_reading_of_the_tensile_stress_is_analysed_and_the_default_one_as_the_de
             .output()
             .unwrap(),
     );
-    let run = dir.join("runs/measured");
+    dir.join("runs").join(name)
+}
+
+#[test]
+fn every_reading_of_the_tensile_stress_is_analysed_and_the_default_one_as_the_default_tables() {
+    let run = run_edited("micro_sweep.toml", "measured", |t| {
+        t.replace(
+            "[sweep.grid]",
+            "[impact.stress]\nmeasures = true\n\n[sweep.grid]",
+        )
+    });
     let (runs, by) = (
         read(&run.join("runs.parquet")),
         read(&run.join("runs_by_measure.parquet")),
@@ -667,32 +674,14 @@ fn every_reading_of_the_tensile_stress_is_analysed_and_the_default_one_as_the_de
 
 #[test]
 fn replicates_are_summarised_per_point_with_their_spread() {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("tables-micro-replicates");
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    let text = std::fs::read_to_string("tests/data/micro.toml")
-        .unwrap()
-        .replace("name = \"micro\"", "name = \"replicated\"")
+    let run = run_edited("micro.toml", "replicated", |t| {
         // The tiny agglomerate of the second packing settles more slowly.
-        .replace(
+        t.replace(
             "kinetic_tolerance = 1e-4",
             "kinetic_tolerance = 1e-3\nstress_tolerance = 0.05",
         )
-        .replace("[sweep.grid]", "[sweep]\nreplicates = 2\n[sweep.grid]");
-    let pipeline = dir.join("replicated.toml");
-    std::fs::write(&pipeline, text).unwrap();
-    succeeded(
-        Command::new(env!("CARGO_BIN_EXE_agglo"))
-            .args(["--threads", "2", "run"])
-            .arg(&pipeline)
-            .arg("--store")
-            .arg(dir.join("store"))
-            .arg("--runs")
-            .arg(dir.join("runs"))
-            .output()
-            .unwrap(),
-    );
-    let run = dir.join("runs/replicated");
+        .replace("[sweep.grid]", "[sweep]\nreplicates = 2\n[sweep.grid]")
+    });
     let (runs, rep) = (
         read(&run.join("runs.parquet")),
         read(&run.join("replicates.parquet")),

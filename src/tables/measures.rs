@@ -18,7 +18,7 @@ use std::path::Path;
 use polars::prelude::*;
 
 use super::figures::{self, Figure, Series};
-use super::{CaseData, f64_column, fits, write_parquet};
+use super::{CaseData, eq7_curve, f64_column, fits, write_parquet};
 use crate::analysis::fit;
 
 /// File names.
@@ -153,16 +153,7 @@ fn collapse_figure(runs: &DataFrame, curves: &[(String, fit::Fit)]) -> PolarsRes
         .fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| {
             (lo.min(x), hi.max(x))
         });
-    let law = |label: String, p: fit::Eq7| Series {
-        label,
-        points: (0..=60)
-            .map(|k| {
-                let x = lo * (hi / lo).powf(k as f64 / 60.0);
-                (x, p.eval(x))
-            })
-            .collect(),
-        line: true,
-    };
+    let law = |label: String, p: fit::Eq7| eq7_curve(label, p, lo, hi);
     let mut series: Vec<Series> = curves
         .iter()
         .map(|(name, f)| {

@@ -320,6 +320,20 @@ pub fn write_parquet(df: &mut DataFrame, path: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Eq. 7 with `p` as a line from `I_n = lo` to `hi` (101 points, evenly spaced on a log scale).
+pub(crate) fn eq7_curve(label: String, p: fit::Eq7, lo: f64, hi: f64) -> Series {
+    Series {
+        label,
+        points: (0..=100)
+            .map(|k| {
+                let x = lo * (hi / lo).powf(k as f64 / 100.0);
+                (x, p.eval(x))
+            })
+            .collect(),
+        line: true,
+    }
+}
+
 /// The swept quantities of Fig. 3-5: column, symbol, unit, and the factor from SI to that unit.
 const SWEEPS: [(&str, &str, &str, f64, &str); 3] = [
     ("v0_m_s", "v0", "m/s", 1.0, "fig3_sigma_t_vs_dp_by_v0"),
@@ -456,16 +470,7 @@ pub fn figures(
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
             (a.min(v), b.max(v))
         });
-    let law = |label: String, p: fit::Eq7| Series {
-        label,
-        points: (0..=100)
-            .map(|k| {
-                let x = lo * (hi / lo).powf(k as f64 / 100.0);
-                (x, p.eval(x))
-            })
-            .collect(),
-        line: true,
-    };
+    let law = |label: String, p: fit::Eq7| eq7_curve(label, p, lo, hi);
     for (name, log) in [
         ("fig7_strength_vs_i_n", false),
         ("fig8_strength_vs_i_n_loglog", true),
