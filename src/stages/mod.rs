@@ -15,7 +15,7 @@ pub mod resume;
 pub mod summary;
 pub use resume::{CheckpointPolicy, RunContext, StopFlag};
 pub use summary::{
-    AgglomerateSummary, AnalyzeSummary, Eq7, ExtractSummary, FitSummary, ImpactSummary,
+    AgglomerateSummary, AnalyzeSummary, Eq7Fits, ExtractSummary, FitSummary, ImpactSummary,
     ImportSummary, PackSummary, Summary, WetSummary,
 };
 
@@ -501,7 +501,7 @@ pub fn analyze(
             match crate::tables::write(dir, &cases, params, points.as_deref())? {
                 Ok(t) => {
                     let best = t.fit_best_alpha;
-                    Eq7::Fitted {
+                    Eq7Fits::Fitted {
                         paper_alpha: fit_summary(
                             crate::analysis::fit::PAPER_ALPHA,
                             &t.fit_paper_alpha,
@@ -514,7 +514,7 @@ pub fn analyze(
                         ),
                     }
                 }
-                Err(e) => Eq7::None {
+                Err(e) => Eq7Fits::None {
                     none: e.to_string(),
                 },
             }
@@ -522,7 +522,7 @@ pub fn analyze(
         #[cfg(not(feature = "tables"))]
         let fit = {
             let _ = case_keys;
-            Eq7::None {
+            Eq7Fits::None {
                 none: "built without feature `tables`".into(),
             }
         };

@@ -255,7 +255,7 @@ pub struct FitSummary {
 /// The fits of eq. 7, or why there are none.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
-pub enum Eq7 {
+pub enum Eq7Fits {
     /// At the paper's α and at the best collapse.
     Fitted {
         /// At the paper's α.
@@ -276,7 +276,7 @@ pub struct AnalyzeSummary {
     /// Impacts analysed.
     pub impacts: usize,
     /// The fits of eq. 7.
-    pub fit_eq7: Eq7,
+    pub fit_eq7: Eq7Fits,
 }
 
 impl Summary for AnalyzeSummary {
