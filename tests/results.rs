@@ -20,8 +20,9 @@ use polars::prelude::*;
 const RESULTS: &str = "data/results/vo2021";
 const DOC: &str = "REPRODUCTION.md";
 /// The committed studies: the results folder's name is the pipeline's.
-const STUDIES: [&str; 8] = [
+const STUDIES: [&str; 9] = [
     "vo2021_reduced",
+    "vo2021_reduced_measures",
     "vo2021_reduced_measures_v0",
     "vo2021_reduced_long",
     "vo2021_full_long",
@@ -434,8 +435,8 @@ fn delta_max_block() -> String {
 }
 
 /// Eq. 7 on every reading of σ_t of `name` (`fit_by_measure.parquet`): at the paper's α and at the
-/// best collapse.
-fn measures_block(name: &str) -> String {
+/// best collapse; the slabs up to `slabs` (counted from the plane).
+fn measures_block(name: &str, slabs: usize) -> String {
     let f = read(&Path::new(RESULTS).join(name).join(BY_MEASURE[1]));
     let measure = f.column("measure").unwrap().str().unwrap().clone();
     let choice = f.column("alpha_choice").unwrap().str().unwrap().clone();
@@ -455,6 +456,12 @@ fn measures_block(name: &str) -> String {
             continue;
         }
         let m = measure.get(k).unwrap();
+        let slab = m
+            .strip_prefix("sigma_t_slab_")
+            .and_then(|n| n.trim_end_matches("_pa").parse::<usize>().ok());
+        if slab.is_some_and(|n| n >= slabs) {
+            continue;
+        }
         let best = (0..f.height())
             .find(|&j| measure.get(j) == Some(m) && choice.get(j) == Some("best_collapse"));
         let (best_alpha, best_r2) = best.map_or((f64::NAN, f64::NAN), |j| (alpha[j], r2[j]));
@@ -487,7 +494,8 @@ fn blocks() -> Vec<(&'static str, String)> {
         ("size", size_block()),
         ("window", window_block()),
         ("delta_max", delta_max_block()),
-        ("measures_v0", measures_block("vo2021_reduced_measures_v0")),
+        ("measures_v0", measures_block("vo2021_reduced_measures_v0", 100)),
+        ("measures", measures_block("vo2021_reduced_measures", 4)),
     ]
 }
 
