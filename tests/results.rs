@@ -494,7 +494,10 @@ fn blocks() -> Vec<(&'static str, String)> {
         ("size", size_block()),
         ("window", window_block()),
         ("delta_max", delta_max_block()),
-        ("measures_v0", measures_block("vo2021_reduced_measures_v0", 100)),
+        (
+            "measures_v0",
+            measures_block("vo2021_reduced_measures_v0", 100),
+        ),
         ("measures", measures_block("vo2021_reduced_measures", 4)),
     ]
 }
