@@ -239,7 +239,7 @@ fn the_tables_have_the_columns_and_agree_with_the_impacts_records() {
                 ..Marks::default()
             },
         ),
-        // A point per impact; the two fits of eq. 7 (the paper's α, the best collapse) as curves.
+        // A point per impact; as curves, the fit of eq. 7 at the paper's α and the paper's own curve.
         (
             "fig6_strength_vs_v_i",
             Marks {
