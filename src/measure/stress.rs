@@ -84,16 +84,22 @@ impl StressSample {
     }
 }
 
-/// Volume \[m³\] of the convex hull of `points`; `None` if they span no volume (fewer than four points, or
-/// all in a plane).
-pub fn convex_hull_volume_m3(points: &[Vector3<f64>]) -> Option<f64> {
-    use parry3d_f64::math::Vector3 as PVec;
+/// parry3d-f64 0.31 speaks glam.
+pub(crate) use parry3d_f64::math::Vector3 as PVec;
+
+/// A convex hull about a centroid: vertices (relative to it), triangles (indices into them), the centroid.
+pub(crate) type Hull = (Vec<PVec>, Vec<[u32; 3]>, Vector3<f64>);
+
+/// The convex hull of `points` taken about their centroid: the hull's vertices (the input points less
+/// the centroid, bit for bit), its triangles, and the centroid. `None` for fewer than four points or
+/// when parry3d finds no hull.
+pub(crate) fn convex_hull(points: &[Vector3<f64>]) -> Option<Hull> {
     if points.len() < 4 {
         return None;
     }
     let n = points.len() as f64;
     let centre = points.iter().sum::<Vector3<f64>>() / n;
-    // parry3d-f64 0.31 speaks glam: convert at the boundary, relative to the centroid for precision.
+    // Relative to the centroid, for precision.
     let pts: Vec<PVec> = points
         .iter()
         .map(|p| {
@@ -102,6 +108,11 @@ pub fn convex_hull_volume_m3(points: &[Vector3<f64>]) -> Option<f64> {
         })
         .collect();
     let (vertices, triangles) = parry3d_f64::transformation::try_convex_hull(&pts).ok()?;
+    Some((vertices, triangles, centre))
+}
+
+/// The volume of the hull of [`convex_hull`]; `None` if it is flat.
+pub(crate) fn hull_volume_m3(vertices: &[PVec], triangles: &[[u32; 3]]) -> Option<f64> {
     let volume: f64 = triangles
         .iter()
         .map(|t| {
@@ -111,6 +122,13 @@ pub fn convex_hull_volume_m3(points: &[Vector3<f64>]) -> Option<f64> {
         .sum::<f64>()
         .abs();
     (volume > 0.0).then_some(volume)
+}
+
+/// Volume \[m³\] of the convex hull of `points`; `None` if they span no volume (fewer than four points, or
+/// all in a plane).
+pub fn convex_hull_volume_m3(points: &[Vector3<f64>]) -> Option<f64> {
+    let (vertices, triangles, _) = convex_hull(points)?;
+    hull_volume_m3(&vertices, &triangles)
 }
 
 /// Samples the stress of `world` (all its particles form the agglomerate). `None` if the centres span no

@@ -36,7 +36,7 @@ use std::f64::consts::PI;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-use super::stress::convex_hull_volume_m3;
+use super::stress::{convex_hull, convex_hull_volume_m3, hull_volume_m3};
 use crate::engine::World;
 
 /// Points on each sphere of the surface hull: the 12 vertices of an icosahedron and the 20 of a
@@ -118,8 +118,14 @@ fn pull(f: Vector3<f64>, l: Vector3<f64>) -> f64 {
     -0.5 * (f.x * l.x + f.y * l.y)
 }
 
-/// The directions of [`SURFACE_POINTS`].
-fn directions() -> Vec<Vector3<f64>> {
+/// The directions of [`SURFACE_POINTS`], made once.
+fn directions() -> &'static [Vector3<f64>] {
+    static DIRECTIONS: std::sync::LazyLock<Vec<Vector3<f64>>> =
+        std::sync::LazyLock::new(make_directions);
+    &DIRECTIONS
+}
+
+fn make_directions() -> Vec<Vector3<f64>> {
     let g = (1.0 + 5f64.sqrt()) / 2.0;
     let mut out = Vec::with_capacity(SURFACE_POINTS);
     for (a, b) in [(1.0, g), (-1.0, g), (1.0, -g), (-1.0, -g)] {
@@ -151,44 +157,40 @@ fn directions() -> Vec<Vector3<f64>> {
 
 /// The hull of the particles' surfaces (see the module doc); `None` if the centres span no volume.
 pub fn hull_of_surfaces_m3(pos_m: &[Vector3<f64>], radius_m: &[f64]) -> Option<f64> {
-    use parry3d_f64::math::Vector3 as PVec;
-    if pos_m.len() < 4 {
-        return None;
-    }
-    let n = pos_m.len() as f64;
-    let centre = pos_m.iter().sum::<Vector3<f64>>() / n;
-    let rel: Vec<PVec> = pos_m
-        .iter()
-        .map(|p| {
-            let d = p - centre;
-            PVec::new(d.x, d.y, d.z)
-        })
-        .collect();
-    let (vertices, _) = parry3d_f64::transformation::try_convex_hull(&rel).ok()?;
-    // The hull's vertices are input points, bit for bit: find their particles.
-    let index: HashMap<[u64; 3], usize> = rel
+    hulls_m3(pos_m, radius_m).map(|(_, surfaces)| surfaces)
+}
+
+/// The volumes of the hull of the centres and of the hull of the surfaces, from one hull of the
+/// centres.
+fn hulls_m3(pos_m: &[Vector3<f64>], radius_m: &[f64]) -> Option<(f64, f64)> {
+    let (vertices, triangles, centre) = convex_hull(pos_m)?;
+    let centres = hull_volume_m3(&vertices, &triangles)?;
+    // The hull's vertices are input points less the centroid, bit for bit: find their particles.
+    let index: HashMap<[u64; 3], usize> = pos_m
         .iter()
         .enumerate()
-        .map(|(k, v)| ([v.x.to_bits(), v.y.to_bits(), v.z.to_bits()], k))
+        .map(|(k, p)| {
+            let d = p - centre;
+            ([d.x.to_bits(), d.y.to_bits(), d.z.to_bits()], k)
+        })
         .collect();
     let dirs = directions();
     let mut points = Vec::with_capacity(vertices.len() * dirs.len());
     for v in &vertices {
         let k = index[&[v.x.to_bits(), v.y.to_bits(), v.z.to_bits()]];
         let c = pos_m[k] - centre;
-        for u in &dirs {
+        for u in dirs {
             points.push(c + radius_m[k] * u);
         }
     }
-    convex_hull_volume_m3(&points)
+    Some((centres, convex_hull_volume_m3(&points)?))
 }
 
 /// Every measure of the module doc for `world` (in the order of [`MeasureContext::names`]); `None` if
 /// the centres span no volume.
 pub fn measure(world: &World, ctx: &MeasureContext) -> Option<Vec<f64>> {
     let p = &world.particles;
-    let v_centres = convex_hull_volume_m3(&p.pos_m)?;
-    let v_surfaces = hull_of_surfaces_m3(&p.pos_m, &p.radius_m)?;
+    let (v_centres, v_surfaces) = hulls_m3(&p.pos_m, &p.radius_m)?;
     let solid = solid_volume_m3(&p.radius_m);
     let com = p.centre_of_mass_m();
     let r_max = (0..p.len())
@@ -454,7 +456,7 @@ mod tests {
         let hull = m["v_hull_surfaces_m3"];
         assert!(close(hull, steiner, 0.03), "{hull:e} vs {steiner:e}");
         // One sphere's points: the sphere's volume.
-        let unit = convex_hull_volume_m3(&directions()).unwrap();
+        let unit = convex_hull_volume_m3(directions()).unwrap();
         assert!(close(unit, 4.0 / 3.0 * PI, 1e-12), "{unit}");
         // At the start, the solid volume over the packing fraction is the hull of the surfaces.
         assert!(close(m["v_solid_over_phi_m3"], hull, 1e-12));

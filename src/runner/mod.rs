@@ -259,26 +259,20 @@ impl<'a> Runner<'a> {
             }
             let mut bar = self.observer.stage(&case_of, k.stage, &key);
             let o = match report.artefacts.get(&id) {
-                Some(a) => Outcome {
+                Some(a) => Ok(Outcome {
                     artefact: a.clone(),
                     built: false,
-                },
-                None => match run_stage(
+                }),
+                None => run_stage(
                     self.store,
                     case,
                     k,
                     prev.as_ref(),
                     &self.context,
                     &mut |t| bar.tick(t),
-                ) {
-                    Ok(o) => o,
-                    Err(e) => {
-                        bar.abandon();
-                        return Err(e);
-                    }
-                },
+                ),
             };
-            bar.finish(&o);
+            let o = settle(bar, o)?;
             report.computed += usize::from(o.built);
             report.artefacts.insert(id, o.artefact.clone());
             prev = Some(o.artefact);
@@ -311,20 +305,14 @@ impl<'a> Runner<'a> {
             .iter()
             .map(|c| c.stages.iter().map(|k| (k.stage, k.key())).collect())
             .collect();
-        let o = match crate::stages::analyze(
+        let o = crate::stages::analyze(
             self.store,
             &plan.analyze,
             &file.stages.analyze,
             &impacts,
             &case_keys,
-        ) {
-            Ok(o) => o,
-            Err(e) => {
-                bar.abandon();
-                return Err(e);
-            }
-        };
-        bar.finish(&o);
+        );
+        let o = settle(bar, o)?;
         report.computed += usize::from(o.built);
         if let Some(runs) = self.runs {
             report.results = Some(expose(runs, self.loaded, self.store, &o.artefact)?);
@@ -332,6 +320,18 @@ impl<'a> Runner<'a> {
         report.analysis = Some(o.artefact);
         Ok(())
     }
+}
+
+/// Tells `bar` how its stage ended and passes the result on.
+fn settle(
+    bar: Box<dyn StageObserver>,
+    outcome: anyhow::Result<Outcome>,
+) -> anyhow::Result<Outcome> {
+    match &outcome {
+        Ok(o) => bar.finish(o),
+        Err(_) => bar.abandon(),
+    }
+    outcome
 }
 
 /// Runs the stages of a pipeline from the command line: all of them (`only` = None) or one; `runs` is

@@ -18,7 +18,7 @@ use std::path::Path;
 use polars::prelude::*;
 
 use super::figures::{self, Figure, Series};
-use super::{CaseData, eq7_curve, f64_column, fits, write_parquet};
+use super::{CaseData, case_id_column, eq7_curve, f64_column, fits, write_parquet};
 use crate::analysis::fit;
 
 /// File names.
@@ -80,12 +80,7 @@ pub fn write(dir: &Path, runs: &DataFrame, cases: &[CaseData]) -> anyhow::Result
     let Some(names) = common(cases) else {
         return Ok(None);
     };
-    let case_ids: Vec<u32> = runs
-        .column("case_id")?
-        .u32()?
-        .iter()
-        .map(|c| c.unwrap_or(u32::MAX))
-        .collect();
+    let case_ids = case_id_column(runs)?;
     let sigma_c = f64_column(runs, "sigma_c_pa")?;
     let by_case: BTreeMap<u32, &CaseData> =
         cases.iter().map(|c| (c.input.case as u32, c)).collect();

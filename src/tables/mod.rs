@@ -228,6 +228,16 @@ pub fn runs(
         .collect()
 }
 
+/// The `case_id` column of `df` (a null, which no table has, reads as `u32::MAX`: no case).
+fn case_id_column(df: &DataFrame) -> PolarsResult<Vec<u32>> {
+    Ok(df
+        .column("case_id")?
+        .u32()?
+        .iter()
+        .map(|c| c.unwrap_or(u32::MAX))
+        .collect())
+}
+
 /// A column of `df` as `f64` values (nulls are refused: every run has every number).
 fn f64_column(df: &DataFrame, name: &str) -> PolarsResult<Vec<f64>> {
     df.column(name)?
@@ -359,12 +369,7 @@ pub fn figures(
     runs: &DataFrame,
     fitted: &Result<Tables, fit::FitError>,
 ) -> PolarsResult<Vec<Figure>> {
-    let case_ids: Vec<u32> = runs
-        .column("case_id")?
-        .u32()?
-        .iter()
-        .map(|c| c.unwrap_or(u32::MAX))
-        .collect();
+    let case_ids = case_id_column(runs)?;
     let columns: BTreeMap<&str, Vec<f64>> = [
         "v0_m_s",
         "sigma_c_pa",
@@ -376,12 +381,7 @@ pub fn figures(
     .into_iter()
     .map(|c| Ok((c, f64_column(runs, c)?)))
     .collect::<PolarsResult<_>>()?;
-    let ts_case: Vec<u32> = ts
-        .column("case_id")?
-        .u32()?
-        .iter()
-        .map(|c| c.unwrap_or(u32::MAX))
-        .collect();
+    let ts_case = case_id_column(ts)?;
     let ts_dp = f64_column(ts, "d_p")?;
     let ts_sigma = f64_column(ts, "sigma_t_pa")?;
     let curve = |case: u32| -> Vec<(f64, f64)> {

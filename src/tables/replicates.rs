@@ -23,13 +23,9 @@ pub const REPLICATES_PARQUET: &str = "replicates.parquet";
 
 /// The table of the module doc from `runs` (sorted by case), `points[k]` the point of case `k`.
 pub fn table(runs: &DataFrame, points: &[usize]) -> PolarsResult<DataFrame> {
-    let case_ids = runs.column("case_id")?.u32()?.clone();
-    let point: Vec<u32> = case_ids
-        .iter()
-        .map(|c| {
-            c.and_then(|c| points.get(c as usize))
-                .map_or(u32::MAX, |&p| p as u32)
-        })
+    let point: Vec<u32> = super::case_id_column(runs)?
+        .into_iter()
+        .map(|c| points.get(c as usize).map_or(u32::MAX, |&p| p as u32))
         .collect();
     let mut with_point = runs.clone();
     with_point.with_column(Column::new("point".into(), point))?;
