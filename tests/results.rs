@@ -38,12 +38,8 @@ const TABLES: [&str; 5] = [
     "collapse.parquet",
     "timeseries.parquet",
 ];
-/// The tables of every reading of σ_t, in the studies whose impacts have them.
-const BY_MEASURE: [&str; 3] = [
-    "runs_by_measure.parquet",
-    "fit_by_measure.parquet",
-    "collapse_by_measure.parquet",
-];
+/// The default reading of σ_t (`measure` column of runs, fit and collapse).
+const DEFAULT_MEASURE: &str = "sigma_t_net_pull_pa";
 
 fn read(path: &Path) -> DataFrame {
     let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
@@ -97,9 +93,7 @@ fn every_committed_study_reanalyses_from_its_impacts_to_its_tables() {
             Some(key),
             "{study}: the committed pipeline plans the committed analysis key"
         );
-        let measured = published.join(BY_MEASURE[0]).exists();
-        let by_measure = BY_MEASURE.iter().filter(|_| measured);
-        for table in TABLES.iter().chain(by_measure) {
+        for table in TABLES {
             let (a, b) = (published.join(table), again.join(table));
             assert!(
                 std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
@@ -118,6 +112,14 @@ struct Study {
     before: BTreeMap<u32, f64>,
     /// Largest σ_t [Pa] of each case for 0 ≤ D_p ≤ 0.3 (the first maximum, after the contact).
     early: BTreeMap<u32, f64>,
+}
+
+/// The rows of the default reading of σ_t.
+fn default_rows(df: DataFrame) -> DataFrame {
+    df.lazy()
+        .filter(col("measure").eq(lit(DEFAULT_MEASURE)))
+        .collect()
+        .unwrap()
 }
 
 fn study(name: &str) -> Study {
@@ -143,8 +145,8 @@ fn study(name: &str) -> Study {
         }
     }
     Study {
-        runs: read(&dir.join("runs.parquet")),
-        fit: read(&dir.join("fit.parquet")),
+        runs: default_rows(read(&dir.join("runs.parquet"))),
+        fit: default_rows(read(&dir.join("fit.parquet"))),
         labels,
         before: sums.into_iter().map(|(c, (s, n))| (c, s / n)).collect(),
         early,
@@ -434,10 +436,10 @@ fn delta_max_block() -> String {
     s
 }
 
-/// Eq. 7 on every reading of σ_t of `name` (`fit_by_measure.parquet`): at the paper's α and at the
+/// Eq. 7 on every reading of σ_t of `name` (`fit.parquet`): at the paper's α and at the
 /// best collapse; the slabs up to `slabs` (counted from the plane).
 fn measures_block(name: &str, slabs: usize) -> String {
-    let f = read(&Path::new(RESULTS).join(name).join(BY_MEASURE[1]));
+    let f = read(&Path::new(RESULTS).join(name).join("fit.parquet"));
     let measure = f.column("measure").unwrap().str().unwrap().clone();
     let choice = f.column("alpha_choice").unwrap().str().unwrap().clone();
     let (alpha, a, beta, b, r2) = (

@@ -39,7 +39,8 @@ const TIMESERIES: [&str; 15] = [
     "com_vz_m_s",
 ];
 
-const RUNS: [&str; 23] = [
+const RUNS: [&str; 24] = [
+    "measure",
     "case_id",
     "pack_key",
     "wet_key",
@@ -65,7 +66,8 @@ const RUNS: [&str; 23] = [
     "strength",
 ];
 
-const FIT: [&str; 11] = [
+const FIT: [&str; 12] = [
+    "measure",
     "alpha_choice",
     "alpha",
     "a",
@@ -138,7 +140,15 @@ fn the_tables_have_the_columns_and_agree_with_the_impacts_records() {
     assert_eq!(names(&ts), TIMESERIES);
     assert_eq!(names(&runs), RUNS);
     assert_eq!(names(&fit), FIT);
-    assert_eq!(names(&collapse), ["alpha", "r2", "a", "beta", "b"]);
+    assert_eq!(
+        names(&collapse),
+        ["measure", "alpha", "r2", "a", "beta", "b"]
+    );
+    // Without readings, every row is the default's.
+    for t in [&runs, &fit, &collapse] {
+        let m = t.column("measure").unwrap().str().unwrap();
+        assert!(m.iter().all(|m| m == Some("sigma_t_net_pull_pa")));
+    }
     assert_eq!(runs.height(), 6);
     assert_eq!(fit.height(), 2);
     assert!(collapse.height() > 10);
@@ -535,11 +545,24 @@ struct Marks {
     segments: usize,
 }
 
+/// The value of attribute `name` of an SVG tag.
+fn attr(tag: &str, name: &str) -> Option<String> {
+    let at = tag.find(&format!(" {name}=\""))? + name.len() + 3;
+    Some(tag[at..].split('"').next()?.to_owned())
+}
+
+/// The stroke colours of the curves (the polylines `marks` counts as curves).
+fn curve_colours(svg: &str) -> std::collections::BTreeSet<String> {
+    svg.split('<')
+        .map(|t| t.split('>').next().unwrap_or(""))
+        .filter(|t| t.starts_with("polyline "))
+        .filter(|t| attr(t, "points").is_some_and(|p| p.split_whitespace().count() > 2))
+        .filter_map(|t| attr(t, "stroke"))
+        .filter(|c| c.starts_with('#') && c != "#000000" && c != "#FFFFFF")
+        .collect()
+}
+
 fn marks(svg: &str) -> Marks {
-    let attr = |tag: &str, name: &str| -> Option<String> {
-        let at = tag.find(&format!(" {name}=\""))? + name.len() + 3;
-        Some(tag[at..].split('"').next()?.to_owned())
-    };
     let coloured = |tag: &str| {
         ["stroke", "fill"].iter().any(|a| {
             attr(tag, a).is_some_and(|c| c.starts_with('#') && c != "#000000" && c != "#FFFFFF")
@@ -599,12 +622,11 @@ fn every_reading_of_the_tensile_stress_is_analysed_and_the_default_one_as_the_de
             "[impact.stress]\nmeasures = true\n\n[sweep.grid]",
         )
     });
-    let (runs, by) = (
+    let (by, fit_by, collapse_by) = (
         read(&run.join("runs.parquet")),
-        read(&run.join("runs_by_measure.parquet")),
+        read(&run.join("fit.parquet")),
+        read(&run.join("collapse.parquet")),
     );
-    let fit_by = read(&run.join("fit_by_measure.parquet"));
-    assert_eq!(names(&by)[..2], ["measure", "case_id"]);
     let measure = |df: &DataFrame, m: &str| {
         df.clone()
             .lazy()
@@ -612,18 +634,24 @@ fn every_reading_of_the_tensile_stress_is_analysed_and_the_default_one_as_the_de
             .collect()
             .unwrap()
     };
-    // The default reading is the default analysis.
-    let net = measure(&by, "sigma_t_net_pull_pa");
-    assert_eq!(net.height(), 6);
-    for (a, b) in f64s(&net, "strength").iter().zip(f64s(&runs, "strength")) {
-        assert!((a - b).abs() <= 1e-12 * b.abs(), "{a} vs {b}");
+    // The default reading's rows come first and are those of the same study without readings, to the
+    // bit: the readings change neither the impacts nor their default analysis.
+    let (plain, plain_fit) = (
+        read(&analysed().join("runs.parquet")),
+        read(&analysed().join("fit.parquet")),
+    );
+    let net = by.slice(0, 6);
+    assert_eq!(measure(&by, "sigma_t_net_pull_pa"), net);
+    for c in ["sigma_t_peak_pa", "t_peak_s", "strength", "i_n"] {
+        assert_eq!(f64s(&net, c), f64s(&plain, c), "{c}");
     }
-    let fit = read(&run.join("fit.parquet"));
-    let net_fit = measure(&fit_by, "sigma_t_net_pull_pa");
-    for (a, b) in f64s(&net_fit, "r2").iter().zip(f64s(&fit, "r2")) {
-        assert!((a - b).abs() <= 1e-6, "R² {a} vs {b}");
+    let net_fit = fit_by.slice(0, 2);
+    assert_eq!(measure(&fit_by, "sigma_t_net_pull_pa"), net_fit);
+    for c in ["a", "beta", "b", "r2", "alpha"] {
+        assert_eq!(f64s(&net_fit, c), f64s(&plain_fit, c), "{c}");
     }
-    // Every reading of σ_t has its six runs and its two fits; the others differ from the default.
+    // Every reading of σ_t has its six runs, its two fits and its α scan; the others differ from
+    // the default.
     let readings: std::collections::BTreeSet<String> = by
         .column("measure")
         .unwrap()
@@ -632,6 +660,8 @@ fn every_reading_of_the_tensile_stress_is_analysed_and_the_default_one_as_the_de
         .iter()
         .map(|m| m.unwrap().to_owned())
         .collect();
+    let scan = measure(&collapse_by, "sigma_t_net_pull_pa").height();
+    assert!(scan > 10);
     for m in [
         "sigma_t_all_pulling_pa",
         "sigma_t_gap_bridges_pa",
@@ -645,14 +675,16 @@ fn every_reading_of_the_tensile_stress_is_analysed_and_the_default_one_as_the_de
         assert!(readings.contains(m), "{m} in {readings:?}");
         assert_eq!(measure(&by, m).height(), 6, "{m}");
         assert_eq!(measure(&fit_by, m).height(), 2, "{m}");
+        assert_eq!(measure(&collapse_by, m).height(), scan, "{m}");
     }
+    assert_eq!(by.height(), 6 * readings.len());
     let sphere = f64s(&measure(&by, "sigma_t_net_pull_v_sphere_pa"), "strength");
     let default = f64s(&net, "strength");
     assert!(
         sphere.iter().zip(&default).all(|(s, d)| s < d),
         "the sphere holds the hull"
     );
-    // The figure: a fit curve per reading (slabs aside) and the paper's.
+    // The figure: a fit curve per reading (slabs and parts aside) and the paper's, each its colour.
     let svg = std::fs::read_to_string(run.join("figures/fig_measures_collapse.svg")).unwrap();
     let drawn = marks(&svg);
     let not_slabs = readings
@@ -660,16 +692,15 @@ fn every_reading_of_the_tensile_stress_is_analysed_and_the_default_one_as_the_de
         .filter(|m| !m.contains("_slab_") && !m.contains("_part_"))
         .count();
     assert!(
-        drawn.curves >= not_slabs,
-        "{drawn:?} for {not_slabs} readings"
+        drawn.curves > not_slabs,
+        "{drawn:?} for {not_slabs} readings and the paper's curve"
     );
-    for f in [
-        "runs_by_measure.parquet",
-        "fit_by_measure.parquet",
-        "collapse_by_measure.parquet",
-    ] {
-        assert!(run.join(f).exists(), "{f} linked");
-    }
+    let colours = curve_colours(&svg);
+    assert_eq!(
+        colours.len(),
+        not_slabs + 1,
+        "one colour per curve: {colours:?}"
+    );
 }
 
 #[test]

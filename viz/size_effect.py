@@ -17,7 +17,8 @@ import polars as pl  # noqa: E402
 
 
 def curves(study: Path) -> dict:
-    runs = pl.read_parquet(study / "runs.parquet")
+    # The default reading of σ_t (a study with every reading has the others' rows too).
+    runs = pl.read_parquet(study / "runs.parquet").filter(pl.col("measure") == "sigma_t_net_pull_pa")
     ts = pl.read_parquet(study / "timeseries.parquet")
     out = {}
     for row in runs.iter_rows(named=True):

@@ -159,9 +159,6 @@ pub fn expose(
         "runs.parquet",
         "fit.parquet",
         "collapse.parquet",
-        "runs_by_measure.parquet",
-        "fit_by_measure.parquet",
-        "collapse_by_measure.parquet",
         "replicates.parquet",
     ] {
         if analysis.dir.join(name).exists() {

@@ -49,6 +49,17 @@ pub struct Figure {
     pub series: Vec<Series>,
 }
 
+/// The colour of series `k` of `n`: Tableau's for up to eight, ColorBrewer's Paired for up to twelve,
+/// else `n` hues evenly around the Sinebow, so that no two series of a figure share one.
+fn series_colour(k: usize, n: usize) -> RGBColor {
+    let rgb = |c: colorous::Color| RGBColor(c.r, c.g, c.b);
+    match n {
+        0..=8 => PALETTE[k],
+        9..=12 => rgb(colorous::PAIRED[k]),
+        _ => rgb(colorous::SINEBOW.eval_rational(k, n)),
+    }
+}
+
 /// The colours of successive series (Tableau 10).
 const PALETTE: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
@@ -110,8 +121,9 @@ where
                 .axis_desc_style(("sans-serif", 17))
                 .draw()
                 .map_err(e)?;
+            let n = f.series.len();
             for (k, s) in f.series.iter().enumerate() {
-                let colour = PALETTE[k % PALETTE.len()];
+                let colour = series_colour(k, n);
                 let pts = s.points.iter().copied().filter(|&(x, y)| {
                     x.is_finite() && y.is_finite() && (!f.log || (x > 0.0 && y > 0.0))
                 });

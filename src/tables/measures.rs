@@ -1,16 +1,11 @@
 //! The analysis of every reading of σ_t (`crate::measure::variants`): for each reading, every impact's
-//! peak and strength, and eq. 7 fitted on them at the paper's α and at the best collapse. Written only
-//! when every impact carries its readings (`impact.stress.measures = true`), beside the default tables,
-//! which it leaves as they are:
-//!
-//! | file | rows | columns |
-//! |---|---|---|
-//! | `runs_by_measure.parquet` | one per impact and reading | `measure`, `case_id`, `impact_key`, `i_n`, `sigma_t_peak_pa`, `t_peak_s`, `strength` |
-//! | `fit_by_measure.parquet` | two per reading | `measure`, then the columns of `fit.parquet` |
-//! | `collapse_by_measure.parquet` | the α scan per reading | `measure`, then the columns of `collapse.parquet` |
-//!
-//! and `fig_measures_collapse.{svg,png}`: each reading's fit at the paper's α beside the paper's curve (the
-//! slabs and the force types' parts aside: they are parts of the default, not readings of it).
+//! peak and strength, and eq. 7 fitted on them at the paper's α and at the best collapse. When every
+//! impact carries its readings (`impact.stress.measures = true`), `runs.parquet`, `fit.parquet` and
+//! `collapse.parquet` hold, after the default's rows ([`DEFAULT_MEASURE`], made from the time series),
+//! the rows of every other reading, named in their `measure` column: the same columns, with
+//! `sigma_t_peak_pa`, `t_peak_s` and `strength` (and so the fits) from that reading.
+//! `fig_measures_collapse.{svg,png}` shows each reading's fit at the paper's α beside the paper's curve
+//! (the slabs and the force types' parts aside: they are parts of the default, not readings of it).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -18,15 +13,30 @@ use std::path::Path;
 use polars::prelude::*;
 
 use super::figures::{self, Figure, Series};
-use super::{CaseData, case_id_column, eq7_curve, f64_column, fits, write_parquet};
+use super::{CaseData, case_id_column, eq7_curve, f64_column, fits};
 use crate::analysis::fit;
 
-/// File names.
-pub const RUNS_BY_MEASURE: &str = "runs_by_measure.parquet";
-/// Eq. 7 per reading.
-pub const FIT_BY_MEASURE: &str = "fit_by_measure.parquet";
-/// The α scan per reading.
-pub const COLLAPSE_BY_MEASURE: &str = "collapse_by_measure.parquet";
+/// The reading of σ_t that the time series carries (`sigma_t_pa`) and every figure but
+/// `fig_measures_collapse` shows: the net normal force of the bridged pairs that pull, over the hull of
+/// the centres (eq. 1-2).
+pub const DEFAULT_MEASURE: &str = "sigma_t_net_pull_pa";
+
+/// `df` with a first column `measure` holding `name`.
+pub fn tagged(df: &DataFrame, name: &str) -> PolarsResult<DataFrame> {
+    let mut cols = vec![Column::new("measure".into(), vec![name; df.height()])];
+    cols.extend(df.columns().iter().cloned());
+    DataFrame::new_infer_height(cols)
+}
+
+/// The rows of the other readings, tagged, for [`super::write`] to append to the default's.
+pub struct Extra {
+    /// Rows of `runs.parquet`.
+    pub runs: Vec<DataFrame>,
+    /// Rows of `fit.parquet`.
+    pub fit: Vec<DataFrame>,
+    /// Rows of `collapse.parquet`.
+    pub collapse: Vec<DataFrame>,
+}
 
 /// One impact's readings: their names, and per sample its time (from first contact) and values.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -71,9 +81,14 @@ fn common(cases: &[CaseData]) -> Option<Vec<String>> {
     Some(names)
 }
 
-/// Writes the tables and the figure of the module doc into `dir` when every case has its readings;
-/// returns how many readings were analysed.
-pub fn write(dir: &Path, runs: &DataFrame, cases: &[CaseData]) -> anyhow::Result<Option<usize>> {
+/// When every case has its readings: the rows of every reading but the default (whose rows `runs`,
+/// `fit` and `fits` are), and `fig_measures_collapse` written into `dir`.
+pub fn extra(
+    dir: &Path,
+    runs: &DataFrame,
+    fitted: &Result<super::Tables, fit::FitError>,
+    cases: &[CaseData],
+) -> anyhow::Result<Option<Extra>> {
     if cases.iter().any(|c| c.readings.is_none()) {
         return Ok(None);
     }
@@ -84,9 +99,16 @@ pub fn write(dir: &Path, runs: &DataFrame, cases: &[CaseData]) -> anyhow::Result
     let sigma_c = f64_column(runs, "sigma_c_pa")?;
     let by_case: BTreeMap<u32, &CaseData> =
         cases.iter().map(|c| (c.input.case as u32, c)).collect();
-    let (mut all_runs, mut all_fits, mut all_collapse) = (Vec::new(), Vec::new(), Vec::new());
+    let mut out = Extra {
+        runs: Vec::new(),
+        fit: Vec::new(),
+        collapse: Vec::new(),
+    };
     let mut curves = Vec::new();
-    for name in &names {
+    if let Ok(t) = fitted {
+        curves.push((DEFAULT_MEASURE.to_owned(), t.fit_paper_alpha));
+    }
+    for name in names.iter().filter(|n| *n != DEFAULT_MEASURE) {
         let (mut peak, mut t_peak) = (Vec::new(), Vec::new());
         for id in &case_ids {
             let r = by_case[id].readings.expect("checked");
@@ -107,36 +129,12 @@ pub fn write(dir: &Path, runs: &DataFrame, cases: &[CaseData]) -> anyhow::Result
         {
             curves.push((name.clone(), t.fit_paper_alpha));
         }
-        let tag = |df: DataFrame| -> PolarsResult<DataFrame> {
-            let n = df.height();
-            let mut cols = vec![Column::new("measure".into(), vec![name.as_str(); n])];
-            cols.extend(df.columns().iter().cloned());
-            DataFrame::new_infer_height(cols)
-        };
-        all_runs.push(tag(m_runs.select([
-            "case_id",
-            "impact_key",
-            "i_n",
-            "sigma_t_peak_pa",
-            "t_peak_s",
-            "strength",
-        ])?)?);
-        all_fits.push(tag(fit_df)?);
-        all_collapse.push(tag(collapse)?);
-    }
-    for (frames, file) in [
-        (all_runs, RUNS_BY_MEASURE),
-        (all_fits, FIT_BY_MEASURE),
-        (all_collapse, COLLAPSE_BY_MEASURE),
-    ] {
-        let mut stacked = frames
-            .into_iter()
-            .reduce(|a, b| a.vstack(&b).expect("the same columns"))
-            .expect("at least one reading");
-        write_parquet(&mut stacked, &dir.join(file))?;
+        out.runs.push(tagged(&m_runs, name)?);
+        out.fit.push(tagged(&fit_df, name)?);
+        out.collapse.push(tagged(&collapse, name)?);
     }
     figures::write(dir, &collapse_figure(runs, &curves)?)?;
-    Ok(Some(names.len()))
+    Ok(Some(out))
 }
 
 /// Each reading's fit at the paper's α against `I_n`, and the paper's curve.

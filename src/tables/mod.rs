@@ -3,9 +3,12 @@
 //! | file | rows | columns |
 //! |---|---|---|
 //! | `timeseries.parquet` | one per sample of every impact | `case_id`, `t_s` (0 at first plane contact), `d_p`, `sigma_xx_pa`, `sigma_yy_pa`, `sigma_zz_pa`, `sigma_t_pa`, `v_a_m3`, `n_bridges`, `n_tensile_bridges`, `n_contacts`, `kinetic_energy_j`, `plane_force_n`, `com_z_m`, `com_vz_m_s` |
-//! | `runs.parquet` | one per impact | `case_id`, the stage keys, `n_particles`, `mean_d_m`, `density_kg_m3`, `sigma_c_pa`, `surface_tension_n_m`, `viscosity_pa_s`, `v0_m_s`, `v_i_m_s`, `gamma_dot_per_s`, `sigma_i_pa`, `sigma_v_pa`, `st`, `ca`, `i_n`, `sigma_t_peak_pa`, `t_peak_s`, `strength` |
-//! | `fit.parquet` | two: α at the paper's 0.113, and α of the best collapse | `alpha_choice`, `alpha`, `a`, `a_se`, `beta`, `beta_se`, `b`, `b_se`, `r2`, `n_runs`, `alpha_on_scan_edge` |
-//! | `collapse.parquet` | one per α of the scan | `alpha`, `r2`, `a`, `beta`, `b` |
+//! | `runs.parquet` | one per impact (and reading of σ_t) | `measure`, `case_id`, the stage keys, `n_particles`, `mean_d_m`, `density_kg_m3`, `sigma_c_pa`, `surface_tension_n_m`, `viscosity_pa_s`, `v0_m_s`, `v_i_m_s`, `gamma_dot_per_s`, `sigma_i_pa`, `sigma_v_pa`, `st`, `ca`, `i_n`, `sigma_t_peak_pa`, `t_peak_s`, `strength` |
+//! | `fit.parquet` | two per reading: α at the paper's 0.113, and α of the best collapse | `measure`, `alpha_choice`, `alpha`, `a`, `a_se`, `beta`, `beta_se`, `b`, `b_se`, `r2`, `n_runs`, `alpha_on_scan_edge` |
+//! | `collapse.parquet` | one per α of the scan and reading | `measure`, `alpha`, `r2`, `a`, `beta`, `b` |
+//!
+//! `measure` names the reading of σ_t: the default's rows ([`measures::DEFAULT_MEASURE`], the time
+//! series's `sigma_t_pa`) first, then, when the impacts made them, every other reading's ([`measures`]).
 //!
 //! `runs` is a lazy query over the time series (peak `σ_t` and its time per case, by a group-by over the
 //! samples after first contact) joined with what each impact's artefact records, the dimensionless
@@ -555,19 +558,32 @@ pub fn write(
     replicate_points: Option<&[usize]>,
 ) -> anyhow::Result<Result<Tables, fit::FitError>> {
     let mut ts = timeseries(cases)?;
-    let mut runs = runs(&ts, cases, params)?;
-    let (mut fit_df, mut collapse, tables) = fits(&runs)?;
+    let runs = runs(&ts, cases, params)?;
+    let (fit_df, collapse, tables) = fits(&runs)?;
     write_parquet(&mut ts, &dir.join(TIMESERIES_PARQUET))?;
-    write_parquet(&mut runs, &dir.join(RUNS_PARQUET))?;
-    write_parquet(&mut fit_df, &dir.join(FIT_PARQUET))?;
-    write_parquet(&mut collapse, &dir.join(COLLAPSE_PARQUET))?;
+    // The default reading's rows, then every other reading's (`measures`).
+    let extra = measures::extra(dir, &runs, &tables, cases)?;
+    for (default, others, file) in [
+        (&runs, extra.as_ref().map(|e| &e.runs), RUNS_PARQUET),
+        (&fit_df, extra.as_ref().map(|e| &e.fit), FIT_PARQUET),
+        (
+            &collapse,
+            extra.as_ref().map(|e| &e.collapse),
+            COLLAPSE_PARQUET,
+        ),
+    ] {
+        let mut table = measures::tagged(default, measures::DEFAULT_MEASURE)?;
+        for rows in others.into_iter().flatten() {
+            table.vstack_mut(rows)?;
+        }
+        write_parquet(&mut table, &dir.join(file))?;
+    }
     // Artefacts are flat folders: the figures sit beside the tables (`data/runs/<name>/figures/`
     // links them).
     for f in figures(&ts, &runs, &tables)? {
         figures::write(dir, &f)?;
     }
     network_figure(dir, &runs, cases)?;
-    measures::write(dir, &runs, cases)?;
     if let Some(points) = replicate_points {
         replicates::write(dir, &runs, points)?;
     }
