@@ -20,10 +20,16 @@ use polars::prelude::*;
 const RESULTS: &str = "data/results/vo2021";
 const DOC: &str = "REPRODUCTION.md";
 /// The committed studies: the results folder's name is the pipeline's.
-const STUDIES: [&str; 9] = [
+const STUDIES: [&str; 15] = [
     "vo2021_reduced",
     "vo2021_reduced_measures",
     "vo2021_reduced_measures_v0",
+    "vo2021_reduced_measures_fig4",
+    "vo2021_reduced_measures_p50",
+    "vo2021_reduced_measures_p25",
+    "vo2021_reduced_measures_seeds",
+    "vo2021_reduced_measures_seed2",
+    "vo2021_reduced_measures_seed3",
     "vo2021_reduced_long",
     "vo2021_full_long",
     "vo2021_reduced_rate_v0",
@@ -93,7 +99,9 @@ fn every_committed_study_reanalyses_from_its_impacts_to_its_tables() {
             Some(key),
             "{study}: the committed pipeline plans the committed analysis key"
         );
-        for table in TABLES {
+        let replicated = published.join("replicates.parquet").exists();
+        let replicates = ["replicates.parquet"].into_iter().filter(|_| replicated);
+        for table in TABLES.into_iter().chain(replicates) {
             let (a, b) = (published.join(table), again.join(table));
             assert!(
                 std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
@@ -101,6 +109,40 @@ fn every_committed_study_reanalyses_from_its_impacts_to_its_tables() {
             );
         }
     }
+}
+
+/// The plan of the pipeline file at `path`.
+fn plan_of(path: &Path) -> agglo::pipeline::Plan {
+    let text = agglo::pipeline::read_text(path).unwrap();
+    let file = agglo::pipeline::parse(&text, &path.display().to_string()).unwrap();
+    agglo::pipeline::plan(&file, path.parent().unwrap()).unwrap()
+}
+
+#[test]
+fn the_pipelines_of_the_repository_plan_to_the_committed_keys() {
+    // Each study's file as it is now (the paper's families written as grids, the reduced study
+    // extending the full one) plans every impact and the analysis the committed copy was made with.
+    for study in STUDIES {
+        let now = plan_of(&Path::new("pipelines").join(format!("{study}.toml")));
+        let then = plan_of(&Path::new(RESULTS).join(study).join("pipeline.toml"));
+        assert_eq!(
+            now.analyze.key(),
+            then.analyze.key(),
+            "{study}: the analysis"
+        );
+        let impacts = |p: &agglo::pipeline::Plan| -> Vec<String> {
+            p.cases.iter().map(|c| c.impact_key()).collect()
+        };
+        assert_eq!(impacts(&now), impacts(&then), "{study}: the impacts");
+    }
+    // The paper-size study has the reduced study's 49 cases, in the same order.
+    let labels = |p: &agglo::pipeline::Plan| -> Vec<String> {
+        p.cases.iter().map(|c| c.label.clone()).collect()
+    };
+    let full = plan_of(Path::new("pipelines/vo2021.toml"));
+    let reduced = plan_of(&Path::new(RESULTS).join("vo2021_reduced/pipeline.toml"));
+    assert_eq!(full.cases.len(), 49);
+    assert_eq!(labels(&full), labels(&reduced));
 }
 
 /// The numbers of one study: its runs table and the cases' labels.
@@ -483,6 +525,155 @@ fn measures_block(name: &str, slabs: usize) -> String {
     s
 }
 
+/// Eq. 7 at the paper's α of reading `measure` in the committed `fit.parquet` of `name`: (A, β, B, R²),
+/// and the best α with its R².
+fn fit_of(name: &str, measure: &str) -> ([f64; 4], [f64; 2]) {
+    let f = read(&Path::new(RESULTS).join(name).join("fit.parquet"));
+    let rows = f
+        .lazy()
+        .filter(col("measure").eq(lit(measure)))
+        .collect()
+        .unwrap();
+    let choice = rows.column("alpha_choice").unwrap().str().unwrap().clone();
+    let at = |c: &str| {
+        (0..rows.height())
+            .find(|&k| choice.get(k) == Some(c))
+            .unwrap_or_else(|| panic!("{name}: no {c} fit of {measure}"))
+    };
+    let (p, b) = (at("paper"), at("best_collapse"));
+    let v = |c: &str, k: usize| f64s(&rows, c)[k];
+    (
+        [v("a", p), v("beta", p), v("b", p), v("r2", p)],
+        [v("alpha", b), v("r2", b)],
+    )
+}
+
+/// The readings the preparation tables follow: the default, and the two that came closest to the
+/// paper's B and A in the measures study, and the one without lubrication.
+const PREP_READINGS: [&str; 4] = [
+    "sigma_t_net_pull_pa",
+    "sigma_t_gap_bridges_pa",
+    "sigma_t_slab_00_pa",
+    "sigma_t_no_lubrication_pa",
+];
+
+fn short(measure: &str) -> &str {
+    measure
+        .trim_start_matches("sigma_t_")
+        .trim_end_matches("_pa")
+}
+
+/// Fig. 4's family (σ_c × v0 = 1, 3, 5 m/s, η = 1 Pa s) on packings made at 100, 50 and 25 kPa: the
+/// rest value of the default reading across σ_c, and eq. 7 on each reading.
+fn pressure_block() -> String {
+    let preps = [
+        ("100 kPa", "vo2021_reduced_measures_fig4"),
+        ("50 kPa", "vo2021_reduced_measures_p50"),
+        ("25 kPa", "vo2021_reduced_measures_p25"),
+    ];
+    let mut s = String::from(
+        "| reading of σ_t | packing pressure | σ_t/σ_c at rest (σ_c = 4 … 74 kPa) | A | β | B | R² (α = 0.113) | best α | its R² |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    s.push_str("| the paper | | ≈ 0.1 (its B) | 3.1 | 1.05 | 0.115 | 0.9756 | 0.113 | |\n");
+    let rest: Vec<String> = preps
+        .iter()
+        .map(|(_, name)| {
+            let st = study(name);
+            let sc = f64s(&st.runs, "sigma_c_pa");
+            let case = st.runs.column("case_id").unwrap().u32().unwrap().clone();
+            // Per σ_c (cases at one σ_c share the agglomerate, so their rest values are one).
+            let mut by_sc: BTreeMap<u64, f64> = BTreeMap::new();
+            for k in 0..sc.len() {
+                by_sc.insert(
+                    sc[k].round() as u64,
+                    st.before[&case.get(k).unwrap()] / sc[k],
+                );
+            }
+            let v: Vec<f64> = by_sc.values().copied().collect();
+            format!("{:.2} … {:.2}", v[0], v[v.len() - 1])
+        })
+        .collect();
+    for m in PREP_READINGS {
+        for (k, (label, name)) in preps.iter().enumerate() {
+            let ([a, beta, b, r2], [alpha, r2_best]) = fit_of(name, m);
+            let at_rest = if m == PREP_READINGS[0] { &rest[k] } else { "" };
+            writeln!(
+                s,
+                "| `{}` | {label} | {at_rest} | {a:.2} | {beta:.2} | {b:.3} | {r2:.4} | {alpha:.3} | {r2_best:.4} |",
+                short(m)
+            )
+            .unwrap();
+        }
+    }
+    s
+}
+
+/// Fig. 3's velocities on three packings (pack.seed 1, 2, 3): eq. 7 per packing and reading with the
+/// mean and sample standard deviation over them, and the strength per v0 (replicates.parquet).
+fn seeds_block() -> String {
+    let seeds = [
+        "vo2021_reduced_measures_v0",
+        "vo2021_reduced_measures_seed2",
+        "vo2021_reduced_measures_seed3",
+    ];
+    let mean_sd = |v: &[f64]| {
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        (mean, var.sqrt())
+    };
+    let mut s = String::from(
+        "| reading of σ_t | A, seeds 1, 2, 3 | mean ± sd | β | mean ± sd | B | mean ± sd | R² |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for m in PREP_READINGS {
+        let fits: Vec<[f64; 4]> = seeds.iter().map(|n| fit_of(n, m).0).collect();
+        let col = |j: usize| fits.iter().map(|f| f[j]).collect::<Vec<f64>>();
+        let list = |j: usize, p: usize| {
+            col(j)
+                .iter()
+                .map(|v| format!("{v:.p$}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let ((a, sa), (be, sbe), (b, sb)) = (mean_sd(&col(0)), mean_sd(&col(1)), mean_sd(&col(2)));
+        writeln!(
+            s,
+            "| `{}` | {} | {a:.2} ± {sa:.2} | {} | {be:.2} ± {sbe:.2} | {} | {b:.3} ± {sb:.3} | {} |",
+            short(m),
+            list(0, 2),
+            list(1, 2),
+            list(2, 3),
+            list(3, 3)
+        )
+        .unwrap();
+    }
+    let rep = read(&Path::new(RESULTS).join("vo2021_reduced_measures_seeds/replicates.parquet"));
+    s.push_str("\n| v0 (m/s) | packings | σ_t^p/σ_c (mean ± sd) | σ_t^p (kPa, mean ± sd) |\n|---|---|---|---|\n");
+    let n = rep.column("n").unwrap().cast(&DataType::UInt32).unwrap();
+    let n = n.u32().unwrap();
+    let (v0, st, st_sd, pk, pk_sd) = (
+        f64s(&rep, "v0_m_s"),
+        f64s(&rep, "strength_mean"),
+        f64s(&rep, "strength_sd"),
+        f64s(&rep, "sigma_t_peak_pa_mean"),
+        f64s(&rep, "sigma_t_peak_pa_sd"),
+    );
+    for k in 0..rep.height() {
+        writeln!(
+            s,
+            "| {} | {} | {:.3} ± {:.3} | {:.1} ± {:.1} |",
+            v0[k],
+            n.get(k).unwrap(),
+            st[k],
+            st_sd[k],
+            pk[k] * 1e-3,
+            pk_sd[k] * 1e-3
+        )
+        .unwrap();
+    }
+    s
+}
+
 fn blocks() -> Vec<(&'static str, String)> {
     vec![
         // The studies that vary σ_c, η and v0 (the others hold two of them, or mix δ_max).
@@ -501,6 +692,8 @@ fn blocks() -> Vec<(&'static str, String)> {
             measures_block("vo2021_reduced_measures_v0", 100),
         ),
         ("measures", measures_block("vo2021_reduced_measures", 4)),
+        ("measures_pressure", pressure_block()),
+        ("measures_seeds", seeds_block()),
     ]
 }
 

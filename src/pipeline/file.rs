@@ -60,6 +60,15 @@ fn read_extended(path: &Path, depth: usize) -> Result<String, PipelineError> {
             )));
         }
     }
+    let csv_in_base = merged
+        .get("sweep")
+        .and_then(|s| s.get("cases_csv"))
+        .is_some();
+    if csv_in_base && !table.contains_key("sweep") && base_path.parent() != Some(dir) {
+        return Err(error(format!(
+            "extends = {base:?}: its sweep.cases_csv is a path relative to another folder; give              the sweep in this file"
+        )));
+    }
     if table.contains_key("sweep") {
         merged.remove("sweep");
     }

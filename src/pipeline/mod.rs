@@ -23,6 +23,7 @@ use crate::store::{KeyInputs, NUMERICS_VERSION};
 
 mod check;
 mod file;
+mod sweep;
 
 use file::set_path;
 pub use file::{parse, read_text};
@@ -43,14 +44,23 @@ pub struct StageParams {
     pub analyze: crate::analysis::AnalyzeParams,
 }
 
-/// A sweep: a grid over parameters, or a list of cases; each entry maps a dotted path to a value.
+/// A sweep: a grid over parameters, a union of grids, a list of cases, or a CSV file of cases; each
+/// entry maps a dotted path to a value. `sweep::overrides` expands it.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Sweep {
-    /// Every combination of these values.
+    /// Every combination of these values (the keys in sorted order, the first outermost).
     pub grid: BTreeMap<String, Vec<toml::Value>>,
+    /// A union of grids: the cases of each grid, one grid after the other. A grid's axes are taken in
+    /// the order the file writes them, the first outermost; an axis is `"path" = [values]`, or
+    /// `zip = { "a" = [...], "b" = [...] }`, lists of one length that advance together.
+    pub grids: Vec<toml::Table>,
     /// These cases, in order.
     pub cases: Vec<BTreeMap<String, toml::Value>>,
+    /// A CSV file of cases (relative to the pipeline file): a header of dotted paths, a case per row;
+    /// each cell a TOML value (`1.0`, `true`, `"ballistic"`; a bare word is a string), an empty cell
+    /// the file's value.
+    pub cases_csv: Option<PathBuf>,
     /// Each case this many times, on packings of different seeds: the case itself, then copies with
     /// `pack.seed` raised by 1, 2, …; the analysis gives the mean and the spread of each point
     /// (`replicates.parquet`). Leaving it out (or 1) changes no key.
@@ -137,9 +147,9 @@ pub enum PipelineError {
     /// Replicates that cannot be made.
     #[error("{0}")]
     Replicates(String),
-    /// Both a grid and a list of cases.
-    #[error("a sweep takes either `grid` or `cases`, not both")]
-    GridAndCases,
+    /// A sweep that cannot be expanded (two forms at once, an empty or uneven list, an unreadable CSV).
+    #[error("{0}")]
+    Sweep(String),
     /// The agglomerate CSV cannot be read.
     #[error("agglomerate_csv = {path}: {message}")]
     Csv {
@@ -391,33 +401,16 @@ pub fn differences(old: &KeyInputs, new: &KeyInputs) -> Vec<String> {
 pub fn plan(file: &PipelineFile, base: &Path) -> Result<Plan, PipelineError> {
     let source = source(file, base)?;
     let sweep = &file.sweep;
-    if !sweep.grid.is_empty() && !sweep.cases.is_empty() {
-        return Err(PipelineError::GridAndCases);
-    }
-    let mut overrides: Vec<BTreeMap<String, toml::Value>> = vec![BTreeMap::new()];
-    if !sweep.cases.is_empty() {
-        overrides = sweep.cases.clone();
-    }
-    let swept = sweep
-        .grid
-        .keys()
-        .chain(sweep.cases.iter().flat_map(|c| c.keys()));
-    if let Some(k) = swept.into_iter().find(|k| k.starts_with("analyze.")) {
+    let mut overrides = sweep::overrides(sweep, base)?;
+    if let Some(k) = overrides
+        .iter()
+        .flat_map(|o| o.keys())
+        .find(|k| k.starts_with("analyze."))
+    {
         return Err(PipelineError::UnknownSweepKey {
             key: k.clone(),
             hint: "the analysis is one for the whole pipeline; set it in [analyze]".into(),
         });
-    }
-    for (key, values) in &sweep.grid {
-        let mut next = Vec::new();
-        for o in &overrides {
-            for v in values {
-                let mut c = o.clone();
-                c.insert(key.clone(), v.clone());
-                next.push(c);
-            }
-        }
-        overrides = next;
     }
     let replicates = sweep.replicates.unwrap_or(1);
     let mut points = Vec::with_capacity(overrides.len());
