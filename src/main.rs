@@ -76,8 +76,47 @@ enum Command {
         /// (which the nodes must share); see the README's "On a cluster".
         #[arg(long, value_enum, default_value_t = executor::Executor::Local)]
         executor: executor::Executor,
+        /// Say what would be computed, and why (what changed since the last run or from the closest
+        /// artefact in the store), and run nothing.
+        #[arg(long)]
+        dry_run: bool,
+        /// Print the summary (or, with --dry-run, what would be computed) as JSON on stdout.
+        #[arg(long)]
+        json: bool,
         #[command(flatten)]
         slurm: executor::SlurmArgs,
+    },
+    /// Every task of a pipeline: each stage's distinct keys with the cases that use them, their input
+    /// keys, whether the store has them, the exact command that builds each, and the resources to ask
+    /// for (cores, memory, and for impacts the particle-steps and an estimate of the time).
+    ///
+    /// `--json` prints one object (pipeline, store, cases with their keys, tasks), so that a workflow
+    /// engine (Snakemake, signac, a shell loop) can drive agglo without parsing text.
+    Plan {
+        #[command(flatten)]
+        args: PipelineArgs,
+        /// Print JSON instead of lines.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The tasks of a pipeline as a graph: a node per stage key (dashed when in the store), an edge from
+    /// each input to the stage that reads it.
+    Dag {
+        #[command(flatten)]
+        args: PipelineArgs,
+        /// Mermaid (GitHub renders it in Markdown) or Graphviz (`| dot -Tsvg > dag.svg`).
+        #[arg(long, value_enum, default_value_t = agglo::runner::DagFormat::Mermaid)]
+        format: agglo::runner::DagFormat,
+    },
+    /// A case's merged parameters and stage keys (`agglo show PIPELINE CASE`), or an artefact's
+    /// provenance (`agglo show KEY`: its manifest and those of the artefacts it was made from), as JSON.
+    Show {
+        /// A pipeline file and a case number, or a key (at least its first 6 hex digits).
+        #[arg(required = true, num_args = 1..=2, value_name = "PIPELINE CASE | KEY")]
+        target: Vec<String>,
+        /// The artefact store (default: the pipeline's `store`, else data/store).
+        #[arg(long, value_name = "DIR")]
+        store: Option<PathBuf>,
     },
     /// One task of a Slurm submission (what the batch scripts of `agglo run --executor slurm` run).
     #[command(hide = true)]
@@ -100,6 +139,9 @@ enum Command {
         /// Where the per-pipeline result folders are.
         #[arg(long, value_name = "DIR", default_value = "data/runs")]
         runs: PathBuf,
+        /// Print one JSON object (each case's stages with their keys, fresh or stale and why).
+        #[arg(long)]
+        json: bool,
     },
     /// Pack stage only: the dry cuboid of each case.
     Pack {
@@ -166,6 +208,9 @@ enum Command {
         /// The artefact store.
         #[arg(long, value_name = "DIR", default_value = "data/store")]
         store: PathBuf,
+        /// Print one JSON object (artefacts checked, problems with their paths and reasons).
+        #[arg(long)]
+        json: bool,
     },
     /// Remove the artefacts that none of the given pipelines uses, abandoned build folders and their checkpoints.
     ///
@@ -179,6 +224,9 @@ enum Command {
         /// Say what would be removed, remove nothing.
         #[arg(long)]
         dry_run: bool,
+        /// Print one JSON object (what was or would be removed, bytes, what was kept).
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -271,23 +319,35 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             validate(json, &only, list)
         }
         Command::CsvInfo { file } => csv_info(&file),
-        Command::Status { args, runs } => status(&args, &runs),
-        Command::Verify { store } => verify(&store),
+        Command::Status { args, runs, json } => status(&args, &runs, json),
+        Command::Verify { store, json } => verify(&store, json),
         Command::Bench { args } => bench_cmd::bench(&args),
         Command::Gc {
             pipelines,
             store,
             dry_run,
-        } => gc(&pipelines, &store, dry_run),
+            json,
+        } => gc(&pipelines, &store, dry_run, json),
+        Command::Plan { args, json } => agglo::runner::plan(&args, json),
+        Command::Dag { args, format } => agglo::runner::dag(&args, format),
+        Command::Show { target, store } => agglo::runner::show(&target, store),
         Command::Run {
             args,
             runs,
             executor,
+            dry_run,
+            json,
             slurm,
         } => match executor {
+            _ if dry_run => {
+                if executor == executor::Executor::Local {
+                    slurm.check_local()?;
+                }
+                agglo::runner::dry_run(&args, &runs, json)
+            }
             executor::Executor::Local => {
                 slurm.check_local()?;
-                execute(&args, None, Some(&runs), &context)
+                agglo::runner::execute_reporting(&args, &runs, &context, json)
             }
             executor::Executor::Slurm => {
                 // The tasks keep this run's checkpoint policy.

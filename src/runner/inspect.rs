@@ -31,14 +31,67 @@ pub fn last_run(runs: &Path, name: &str) -> std::collections::BTreeMap<(usize, S
     out
 }
 
-/// `agglo status`: which stages of each case are in the store, and what changed since the last run.
-pub fn status(args: &PipelineArgs, runs: &Path) -> anyhow::Result<ExitCode> {
+/// One stage of a case in `agglo status`.
+#[derive(serde::Serialize)]
+struct StageStatus {
+    stage: Stage,
+    key: String,
+    fresh: bool,
+    /// `fresh`, or why not.
+    why: String,
+}
+
+/// `agglo status`: which stages of each case are in the store, and what changed since the last run;
+/// with `json`, as one object on stdout.
+pub fn status(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<ExitCode> {
     let mut out = std::io::stdout().lock();
     let loaded = load_pipeline(&args.pipeline)?;
     let last = last_run(runs, &loaded.file.name);
     let root = store_root(args.store.clone(), &loaded.file);
     let store = Store::open(&root)?;
     let plan = &loaded.plan;
+    // Distinct stale artefacts (cases share their pack, wet and extract).
+    let mut stale = std::collections::BTreeSet::new();
+    let mut manifests = std::collections::BTreeMap::new();
+    let mut of = |k: &KeyInputs, before: Option<&String>| {
+        let why = describe(&store, &mut manifests, k, before.map(String::as_str));
+        let fresh = why == "fresh";
+        if !fresh {
+            stale.insert(k.key());
+        }
+        StageStatus {
+            stage: k.stage,
+            key: k.key(),
+            fresh,
+            why,
+        }
+    };
+    let mut cases = Vec::new();
+    for case in selected(plan, &args.cases)? {
+        let stages: Vec<StageStatus> = case
+            .stages
+            .iter()
+            .map(|k| of(k, last.get(&(case.index, k.stage))))
+            .collect();
+        cases.push((case, stages));
+    }
+    let analysis = of(&plan.analyze, None);
+    if json {
+        let cases: Vec<serde_json::Value> = cases
+            .iter()
+            .map(|(c, stages)| serde_json::json!({ "index": c.index, "label": c.label, "stages": stages }))
+            .collect();
+        let doc = serde_json::json!({
+            "pipeline": loaded.file.name,
+            "store": root,
+            "cases": cases,
+            "analysis": analysis,
+            "to_compute": stale.len(),
+        });
+        serde_json::to_writer_pretty(&mut out, &doc)?;
+        writeln!(out)?;
+        return Ok(ExitCode::SUCCESS);
+    }
     writeln!(
         out,
         "{} ({} case{}), store {}",
@@ -47,29 +100,18 @@ pub fn status(args: &PipelineArgs, runs: &Path) -> anyhow::Result<ExitCode> {
         if plan.cases.len() == 1 { "" } else { "s" },
         root.display()
     )?;
-    // Distinct stale artefacts (cases share their pack, wet and extract).
-    let mut stale = std::collections::BTreeSet::new();
-    let mut manifests = std::collections::BTreeMap::new();
-    for case in selected(plan, &args.cases)? {
+    for (case, stages) in &cases {
         writeln!(out, "case {:>3}  {}", case.index, case.label)?;
-        for k in &case.stages {
-            let before = last.get(&(case.index, k.stage));
-            let line = describe(&store, &mut manifests, k, before.map(String::as_str));
-            if !line.starts_with("fresh") {
-                stale.insert(k.key());
-            }
-            writeln!(out, "  {:<8} {}  {line}", k.stage, &k.key()[..12])?;
+        for s in stages {
+            writeln!(out, "  {:<8} {}  {}", s.stage, &s.key[..12], s.why)?;
         }
-    }
-    let line = describe(&store, &mut manifests, &plan.analyze, None);
-    if !line.starts_with("fresh") {
-        stale.insert(plan.analyze.key());
     }
     writeln!(
         out,
-        "analysis   {:<8} {}  {line}",
+        "analysis   {:<8} {}  {}",
         Stage::Analyze,
-        &plan.analyze.key()[..12]
+        &analysis.key[..12],
+        analysis.why
     )?;
     writeln!(out, "{} stage(s) to compute", stale.len())?;
     executor::status(&mut out, &store, &args.pipeline)?;
@@ -107,12 +149,28 @@ pub fn describe(
     }
 }
 
-/// `agglo verify`: rehashes every artefact of the store and lists the damaged ones.
-pub fn verify(root: &Path) -> anyhow::Result<ExitCode> {
+/// `agglo verify`: rehashes every artefact of the store and lists the damaged ones (`json`: as one
+/// object on stdout).
+pub fn verify(root: &Path, json: bool) -> anyhow::Result<ExitCode> {
     let mut out = std::io::stdout().lock();
     let store = Store::open(root)?;
     let n = store.list()?.len();
     let problems = store.verify()?;
+    let code = if problems.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    };
+    if json {
+        let problems: Vec<serde_json::Value> = problems
+            .iter()
+            .map(|p| serde_json::json!({ "path": p.path, "reason": p.reason }))
+            .collect();
+        let doc = serde_json::json!({ "store": root, "checked": n, "problems": problems });
+        serde_json::to_writer_pretty(&mut out, &doc)?;
+        writeln!(out)?;
+        return Ok(code);
+    }
     for p in &problems {
         writeln!(out, "DAMAGED  {}: {}", p.path.display(), p.reason)?;
     }
@@ -124,15 +182,16 @@ pub fn verify(root: &Path) -> anyhow::Result<ExitCode> {
         problems.len(),
         if problems.len() == 1 { "" } else { "s" }
     )?;
-    Ok(if problems.is_empty() {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
+    Ok(code)
 }
 
 /// `agglo gc`: removes what none of `pipelines` uses (with none, only leftovers of killed runs).
-pub fn gc(pipelines: &[PathBuf], root: &Path, dry_run: bool) -> anyhow::Result<ExitCode> {
+pub fn gc(
+    pipelines: &[PathBuf],
+    root: &Path,
+    dry_run: bool,
+    json: bool,
+) -> anyhow::Result<ExitCode> {
     let mut out = std::io::stdout().lock();
     let store = Store::open(root)?;
     let mut keep = std::collections::BTreeSet::new();
@@ -143,6 +202,20 @@ pub fn gc(pipelines: &[PathBuf], root: &Path, dry_run: bool) -> anyhow::Result<E
         keep.extend(store.list()?);
     }
     let r = store.gc(&keep, dry_run)?;
+    if json {
+        let doc = serde_json::json!({
+            "store": root,
+            "dry_run": dry_run,
+            "removed": r.removed,
+            "removed_build_folders": r.removed_tmp,
+            "removed_checkpoints": r.removed_checkpoints,
+            "bytes": r.bytes,
+            "kept": keep.len(),
+        });
+        serde_json::to_writer_pretty(&mut out, &doc)?;
+        writeln!(out)?;
+        return Ok(ExitCode::SUCCESS);
+    }
     let verb = if dry_run { "would remove" } else { "removed" };
     for a in &r.removed {
         writeln!(out, "{verb} {a}")?;

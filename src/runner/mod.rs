@@ -4,6 +4,7 @@
 
 pub mod executor;
 mod inspect;
+mod plan;
 mod results;
 mod tools;
 pub mod ui;
@@ -18,6 +19,7 @@ use crate::store::{Artefact, KeyInputs, Store};
 use ui::Ui;
 
 pub use inspect::{describe, gc, last_run, status, verify};
+pub use plan::{DagFormat, Resources, Task, dag, dag_text, dry_run, plan, show, tasks};
 pub use results::{expose, publish};
 pub use tools::{csv_info, validate};
 
@@ -342,6 +344,17 @@ pub fn execute(
     runs: Option<&Path>,
     context: &RunContext,
 ) -> anyhow::Result<ExitCode> {
+    run_and_tell(args, only, runs, context)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// [`execute`]'s work: the run, its last lines on stderr, and what it did.
+fn run_and_tell(
+    args: &PipelineArgs,
+    only: Option<Stage>,
+    runs: Option<&Path>,
+    context: &RunContext,
+) -> anyhow::Result<(Loaded, RunReport)> {
     let loaded = load_pipeline(&args.pipeline)?;
     let store = Store::open(store_root(args.store.clone(), &loaded.file))?;
     let ui = Ui::new();
@@ -357,6 +370,38 @@ pub fn execute(
         eprintln!("nothing to recompute: every stage asked for is in the store");
     } else {
         eprintln!("{} stage(s) computed", report.computed);
+    }
+    Ok((loaded, report))
+}
+
+/// `agglo run` (local): [`execute`] for the whole pipeline, and with `json` its summary as one JSON
+/// object on stdout: the stages computed, every artefact read or made (stage, key, folder), the
+/// analysis and the results folder.
+pub fn execute_reporting(
+    args: &PipelineArgs,
+    runs: &Path,
+    context: &RunContext,
+    json: bool,
+) -> anyhow::Result<ExitCode> {
+    let (loaded, report) = run_and_tell(args, None, Some(runs), context)?;
+    if json {
+        let artefacts: Vec<serde_json::Value> = report
+            .artefacts
+            .iter()
+            .map(|((stage, key), a)| {
+                serde_json::json!({ "stage": stage, "key": key, "folder": a.dir })
+            })
+            .collect();
+        let doc = serde_json::json!({
+            "pipeline": loaded.file.name,
+            "computed": report.computed,
+            "artefacts": artefacts,
+            "analysis": report.analysis.as_ref().map(|a| &a.dir),
+            "results": report.results,
+        });
+        let mut out = std::io::stdout().lock();
+        serde_json::to_writer_pretty(&mut out, &doc)?;
+        std::io::Write::write_all(&mut out, b"\n")?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -284,6 +284,12 @@ impl Store {
         Ok(store)
     }
 
+    /// The store at `root` for reading only, without creating it: a store that does not exist holds
+    /// nothing (what `agglo plan` and `agglo run --dry-run` read, so that they write nothing).
+    pub fn for_reading(root: impl Into<PathBuf>) -> Store {
+        Store { root: root.into() }
+    }
+
     /// `e` as [`StoreError::Unwritable`] when, somewhere in its causes, the file system said that it is
     /// full (or over quota), read-only, or not ours to write: the message then names the store, the file
     /// system that holds it, and the fix.
