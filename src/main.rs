@@ -33,6 +33,14 @@ struct Cli {
     /// Also checkpoint every N steps of a long stage (for tests and for very slow steps).
     #[arg(long, global = true, value_name = "N")]
     checkpoint_steps: Option<u64>,
+    /// Say more: -v adds agglo's debug lines, -vv everything's trace. RUST_LOG, when set, decides
+    /// instead (RUST_LOG=agglo=debug).
+    #[arg(short, long, global = true, action = clap::ArgAction::Count, conflicts_with = "quiet")]
+    verbose: u8,
+    /// Say less: -q only warnings (no stage lines or bars), -qq nothing but the error of a failed
+    /// command.
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    quiet: u8,
     #[command(subcommand)]
     command: Command,
 }
@@ -212,6 +220,21 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Print a completion script for a shell (bash, zsh, fish, elvish, powershell) on stdout.
+    ///
+    /// bash: `agglo completions bash > ~/.local/share/bash-completion/completions/agglo`;
+    /// zsh: `agglo completions zsh > ~/.zfunc/_agglo` (with `fpath+=~/.zfunc` before `compinit`).
+    Completions {
+        /// The shell.
+        shell: clap_complete::Shell,
+    },
+    /// Write the manual pages (agglo.1, and agglo-<command>.1 for each command) into DIR, for `man -l`
+    /// or a MANPATH folder.
+    Man {
+        /// The folder (made if needed).
+        #[arg(long, value_name = "DIR", default_value = "man")]
+        out: PathBuf,
+    },
     /// Remove the artefacts that none of the given pipelines uses, abandoned build folders and their checkpoints.
     ///
     /// With no pipeline, only abandoned build folders (of killed runs) are removed.
@@ -261,6 +284,7 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    agglo::runner::log::init(cli.verbose as i8 - cli.quiet as i8);
     let mut pool = rayon::ThreadPoolBuilder::new();
     // Inside a Slurm job: the cores Slurm gave it, not the node's.
     let slurm_cpus = std::env::var("SLURM_CPUS_PER_TASK")
@@ -313,7 +337,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             {
                 let curves = agglo::validate::benchmarks::curves();
                 for name in agglo::tables::benchmarks::write(dir, &curves)? {
-                    eprintln!("wrote {}", dir.join(format!("{name}.png")).display());
+                    tracing::info!("wrote {}", dir.join(format!("{name}.png")).display());
                 }
             }
             validate(json, &only, list)
@@ -329,6 +353,14 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             json,
         } => gc(&pipelines, &store, dry_run, json),
         Command::Plan { args, json } => agglo::runner::plan(&args, json),
+        Command::Completions { shell } => {
+            let mut cmd = <Cli as clap::CommandFactory>::command();
+            let mut script = Vec::new();
+            clap_complete::generate(shell, &mut cmd, "agglo", &mut script);
+            std::io::Write::write_all(&mut std::io::stdout().lock(), &script)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Man { out } => man_pages(&out),
         Command::Dag { args, format } => agglo::runner::dag(&args, format),
         Command::Show { target, store } => agglo::runner::show(&target, store),
         Command::Run {
@@ -378,6 +410,27 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     })
 }
 
+/// `agglo man`: the manual page of agglo and of each of its commands (hidden ones aside) into `dir`.
+fn man_pages(dir: &std::path::Path) -> anyhow::Result<ExitCode> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let cmd = <Cli as clap::CommandFactory>::command();
+    let mut pages = vec![("agglo".to_owned(), cmd.clone())];
+    for sub in cmd.get_subcommands().filter(|s| !s.is_hide_set()) {
+        let name = format!("agglo-{}", sub.get_name());
+        let bin = format!("agglo {}", sub.get_name());
+        pages.push((name.clone(), sub.clone().name(name).bin_name(bin)));
+    }
+    for (name, page) in pages {
+        let path = dir.join(format!("{name}.1"));
+        let mut bytes = Vec::new();
+        clap_mangen::Man::new(page).render(&mut bytes)?;
+        agglo::io::atomic::write(&path, &bytes)
+            .with_context(|| format!("writing {}", path.display()))?;
+        tracing::info!("wrote {}", path.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 /// SIGTERM (a Slurm time limit or `scancel`, `kill`) and SIGINT (Ctrl-C): a running pack, extract or
 /// impact writes a checkpoint at its next step and stops, so a rerun resumes there; with no such loop
 /// running, or after a second signal, or when the checkpoint takes longer than `GRACE`, the process
@@ -401,15 +454,10 @@ fn stop_on_signals(stop: StopFlag) {
         if !stop.request() {
             std::process::exit(128 + first);
         }
-        eprintln!(
-            "agglo: {name}: writing a checkpoint and stopping (send it again to stop at once)"
-        );
+        tracing::warn!("{name}: writing a checkpoint and stopping (send it again to stop at once)");
         std::thread::spawn(move || {
             std::thread::sleep(GRACE);
-            eprintln!(
-                "agglo: the checkpoint took over {} s; stopping",
-                GRACE.as_secs()
-            );
+            tracing::warn!("the checkpoint took over {} s; stopping", GRACE.as_secs());
             std::process::exit(128 + first);
         });
         if let Some(second) = received.next() {

@@ -158,3 +158,69 @@ fn a_script_plans_runs_inspects_and_rebuilds_one_task_from_the_json() {
     assert_eq!(gc["removed"], serde_json::json!([]));
     assert_eq!(gc["kept"], tasks.len());
 }
+
+#[test]
+fn the_lines_go_through_the_log_timestamped_off_a_terminal_and_quiet_or_verbose_on_demand() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("store");
+    let run = |flags: &[&str], rust_log: Option<&str>| {
+        let mut c = agglo();
+        c.args(flags).args(["run", MICRO, "--store"]).arg(&store);
+        c.arg("--runs").arg(dir.path().join("runs"));
+        match rust_log {
+            Some(f) => c.env("RUST_LOG", f),
+            None => c.env_remove("RUST_LOG"),
+        };
+        let out = succeeded(c.output().unwrap());
+        String::from_utf8(out.stderr).unwrap()
+    };
+    // Off a terminal (here, a pipe) every line starts with the UTC time to the second.
+    let first = run(&[], None);
+    let lines: Vec<&str> = first.lines().collect();
+    assert!(
+        lines
+            .iter()
+            .any(|l| l.contains("pack") && l.contains("computed in"))
+    );
+    for l in &lines {
+        let (time, _) = l.split_once(' ').unwrap();
+        assert!(
+            time.len() == 20 && time.ends_with('Z') && time.as_bytes()[10] == b'T',
+            "{l}"
+        );
+        assert!(humantime::parse_rfc3339(time).is_ok(), "{l}");
+    }
+    assert_eq!(run(&["-q"], None), "");
+    assert_eq!(run(&[], Some("off")), "");
+    let verbose = run(&["-v"], None);
+    assert!(
+        verbose.contains("agglo::runner: ") && verbose.contains("rehashed"),
+        "{verbose}"
+    );
+    assert!(verbose.contains("nothing to recompute"), "{verbose}");
+}
+
+#[test]
+fn completions_and_manual_pages_cover_every_command() {
+    let out = succeeded(agglo().args(["completions", "bash"]).output().unwrap());
+    let script = String::from_utf8(out.stdout).unwrap();
+    for command in ["plan", "dag", "show", "status", "gc", "publish"] {
+        assert!(script.contains(command), "{command}");
+    }
+    assert!(script.contains("--dry-run"));
+    let dir = tempfile::tempdir().unwrap();
+    succeeded(
+        agglo()
+            .args(["-q", "man", "--out"])
+            .arg(dir.path())
+            .output()
+            .unwrap(),
+    );
+    let page = std::fs::read_to_string(dir.path().join("agglo-run.1")).unwrap();
+    assert!(page.starts_with(".ie") || page.contains(".TH"), "{page}");
+    assert!(page.contains("dry\\-run"), "{page}");
+    assert!(dir.path().join("agglo.1").exists());
+    // Every visible command has its page.
+    let n = std::fs::read_dir(dir.path()).unwrap().count();
+    assert!(n >= 20, "{n} pages");
+}

@@ -161,7 +161,7 @@ pub fn submit(
         arrays.retain(|a| !a.stage.is_analysis());
     }
     if arrays.is_empty() {
-        eprintln!("nothing to submit: every stage asked for is in the store");
+        tracing::info!("nothing to submit: every stage asked for is in the store");
         return if whole {
             execute(args, Some(Stage::Analyze), Some(runs), context)
         } else {
@@ -243,8 +243,8 @@ pub fn submit(
             )
         })
         .collect();
-    eprintln!("submitted to Slurm: {}", parts.join(", "));
-    eprintln!(
+    tracing::info!("submitted to Slurm: {}", parts.join(", "));
+    tracing::info!(
         "submission {}; `agglo status {}` shows the tasks",
         dir.0.display(),
         args.pipeline.display()
@@ -326,7 +326,7 @@ fn wait(slurm: &Slurm, dir: &SubmissionDir, record: &Submission) -> anyhow::Resu
         let states = cluster::states(dir, record, &queue, |s, k| store.contains(s, k));
         let line = counts(&states);
         if line != last {
-            eprintln!("slurm: {line}");
+            tracing::info!("slurm: {line}");
             last = line;
         }
         if !states.iter().any(|(.., s)| s.in_flight()) {
@@ -335,21 +335,21 @@ fn wait(slurm: &Slurm, dir: &SubmissionDir, record: &Submission) -> anyhow::Resu
                 .filter(|(.., s)| *s != TaskState::Done)
                 .collect();
             if bad.is_empty() {
-                eprintln!(
+                tracing::info!(
                     "every task is done; results: {}",
                     record.runs.join(&record.name).display()
                 );
                 return Ok(ExitCode::SUCCESS);
             }
             for (stage, i, t, s) in &bad {
-                eprintln!(
+                tracing::info!(
                     "  {stage} task {i} (case {}): {} {}",
                     t.case,
                     s.word(),
                     detail(s)
                 );
             }
-            eprintln!(
+            tracing::info!(
                 "{} task(s) did not finish; submit again to run only what is missing",
                 bad.len()
             );
@@ -407,7 +407,7 @@ pub fn task(
         .into());
     };
     dir.set_report(stage, index, "running", None)?;
-    eprintln!(
+    tracing::info!(
         "agglo task: {stage} {} of case {} on {} (pid {})",
         &t.key[..12],
         t.case,

@@ -4,6 +4,7 @@
 
 pub mod executor;
 mod inspect;
+pub mod log;
 mod plan;
 mod results;
 mod tools;
@@ -218,11 +219,18 @@ impl<'a> Runner<'a> {
             }
         }
         let mut known = std::collections::BTreeMap::new();
+        let n = needed.len();
         for (stage, key) in needed {
             if let Some(a) = self.store.load(stage, &key)? {
+                tracing::debug!("{stage} {}: in the store, its files rehashed", &key[..12]);
                 known.insert((stage, key), a);
             }
         }
+        tracing::debug!(
+            "{} of the {n} artefacts this run reads or builds are in {}",
+            known.len(),
+            self.store.root().display()
+        );
         Ok(known)
     }
 
@@ -364,12 +372,12 @@ fn run_and_tell(
     }
     let report = runner.run(only, &args.cases)?;
     if let Some(dir) = &report.results {
-        eprintln!("results: {}", dir.display());
+        tracing::info!("results: {}", dir.display());
     }
     if report.computed == 0 {
-        eprintln!("nothing to recompute: every stage asked for is in the store");
+        tracing::info!("nothing to recompute: every stage asked for is in the store");
     } else {
-        eprintln!("{} stage(s) computed", report.computed);
+        tracing::info!("{} stage(s) computed", report.computed);
     }
     Ok((loaded, report))
 }

@@ -71,7 +71,7 @@ pub fn publish(args: &PipelineArgs, to: &Path) -> anyhow::Result<ExitCode> {
         .load(Stage::Analyze, &analysis.manifest.key)?
         .expect("just published");
     let dir = expose(to, &loaded, &dest, &analysis)?;
-    eprintln!(
+    tracing::info!(
         "published {} impacts and the analysis ({:.1} MB copied) to {}; results: {}",
         wanted.len() - 1,
         bytes as f64 / 1e6,

@@ -33,7 +33,7 @@ pub fn validate(json: bool, only: &[String], list: bool) -> anyhow::Result<ExitC
     let mut results: Vec<CaseResult> = Vec::new();
     for (k, case) in selected.iter().enumerate() {
         if !json {
-            eprintln!(
+            tracing::info!(
                 "[{}/{}] {}: {}",
                 k + 1,
                 selected.len(),
@@ -45,7 +45,7 @@ pub fn validate(json: bool, only: &[String], list: bool) -> anyhow::Result<ExitC
         let rs = (case.run)();
         if !json {
             print_table(&mut out, &rs)?;
-            eprintln!("      ({:.1} s)", start.elapsed().as_secs_f64());
+            tracing::info!("      ({:.1} s)", start.elapsed().as_secs_f64());
         }
         results.extend(rs);
     }

@@ -1,7 +1,8 @@
 //! What `agglo run` and the stage commands print while they work: one line per stage and case, and on a
 //! terminal an indicatif bar (an ETA when the stage's end is known in advance, a spinner with the
 //! criterion's value when it runs until a criterion is met). When standard error is not a terminal,
-//! plain progress lines every `PLAIN_EVERY` instead.
+//! plain progress lines every `PLAIN_EVERY` instead. The lines go through `tracing` (`runner::log`):
+//! timestamped off a terminal, hidden by `-q`.
 
 use std::io::IsTerminal;
 use std::time::{Duration, Instant};
@@ -29,10 +30,10 @@ impl Default for Ui {
 }
 
 impl Ui {
-    /// Bars if standard error is a terminal.
+    /// Bars if standard error is a terminal and the stage lines are logged (not with `-q`).
     pub fn new() -> Ui {
         Ui {
-            tty: std::io::stderr().is_terminal(),
+            tty: std::io::stderr().is_terminal() && tracing::enabled!(tracing::Level::INFO),
         }
     }
 
@@ -60,7 +61,7 @@ impl Ui {
 
 impl Observer for Ui {
     fn case(&self, case: &Case, cases: usize) {
-        eprintln!("case {} of {cases}: {}", case.index, case.label);
+        tracing::info!("case {} of {cases}: {}", case.index, case.label);
     }
 
     fn stage(&self, case_of: &str, stage: Stage, key: &str) -> Box<dyn StageObserver> {
@@ -126,9 +127,11 @@ impl StageProgress {
                 ),
                 _ => String::new(),
             };
-            eprintln!(
+            tracing::info!(
                 "{} … {} steps in {elapsed:.0} s, {}{eta}",
-                self.prefix, t.steps, t.detail
+                self.prefix,
+                t.steps,
+                t.detail
             );
         }
     }
@@ -139,12 +142,13 @@ impl StageProgress {
             bar.finish_and_clear();
         }
         if o.built {
-            eprintln!(
+            tracing::info!(
                 "{}  computed in {:.1} s",
-                self.prefix, o.artefact.manifest.elapsed_s
+                self.prefix,
+                o.artefact.manifest.elapsed_s
             );
         } else {
-            eprintln!("{}  in the store", self.prefix);
+            tracing::info!("{}  in the store", self.prefix);
         }
     }
 
@@ -153,6 +157,6 @@ impl StageProgress {
         if let Some(bar) = &self.bar {
             bar.abandon();
         }
-        eprintln!("{}  failed", self.prefix);
+        tracing::info!("{}  failed", self.prefix);
     }
 }

@@ -110,8 +110,8 @@ impl Slot {
         match checkpoint::read(&path, &self.owner) {
             Ok(saved) => saved,
             Err(reason) => {
-                eprintln!(
-                    "warning: ignoring the checkpoint {} ({reason}); starting {} afresh",
+                tracing::warn!(
+                    "ignoring the checkpoint {} ({reason}); starting {} afresh",
                     path.display(),
                     self.owner
                 );
@@ -237,7 +237,7 @@ where
     loop {
         let resumed = saved.is_some();
         if let Some(s) = &saved {
-            eprintln!(
+            tracing::info!(
                 "{}: resuming from the checkpoint at step {}",
                 slot.owner,
                 steps_of(&s.state)
@@ -245,7 +245,7 @@ where
         }
         match run(&slot, saved.take(), progress) {
             Err(e) if resumed && foreign(&e) => {
-                eprintln!("warning: {e}; starting {} afresh", slot.owner);
+                tracing::warn!("{e}; starting {} afresh", slot.owner);
                 slot.discard();
             }
             other => return other,
