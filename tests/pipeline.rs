@@ -68,11 +68,17 @@ fn ok(o: &Output) -> String {
     stderr(o)
 }
 
-/// The stages a run's log says it computed, in order.
+/// The stages a run's log says it computed, in order (each line after its time stamp: the log is not
+/// a terminal here).
 fn computed(log: &str) -> Vec<String> {
     log.lines()
         .filter(|l| l.contains("computed in"))
-        .map(|l| l.split_whitespace().next().unwrap().to_owned())
+        .map(|l| {
+            let mut words = l.split_whitespace();
+            let time = words.next().unwrap();
+            assert!(humantime::parse_rfc3339(time).is_ok(), "{l}");
+            words.next().unwrap().to_owned()
+        })
         .collect()
 }
 

@@ -61,6 +61,30 @@ pub struct SlurmOptions {
     pub max_running: Option<usize>,
     /// Further `sbatch` arguments, passed as they are (`--qos=long`, `--constraint=avx2`).
     pub extra: Vec<String>,
+    /// What each stage asks for over the options above (the pipeline's `[slurm.<stage>]`, then
+    /// `--stage-resources`).
+    #[serde(default)]
+    pub per_stage: BTreeMap<Stage, crate::pipeline::SlurmResources>,
+    /// Seconds before its time limit at which a task gets SIGTERM (`--signal=B:TERM@N`), to write its
+    /// checkpoint whatever the site's KillWait; 0 leaves it to Slurm.
+    #[serde(default)]
+    pub signal_lead_s: u64,
+}
+
+impl SlurmOptions {
+    /// The cores, time, memory and partition of `stage`'s tasks.
+    pub fn of(&self, stage: Stage) -> crate::pipeline::SlurmResources {
+        let all = crate::pipeline::SlurmResources {
+            cpus_per_task: Some(self.cpus_per_task),
+            time: self.time.clone(),
+            mem: self.mem.clone(),
+            partition: self.partition.clone(),
+        };
+        match self.per_stage.get(&stage) {
+            Some(over) => all.overridden_by(over),
+            None => all,
+        }
+    }
 }
 
 /// One task: the stage of one key, built for the first case that uses it.

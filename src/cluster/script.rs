@@ -49,11 +49,15 @@ pub fn sbatch_args(
     if let Some(m) = options.max_running {
         range.push_str(&format!("%{m}"));
     }
+    let own = options.of(array.stage);
     let mut a = vec![
         "--parsable".to_owned(),
         format!("--job-name=agglo-{name}-{}", array.stage),
         format!("--array={range}"),
-        format!("--cpus-per-task={}", options.cpus_per_task),
+        format!(
+            "--cpus-per-task={}",
+            own.cpus_per_task.unwrap_or(options.cpus_per_task)
+        ),
         "--ntasks=1".to_owned(),
         format!(
             "--output={}",
@@ -69,14 +73,18 @@ pub fn sbatch_args(
         a.push(format!("--dependency=afterok:{}", after_jobs.join(":")));
     }
     for (flag, value) in [
-        ("partition", &options.partition),
-        ("time", &options.time),
-        ("mem", &options.mem),
+        ("partition", &own.partition),
+        ("time", &own.time),
+        ("mem", &own.mem),
         ("account", &options.account),
     ] {
         if let Some(v) = value {
             a.push(format!("--{flag}={v}"));
         }
+    }
+    if options.signal_lead_s > 0 {
+        // To the batch shell, which is agglo itself (the script `exec`s it).
+        a.push(format!("--signal=B:TERM@{}", options.signal_lead_s));
     }
     a.extend(options.extra.iter().cloned());
     a
@@ -134,6 +142,38 @@ mod tests {
             );
         }
         assert!(!args.iter().any(|x| x.starts_with("--mem")));
+        assert!(!args.iter().any(|x| x.starts_with("--signal")));
+        // A stage's own resources win over the options of every task; the signal comes before the limit.
+        let mut o = o;
+        o.signal_lead_s = 300;
+        o.per_stage.insert(
+            Stage::Impact,
+            crate::pipeline::SlurmResources {
+                cpus_per_task: Some(8),
+                mem: Some("16G".into()),
+                ..Default::default()
+            },
+        );
+        let args = sbatch_args("vo", &a, &[], &o, Path::new("/s/sub"), Path::new("/w"));
+        for want in [
+            "--cpus-per-task=8",
+            "--mem=16G",
+            "--time=12:00:00",
+            "--partition=long",
+            "--signal=B:TERM@300",
+        ] {
+            assert!(
+                args.iter().any(|x| x == want),
+                "{want} missing from {args:?}"
+            );
+        }
+        assert!(!args.iter().any(|x| x == "--cpus-per-task=4"));
+        let other = StageArray {
+            stage: Stage::Pack,
+            ..a.clone()
+        };
+        let args = sbatch_args("vo", &other, &[], &o, Path::new("/s/sub"), Path::new("/w"));
+        assert!(args.iter().any(|x| x == "--cpus-per-task=4"), "{args:?}");
         let s = script(
             Path::new("/opt/my agglo/agglo"),
             Path::new("/s/sub"),

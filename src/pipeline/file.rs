@@ -121,6 +121,7 @@ pub fn parse(text: &str, path: &str) -> Result<PipelineFile, PipelineError> {
             analyze: raw.analyze,
         },
         sweep: raw.sweep,
+        slurm: raw.slurm,
     };
     // TOML has nan and inf; no parameter takes them (and JSON, the keys' form, has neither).
     let table = toml::Value::Table(toml::from_str(text).map_err(|e| error(e.to_string()))?);

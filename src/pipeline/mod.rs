@@ -90,6 +90,73 @@ pub struct PipelineFile {
     /// The sweep (none: one case).
     #[serde(default)]
     pub sweep: Sweep,
+    /// What each stage's Slurm tasks ask for (`[slurm.impact] time = "12:00:00"`): not a parameter of
+    /// any stage, so in no key.
+    #[serde(default)]
+    pub slurm: BTreeMap<Stage, SlurmResources>,
+}
+
+/// What one stage's Slurm tasks ask for, over the command line's `--cpus-per-task`, `--time`, `--mem`
+/// and `--partition` (a pipeline's `[slurm.<stage>]` table, or `--stage-resources`).
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlurmResources {
+    /// Cores (sbatch `--cpus-per-task`), also the task's threads.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpus_per_task: Option<usize>,
+    /// Time limit, in Slurm's formats (`90`, `12:00:00`, `2-00`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time: Option<String>,
+    /// Memory (`16G`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mem: Option<String>,
+    /// Partition.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub partition: Option<String>,
+}
+
+impl SlurmResources {
+    /// `over`'s values where it has them, else these.
+    pub fn overridden_by(&self, over: &SlurmResources) -> SlurmResources {
+        SlurmResources {
+            cpus_per_task: over.cpus_per_task.or(self.cpus_per_task),
+            time: over.time.clone().or_else(|| self.time.clone()),
+            mem: over.mem.clone().or_else(|| self.mem.clone()),
+            partition: over.partition.clone().or_else(|| self.partition.clone()),
+        }
+    }
+
+    /// Parses the command line's `STAGE:key=value,...` (`impact:time=12:00:00,cpus=8,mem=16G`).
+    pub fn parse_flag(text: &str) -> Result<(Stage, SlurmResources), String> {
+        let usage = "give STAGE:key=value,... with keys cpus, time, mem and partition                      (--stage-resources impact:time=12:00:00,cpus=8)";
+        let (stage, rest) = text
+            .split_once(':')
+            .ok_or_else(|| format!("{text:?}: {usage}"))?;
+        let stage: Stage = stage
+            .parse()
+            .map_err(|_| format!("{text:?}: `{stage}` is no stage; {usage}"))?;
+        let mut r = SlurmResources::default();
+        for pair in rest.split(',') {
+            let (k, v) = pair
+                .split_once('=')
+                .filter(|(_, v)| !v.is_empty() && !v.chars().any(char::is_whitespace))
+                .ok_or_else(|| format!("{text:?}: {pair:?} is not key=value; {usage}"))?;
+            match k {
+                "cpus" | "cpus_per_task" => {
+                    let n: usize =
+                        v.parse().ok().filter(|&n| n > 0).ok_or_else(|| {
+                            format!("{text:?}: cpus={v}: give a number of cores ≥ 1")
+                        })?;
+                    r.cpus_per_task = Some(n);
+                }
+                "time" => r.time = Some(v.to_owned()),
+                "mem" => r.mem = Some(v.to_owned()),
+                "partition" => r.partition = Some(v.to_owned()),
+                other => return Err(format!("{text:?}: unknown key `{other}`; {usage}")),
+            }
+        }
+        Ok((stage, r))
+    }
 }
 
 /// [`PipelineFile`] as written, each stage's table a field of its own.
@@ -115,6 +182,8 @@ struct RawFile {
     analyze: crate::analysis::AnalyzeParams,
     #[serde(default)]
     sweep: Sweep,
+    #[serde(default)]
+    slurm: BTreeMap<Stage, SlurmResources>,
 }
 
 /// Why a pipeline cannot be planned.

@@ -216,3 +216,48 @@ fn replicates_that_cannot_be_made_are_refused() {
         .to_string();
     assert!(e.contains("agglomerate_csv has no packing"), "{e}");
 }
+
+#[test]
+fn slurm_resources_per_stage_are_read_checked_and_in_no_key() {
+    let with = format!(
+        "{QUICK}\n[slurm.impact]\ntime = \"12:00:00\"\ncpus_per_task = 8\n[slurm.analyze]\nmem = \"1G\"\n"
+    );
+    let file = parse(&with, "with").unwrap();
+    assert_eq!(file.slurm[&Stage::Impact].cpus_per_task, Some(8));
+    assert_eq!(file.slurm[&Stage::Impact].time.as_deref(), Some("12:00:00"));
+    assert_eq!(file.slurm[&Stage::Analyze].mem.as_deref(), Some("1G"));
+    let plain = plan(&parse(QUICK, "plain").unwrap(), Path::new(".")).unwrap();
+    assert_eq!(plan(&file, Path::new(".")).unwrap().keys(), plain.keys());
+    for (bad, says) in [
+        ("[slurm.impakt]\ntime = \"1\"", "impakt"),
+        ("[slurm.impact]\nthreads = 2", "threads"),
+    ] {
+        let e = parse(&format!("{QUICK}\n{bad}\n"), "bad")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(says), "{e}");
+    }
+    let (stage, r) = SlurmResources::parse_flag("pack:time=12:00:00,cpus=8,mem=16G").unwrap();
+    assert_eq!(stage, Stage::Pack);
+    assert_eq!((r.cpus_per_task, r.mem.as_deref()), (Some(8), Some("16G")));
+    for bad in [
+        "pack",
+        "pak:cpus=2",
+        "pack:cpus=0",
+        "pack:gpus=1",
+        "pack:time=",
+    ] {
+        assert!(SlurmResources::parse_flag(bad).is_err(), "{bad}");
+    }
+    // The stage's own values over the options of every task.
+    let all = SlurmResources {
+        cpus_per_task: Some(2),
+        time: Some("60".into()),
+        ..Default::default()
+    };
+    let r = all.overridden_by(&r);
+    assert_eq!(
+        (r.cpus_per_task, r.time.as_deref()),
+        (Some(8), Some("12:00:00"))
+    );
+}

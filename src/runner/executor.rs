@@ -52,9 +52,23 @@ pub struct SlurmArgs {
     /// Another sbatch argument for every task, as it is (repeatable): `--sbatch-arg=--qos=long`.
     #[arg(long = "sbatch-arg", value_name = "ARG", allow_hyphen_values = true)]
     sbatch_args: Vec<String>,
+    /// One stage's own resources over the options above (repeatable), as STAGE:key=value,... with
+    /// keys cpus, time, mem, partition: `--stage-resources pack:time=12:00:00,cpus=8,mem=16G`. They
+    /// also override the pipeline's `[slurm.<stage>]` table.
+    #[arg(long = "stage-resources", value_name = "STAGE:K=V,...", value_parser = parse_stage_resources)]
+    stage_resources: Vec<(Stage, crate::pipeline::SlurmResources)>,
+    /// Seconds before its time limit at which Slurm sends a task SIGTERM (sbatch
+    /// --signal=B:TERM@N), so that it writes its checkpoint whatever the site's KillWait; 0: leave it
+    /// to Slurm.
+    #[arg(long, value_name = "S", default_value_t = 300)]
+    signal_lead_s: u64,
     /// Wait until every task has ended, printing progress; exit status 1 if any failed.
     #[arg(long)]
     wait: bool,
+}
+
+fn parse_stage_resources(text: &str) -> Result<(Stage, crate::pipeline::SlurmResources), String> {
+    crate::pipeline::SlurmResources::parse_flag(text)
 }
 
 impl SlurmArgs {
@@ -69,6 +83,7 @@ impl SlurmArgs {
             ("--account", self.account.is_some()),
             ("--max-running", self.max_running.is_some()),
             ("--sbatch-arg", !self.sbatch_args.is_empty()),
+            ("--stage-resources", !self.stage_resources.is_empty()),
             ("--wait", self.wait),
         ] {
             if set {
@@ -89,7 +104,10 @@ impl SlurmArgs {
         Ok(())
     }
 
-    fn options(&self) -> anyhow::Result<SlurmOptions> {
+    fn options(
+        &self,
+        file: &std::collections::BTreeMap<Stage, crate::pipeline::SlurmResources>,
+    ) -> anyhow::Result<SlurmOptions> {
         let cpus = self.cpus_per_task.unwrap_or(2);
         if cpus == 0 {
             return Err(UsageError("--cpus-per-task 0: give at least 1 core".into()).into());
@@ -112,6 +130,28 @@ impl SlurmArgs {
                 .into());
             }
         }
+        for (stage, r) in file {
+            let at = format!("[slurm.{stage}]");
+            if r.cpus_per_task == Some(0) {
+                return Err(
+                    UsageError(format!("{at} cpus_per_task = 0: give at least 1 core")).into(),
+                );
+            }
+            for (key, v) in [
+                ("time", &r.time),
+                ("mem", &r.mem),
+                ("partition", &r.partition),
+            ] {
+                if let Some(v) = v
+                    && (v.is_empty() || v.chars().any(char::is_whitespace))
+                {
+                    return Err(UsageError(format!(
+                        "{at} {key} = {v:?}: give one word without spaces (as sbatch takes it)"
+                    ))
+                    .into());
+                }
+            }
+        }
         Ok(SlurmOptions {
             partition: self.partition.clone(),
             cpus_per_task: cpus,
@@ -120,6 +160,19 @@ impl SlurmArgs {
             account: self.account.clone(),
             max_running: self.max_running,
             extra: self.sbatch_args.clone(),
+            per_stage: {
+                let mut per_stage = file.clone();
+                for (stage, r) in &self.stage_resources {
+                    let merged = per_stage
+                        .get(stage)
+                        .cloned()
+                        .unwrap_or_default()
+                        .overridden_by(r);
+                    per_stage.insert(*stage, merged);
+                }
+                per_stage
+            },
+            signal_lead_s: self.signal_lead_s,
         })
     }
 }
@@ -137,8 +190,8 @@ pub fn submit(
     checkpoints: &[String],
     context: &RunContext,
 ) -> anyhow::Result<ExitCode> {
-    let options = slurm_args.options()?;
     let loaded = load_pipeline(&args.pipeline)?;
+    let options = slurm_args.options(&loaded.file.slurm)?;
     let root = store_root(args.store.clone(), &loaded.file);
     let store = Store::open(&root)?;
     let whole = args.cases.is_empty();
