@@ -14,20 +14,7 @@ fn agglo() -> Command {
     Command::new(env!("CARGO_BIN_EXE_agglo"))
 }
 
-/// `agglo ARGS --store STORE`, its stdout as JSON.
-fn json(args: &[&str], store: &Path) -> Value {
-    let out = succeeded(
-        agglo()
-            .args(args)
-            .arg("--store")
-            .arg(store)
-            .output()
-            .unwrap(),
-    );
-    serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("{args:?}: {e}: {}", String::from_utf8_lossy(&out.stdout)))
-}
-
+/// `agglo ARGS --store STORE`, its stdout.
 fn text(args: &[&str], store: &Path) -> String {
     let out = succeeded(
         agglo()
@@ -38,6 +25,12 @@ fn text(args: &[&str], store: &Path) -> String {
             .unwrap(),
     );
     String::from_utf8(out.stdout).unwrap()
+}
+
+/// The same, as JSON.
+fn json(args: &[&str], store: &Path) -> Value {
+    let out = text(args, store);
+    serde_json::from_str(&out).unwrap_or_else(|e| panic!("{args:?}: {e}: {out}"))
 }
 
 const MICRO: &str = "tests/data/micro.toml";

@@ -443,6 +443,34 @@ fn slurm_options_without_the_slurm_executor_and_bad_values_are_refused_before_an
     let (code, e) = run(&["--executor", "slurm", "--cpus-per-task", "0"]);
     assert_eq!(code, Some(2));
     assert!(e.contains("--cpus-per-task 0: give at least 1 core"), "{e}");
+    let (code, e) = run(&["--executor", "slurm", "--stage-resources", "impact:gpus=1"]);
+    assert_eq!(code, Some(2));
+    assert!(e.contains("unknown key `gpus`"), "{e}");
+    let (code, e) = run(&["--stage-resources", "impact:cpus=4"]);
+    assert_eq!(code, Some(2));
+    assert!(
+        e.contains("--stage-resources is an option of the Slurm executor"),
+        "{e}"
+    );
+    // A stage's resources in the pipeline file are checked as the flags are.
+    let file = tmp.path().join("slurm_time.toml");
+    let text = std::fs::read_to_string("tests/data/micro.toml").unwrap();
+    std::fs::write(&file, format!("{text}\n[slurm.impact]\ntime = \"1 h\"\n")).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_agglo"))
+        .arg("run")
+        .arg(&file)
+        .arg("--store")
+        .arg(tmp.path().join("store"))
+        .args(["--executor", "slurm"])
+        .env("PATH", "/nonexistent")
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("[slurm.impact] time = \"1 h\": give one word"),
+        "{e}"
+    );
     // No Slurm on PATH: said so, nothing written.
     let (code, e) = run(&["--executor", "slurm"]);
     assert_eq!(code, Some(1));

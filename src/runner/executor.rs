@@ -115,41 +115,31 @@ impl SlurmArgs {
         if self.max_running == Some(0) {
             return Err(UsageError("--max-running 0: give at least 1 task".into()).into());
         }
+        let one_word = |what: String, v: &Option<String>| match v {
+            Some(v) if v.is_empty() || v.chars().any(char::is_whitespace) => Err(UsageError(
+                format!("{what} {v:?}: give one word without spaces (as sbatch takes it)"),
+            )),
+            _ => Ok(()),
+        };
         for (flag, v) in [
             ("--partition", &self.partition),
             ("--time", &self.time),
             ("--mem", &self.mem),
             ("--account", &self.account),
         ] {
-            if let Some(v) = v
-                && (v.is_empty() || v.chars().any(char::is_whitespace))
-            {
-                return Err(UsageError(format!(
-                    "{flag} {v:?}: give one word without spaces (as sbatch takes it)"
-                ))
-                .into());
-            }
+            one_word(flag.to_owned(), v)?;
         }
         for (stage, r) in file {
-            let at = format!("[slurm.{stage}]");
             if r.cpus_per_task == Some(0) {
-                return Err(
-                    UsageError(format!("{at} cpus_per_task = 0: give at least 1 core")).into(),
-                );
+                let e = format!("[slurm.{stage}] cpus_per_task = 0: give at least 1 core");
+                return Err(UsageError(e).into());
             }
             for (key, v) in [
                 ("time", &r.time),
                 ("mem", &r.mem),
                 ("partition", &r.partition),
             ] {
-                if let Some(v) = v
-                    && (v.is_empty() || v.chars().any(char::is_whitespace))
-                {
-                    return Err(UsageError(format!(
-                        "{at} {key} = {v:?}: give one word without spaces (as sbatch takes it)"
-                    ))
-                    .into());
-                }
+                one_word(format!("[slurm.{stage}] {key} ="), v)?;
             }
         }
         Ok(SlurmOptions {
