@@ -16,6 +16,7 @@ pub mod analysis;
 pub mod bench;
 pub mod cluster;
 pub mod engine;
+pub mod export;
 pub mod io;
 pub mod measure;
 pub mod physics;

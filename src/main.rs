@@ -220,6 +220,28 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Write an impact's frames, or its agglomerate, in other programs' files: a ParaView time series
+    /// (`--format vtk`: impact.pvd with particles, bridges, compressive contacts and the plane), a
+    /// LAMMPS dump for OVITO (`lammps-dump`), or the agglomerate as a LAMMPS/LIGGGHTS data file
+    /// (`lammps-data`, atom_style sphere).
+    ///
+    /// The impact is a pipeline's case (`agglo export PIPELINE CASE`) or an artefact key (`agglo export
+    /// KEY`, at least 6 hex digits; an extract's or import's key exports its agglomerate). The frames come
+    /// from the impact's MCAP recording.
+    Export {
+        /// A pipeline file and a case number, or a key.
+        #[arg(required = true, num_args = 1..=2, value_name = "PIPELINE CASE | KEY")]
+        target: Vec<String>,
+        /// What to write.
+        #[arg(long, value_enum)]
+        format: agglo::export::Format,
+        /// The folder to write into (made if needed).
+        #[arg(long, value_name = "DIR", default_value = "export")]
+        out: PathBuf,
+        /// The artefact store (default: the pipeline's `store`, else data/store).
+        #[arg(long, value_name = "DIR")]
+        store: Option<PathBuf>,
+    },
     /// Print a completion script for a shell (bash, zsh, fish, elvish, powershell) on stdout.
     ///
     /// bash: `agglo completions bash > ~/.local/share/bash-completion/completions/agglo`;
@@ -361,6 +383,12 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Man { out } => man_pages(&out),
+        Command::Export {
+            target,
+            format,
+            out,
+            store,
+        } => agglo::runner::export(&target, store, format, &out),
         Command::Dag { args, format } => agglo::runner::dag(&args, format),
         Command::Show { target, store } => agglo::runner::show(&target, store),
         Command::Run {

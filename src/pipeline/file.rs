@@ -49,7 +49,7 @@ fn read_extended(path: &Path, depth: usize) -> Result<String, PipelineError> {
         path: base_path.display().to_string(),
         message: e.to_string(),
     })?;
-    for relative in ["store", "agglomerate_csv"] {
+    for relative in ["store", "agglomerate_csv", "agglomerate_lammps_data"] {
         if merged.contains_key(relative)
             && !table.contains_key(relative)
             && base_path.parent() != Some(dir)
@@ -66,7 +66,8 @@ fn read_extended(path: &Path, depth: usize) -> Result<String, PipelineError> {
         .is_some();
     if csv_in_base && !table.contains_key("sweep") && base_path.parent() != Some(dir) {
         return Err(error(format!(
-            "extends = {base:?}: its sweep.cases_csv is a path relative to another folder; give              the sweep in this file"
+            "extends = {base:?}: its sweep.cases_csv is a path relative to another folder; give \
+             the sweep in this file"
         )));
     }
     if table.contains_key("sweep") {
@@ -113,6 +114,7 @@ pub fn parse(text: &str, path: &str) -> Result<PipelineFile, PipelineError> {
         description: raw.description,
         store: raw.store,
         agglomerate_csv: raw.agglomerate_csv,
+        agglomerate_lammps_data: raw.agglomerate_lammps_data,
         stages: StageParams {
             pack: raw.pack,
             wet: raw.wet,

@@ -84,6 +84,10 @@ pub struct PipelineFile {
     /// table still gives the material (density, contact law, `d_min` of the bridge volume).
     #[serde(default)]
     pub agglomerate_csv: Option<PathBuf>,
+    /// An agglomerate as a LAMMPS data file (atom_style sphere or granular, SI units; relative to the
+    /// pipeline file), impacted as `agglomerate_csv` is; its atoms' density must be `pack.density_kg_m3`.
+    #[serde(default)]
+    pub agglomerate_lammps_data: Option<PathBuf>,
     /// Shared stage parameters.
     #[serde(flatten)]
     pub stages: StageParams,
@@ -128,7 +132,8 @@ impl SlurmResources {
 
     /// Parses the command line's `STAGE:key=value,...` (`impact:time=12:00:00,cpus=8,mem=16G`).
     pub fn parse_flag(text: &str) -> Result<(Stage, SlurmResources), String> {
-        let usage = "give STAGE:key=value,... with keys cpus, time, mem and partition                      (--stage-resources impact:time=12:00:00,cpus=8)";
+        let usage = "give STAGE:key=value,... with keys cpus, time, mem and partition \
+                     (--stage-resources impact:time=12:00:00,cpus=8)";
         let (stage, rest) = text
             .split_once(':')
             .ok_or_else(|| format!("{text:?}: {usage}"))?;
@@ -170,6 +175,8 @@ struct RawFile {
     store: Option<PathBuf>,
     #[serde(default)]
     agglomerate_csv: Option<PathBuf>,
+    #[serde(default)]
+    agglomerate_lammps_data: Option<PathBuf>,
     #[serde(default)]
     pack: PackParams,
     #[serde(default)]
@@ -220,7 +227,7 @@ pub enum PipelineError {
     #[error("{0}")]
     Sweep(String),
     /// The agglomerate CSV cannot be read.
-    #[error("agglomerate_csv = {path}: {message}")]
+    #[error("agglomerate file {path}: {message}")]
     Csv {
         /// The file.
         path: String,
@@ -318,13 +325,69 @@ fn label(overrides: &BTreeMap<String, toml::Value>) -> String {
 pub enum Source {
     /// Pack, wet and extract.
     Pack,
-    /// An agglomerate CSV, identified by the blake3 hash of its contents (not its path).
+    /// An agglomerate file (CSV, or a LAMMPS data file), identified by the blake3 hash of its contents
+    /// (not its path).
     Csv {
         /// The file (for reading; not part of any key).
         path: PathBuf,
         /// blake3 of the file's bytes.
         blake3: String,
+        /// Its format.
+        format: AgglomerateFormat,
     },
+}
+
+/// The formats of an agglomerate file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AgglomerateFormat {
+    /// `agglomerate_csv`: `id,x,y,z,d` in metres.
+    Csv,
+    /// `agglomerate_lammps_data`: a LAMMPS data file of atom_style sphere or granular (SI units).
+    LammpsData,
+}
+
+impl AgglomerateFormat {
+    /// The pipeline file's key that names such a file.
+    pub const fn key(self) -> &'static str {
+        match self {
+            AgglomerateFormat::Csv => "agglomerate_csv",
+            AgglomerateFormat::LammpsData => "agglomerate_lammps_data",
+        }
+    }
+
+    /// The particles of such a file's `bytes`, checked as an agglomerate to impact (no coincident
+    /// particles, no deep overlaps, diameters in metres); a LAMMPS file's densities must be
+    /// `density_kg_m3` (the pipeline's material).
+    pub fn load(
+        self,
+        bytes: &[u8],
+        path: &Path,
+        density_kg_m3: f64,
+    ) -> Result<crate::io::csv::CsvParticles, String> {
+        match self {
+            AgglomerateFormat::Csv => {
+                crate::io::csv::load_agglomerate(bytes, path).map_err(|e| e.to_string())
+            }
+            AgglomerateFormat::LammpsData => {
+                let text = std::str::from_utf8(bytes)
+                    .map_err(|_| "not a text file (a LAMMPS data file is text)".to_owned())?;
+                let (a, density) =
+                    crate::export::lammps::read_data(text, path).map_err(|e| e.message)?;
+                if let Some(rho) = density
+                    .iter()
+                    .find(|&&rho| (rho - density_kg_m3).abs() > 1e-9 * density_kg_m3)
+                {
+                    return Err(format!(
+                        "an atom of density {rho} kg/m³, and the pipeline's material is \
+                         pack.density_kg_m3 = {density_kg_m3}; set pack.density_kg_m3 = {rho} \
+                         (agglo impacts one material)"
+                    ));
+                }
+                a.check(path).map_err(|e| e.to_string())?;
+                Ok(a)
+            }
+        }
+    }
 }
 
 fn json<T: Serialize>(v: &T) -> serde_json::Value {
@@ -358,14 +421,18 @@ pub fn stage_chain(params: &StageParams, source: &Source) -> Vec<KeyInputs> {
                 out.push(key_inputs(stage, p, &[(stage.inputs()[0].0, prev)]));
             }
         }
-        Source::Csv { blake3, .. } => {
-            let p = serde_json::json!({
+        Source::Csv { blake3, format, .. } => {
+            let mut p = serde_json::json!({
                 "csv_blake3": blake3,
                 "density_kg_m3": params.pack.density_kg_m3,
                 "contact": params.pack.contact,
                 "d_min_m": params.pack.d_min_m,
                 "wet": params.wet,
             });
+            // (A CSV's keys are those from before LAMMPS files could be imported.)
+            if *format == AgglomerateFormat::LammpsData {
+                p["format"] = "lammps_data".into();
+            }
             out.push(key_inputs(Stage::Import, p, &[]));
         }
     }
@@ -378,27 +445,39 @@ pub fn stage_chain(params: &StageParams, source: &Source) -> Vec<KeyInputs> {
     out
 }
 
-/// The source of `file`'s agglomerates; `base` is the pipeline file's folder (CSV paths are relative to
-/// it). Reads and hashes the CSV.
+/// The source of `file`'s agglomerates; `base` is the pipeline file's folder (the paths of agglomerate
+/// files are relative to it). Reads, checks and hashes an agglomerate file.
 pub fn source(file: &PipelineFile, base: &Path) -> Result<Source, PipelineError> {
-    let Some(rel) = &file.agglomerate_csv else {
-        return Ok(Source::Pack);
+    let (rel, format) = match (&file.agglomerate_csv, &file.agglomerate_lammps_data) {
+        (None, None) => return Ok(Source::Pack),
+        (Some(_), Some(_)) => {
+            return Err(PipelineError::Csv {
+                path: "agglomerate_csv and agglomerate_lammps_data".into(),
+                message: "give one agglomerate file, not two".into(),
+            });
+        }
+        (Some(csv), None) => (csv, AgglomerateFormat::Csv),
+        (None, Some(data)) => (data, AgglomerateFormat::LammpsData),
     };
     let path = base.join(rel);
     let bytes = std::fs::read(&path).map_err(|e| PipelineError::Csv {
         path: path.display().to_string(),
         message: format!(
-            "{e}; agglomerate_csv = {:?} is read relative to the pipeline file's folder",
+            "{e}; {} = {:?} is read relative to the pipeline file's folder",
+            format.key(),
             rel.display().to_string()
         ),
     })?;
-    crate::io::csv::load_agglomerate(bytes.as_slice(), &path).map_err(|e| PipelineError::Csv {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    })?;
+    format
+        .load(&bytes, &path, file.stages.pack.density_kg_m3)
+        .map_err(|message| PipelineError::Csv {
+            path: path.display().to_string(),
+            message,
+        })?;
     Ok(Source::Csv {
         path,
         blake3: blake3::hash(&bytes).to_hex().to_string(),
+        format,
     })
 }
 

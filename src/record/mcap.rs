@@ -19,7 +19,8 @@ use std::path::Path;
 use base64::Engine;
 use serde_json::{Value, json};
 
-use super::{Frame, PairForce, RecordingSummary};
+pub use super::RawFrame;
+use super::{Frame, PairForce, PlaneContact, RecordingSummary};
 
 /// Tensile bridges are drawn in this many classes of force (fractions of the frame's largest).
 pub const FORCE_CLASSES: usize = 4;
@@ -90,19 +91,6 @@ pub fn encode_frame(f: &Frame) -> Vec<u8> {
     b
 }
 
-/// The part of a raw frame that drawings need: time, centres and every bridge.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RawFrame {
-    /// Time since first contact \[s\].
-    pub t_s: f64,
-    /// `D_p`.
-    pub d_p: f64,
-    /// Particle centres \[m\].
-    pub pos_m: Vec<[f32; 3]>,
-    /// Every liquid bridge with its total normal force (tensile when positive).
-    pub bridges: Vec<PairForce>,
-}
-
 /// Decodes a frame of [`FRAME_LAYOUT`]; `None` if the bytes are not one.
 pub fn decode_frame(b: &[u8]) -> Option<RawFrame> {
     let u32_at = |at: usize| Some(u32::from_le_bytes(b.get(at..at + 4)?.try_into().ok()?));
@@ -120,30 +108,50 @@ pub fn decode_frame(b: &[u8]) -> Option<RawFrame> {
     if b.len() != 44 + 28 * n + 12 * (nb + nc) + 16 * np {
         return None;
     }
+    let vec3 = |at: usize| Some([f32_at(at)?, f32_at(at + 4)?, f32_at(at + 8)?]);
     let pos_m = (0..n)
-        .map(|k| {
-            Some([
-                f32_at(44 + 12 * k)?,
-                f32_at(48 + 12 * k)?,
-                f32_at(52 + 12 * k)?,
-            ])
-        })
+        .map(|k| vec3(44 + 12 * k))
         .collect::<Option<Vec<_>>>()?;
+    let radius_m = (0..n)
+        .map(|k| f32_at(44 + 12 * n + 4 * k))
+        .collect::<Option<Vec<_>>>()?;
+    let vel_m_s = (0..n)
+        .map(|k| vec3(44 + 16 * n + 12 * k))
+        .collect::<Option<Vec<_>>>()?;
+    let pairs = |from: usize, count: usize| {
+        (0..count)
+            .map(|k| {
+                let at = from + 12 * k;
+                Some(PairForce {
+                    i: u32_at(at)?,
+                    j: u32_at(at + 4)?,
+                    tension_n: f32_at(at + 8)?,
+                })
+            })
+            .collect::<Option<Vec<_>>>()
+    };
     let at = 44 + 28 * n;
-    let bridges = (0..nb)
+    let bridges = pairs(at, nb)?;
+    let compressive_contacts = pairs(at + 12 * nb, nc)?;
+    let at = at + 12 * (nb + nc);
+    let plane_contacts = (0..np)
         .map(|k| {
-            Some(PairForce {
-                i: u32_at(at + 12 * k)?,
-                j: u32_at(at + 12 * k + 4)?,
-                tension_n: f32_at(at + 12 * k + 8)?,
+            Some(PlaneContact {
+                particle: u32_at(at + 16 * k)?,
+                force_n: vec3(at + 16 * k + 4)?,
             })
         })
         .collect::<Option<Vec<_>>>()?;
     Some(RawFrame {
+        step: u64::from_le_bytes(b.get(4..12)?.try_into().ok()?),
         t_s: f64_at(12)?,
         d_p: f64_at(20)?,
         pos_m,
+        radius_m,
+        vel_m_s,
         bridges,
+        compressive_contacts,
+        plane_contacts,
     })
 }
 
@@ -394,7 +402,6 @@ impl super::FrameSink for McapRecorder {
 mod tests {
     use super::*;
     use crate::measure::Sample;
-    use crate::record::PlaneContact;
 
     #[test]
     fn a_raw_frame_decodes_to_what_was_encoded() {
@@ -423,9 +430,13 @@ mod tests {
         };
         let b = encode_frame(&f);
         let d = decode_frame(&b).unwrap();
-        assert_eq!((d.t_s, d.d_p), (f.t_s, f.d_p));
+        assert_eq!((d.step, d.t_s, d.d_p), (f.step, f.t_s, f.d_p));
         assert_eq!(d.pos_m, f.pos_m);
+        assert_eq!(d.radius_m, f.radius_m);
+        assert_eq!(d.vel_m_s, f.vel_m_s);
         assert_eq!(d.bridges, f.bridges);
+        assert_eq!(d.compressive_contacts, f.compressive_contacts);
+        assert_eq!(d.plane_contacts, f.plane_contacts);
         assert_eq!(decode_frame(&b[..b.len() - 1]), None, "a truncated frame");
     }
 }

@@ -111,6 +111,44 @@ pub struct PlaneContact {
     pub force_n: [f32; 3],
 }
 
+/// The patch of the plane that every drawing of a frame shows ([`Frame::plane_patch_m`]) for particles
+/// at `pos_m` with radii `radius_m`.
+pub fn plane_patch_m(pos_m: &[[f32; 3]], radius_m: &[f32]) -> ([f32; 2], f32) {
+    let n = pos_m.len().max(1) as f32;
+    let cx = pos_m.iter().map(|p| p[0]).sum::<f32>() / n;
+    let cy = pos_m.iter().map(|p| p[1]).sum::<f32>() / n;
+    let reach = pos_m
+        .iter()
+        .zip(radius_m)
+        .map(|(p, r)| (p[0] - cx).hypot(p[1] - cy) + r)
+        .fold(0.0, f32::max);
+    ([cx, cy], 1.5 * reach)
+}
+
+/// A frame as the MCAP recording's raw frames store it (`mcap::FRAME_LAYOUT`): what [`Frame`] holds
+/// but its time-series sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawFrame {
+    /// Steps since the start of the impact run.
+    pub step: u64,
+    /// Time since first contact \[s\].
+    pub t_s: f64,
+    /// `D_p`.
+    pub d_p: f64,
+    /// Particle centres \[m\].
+    pub pos_m: Vec<[f32; 3]>,
+    /// Particle radii \[m\].
+    pub radius_m: Vec<f32>,
+    /// Particle velocities \[m/s\].
+    pub vel_m_s: Vec<[f32; 3]>,
+    /// Every liquid bridge with its total normal force (tensile when positive).
+    pub bridges: Vec<PairForce>,
+    /// Every pair in contact whose total normal force pushes.
+    pub compressive_contacts: Vec<PairForce>,
+    /// Particles touching the plane, with the plane's force on each.
+    pub plane_contacts: Vec<PlaneContact>,
+}
+
 /// One frame of an impact.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Frame {
@@ -152,16 +190,7 @@ impl Frame {
     /// centroid, reaching 1.5 times as far as the farthest particle (plus its radius) horizontally.
     /// Returns the centre `(x, y)` and the half side \[m\].
     pub fn plane_patch_m(&self) -> ([f32; 2], f32) {
-        let n = self.pos_m.len().max(1) as f32;
-        let cx = self.pos_m.iter().map(|p| p[0]).sum::<f32>() / n;
-        let cy = self.pos_m.iter().map(|p| p[1]).sum::<f32>() / n;
-        let reach = self
-            .pos_m
-            .iter()
-            .zip(&self.radius_m)
-            .map(|(p, r)| (p[0] - cx).hypot(p[1] - cy) + r)
-            .fold(0.0, f32::max);
-        ([cx, cy], 1.5 * reach)
+        plane_patch_m(&self.pos_m, &self.radius_m)
     }
 
     /// The frame of `world` at `sample`.

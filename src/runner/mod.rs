@@ -3,6 +3,7 @@
 //! `main` calls. `main` only parses the command line, sets up the thread pool and prints errors.
 
 pub mod executor;
+mod export;
 mod inspect;
 pub mod log;
 mod plan;
@@ -19,6 +20,7 @@ use crate::stages::{Outcome, RunContext};
 use crate::store::{Artefact, KeyInputs, Store};
 use ui::Ui;
 
+pub use export::export;
 pub use inspect::{describe, gc, last_run, status, verify};
 pub use plan::{DagFormat, Resources, Task, dag, dag_text, dry_run, plan, show, tasks};
 pub use results::{expose, publish};
@@ -168,9 +170,9 @@ impl<'a> Runner<'a> {
             && !plan.cases.iter().any(|c| c.key(stage).is_some())
         {
             let why = if stage == Stage::Import {
-                "it has no agglomerate_csv"
+                "it has no agglomerate_csv or agglomerate_lammps_data"
             } else {
-                "its agglomerate comes from agglomerate_csv"
+                "its agglomerate comes from a file"
             };
             return Err(UsageError(format!(
                 "{}: this pipeline has no {stage} stage ({why})",
@@ -431,10 +433,10 @@ pub fn run_stage(
         Stage::Wet => stages::wet(store, k, &p.wet, input()?)?,
         Stage::Extract => stages::extract(store, k, &p.extract, input()?, run, progress)?,
         Stage::Import => {
-            let Source::Csv { path, .. } = &case.source else {
-                anyhow::bail!("an import stage without a CSV source");
+            let Source::Csv { path, format, .. } = &case.source else {
+                anyhow::bail!("an import stage without an agglomerate file");
             };
-            stages::import(store, k, path, p)?
+            stages::import(store, k, path, *format, p)?
         }
         Stage::Impact => stages::impact(store, k, &p.impact, input()?, run, progress)?,
         Stage::Analyze => anyhow::bail!("the analysis runs over every case, not for one"),

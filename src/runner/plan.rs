@@ -464,7 +464,7 @@ pub fn show(target: &[String], store: Option<PathBuf>) -> anyhow::Result<ExitCod
 }
 
 /// The one artefact whose key starts with `prefix`.
-fn find_key(store: &Store, prefix: &str) -> anyhow::Result<(Stage, String)> {
+pub(super) fn find_key(store: &Store, prefix: &str) -> anyhow::Result<(Stage, String)> {
     let hex = prefix.len() >= 6 && prefix.chars().all(|c| c.is_ascii_hexdigit());
     if !hex {
         return Err(UsageError(format!(

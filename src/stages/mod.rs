@@ -71,7 +71,19 @@ pub fn agglomerate_from_csv(
     csv: &std::path::Path,
     params: &crate::pipeline::StageParams,
 ) -> anyhow::Result<(Agglomerate, scene::wet::Wetted)> {
-    let a = crate::io::csv::load_agglomerate(bytes, csv)?;
+    agglomerate_from_file(bytes, csv, crate::pipeline::AgglomerateFormat::Csv, params)
+}
+
+/// [`agglomerate_from_csv`] for a file of either format.
+pub fn agglomerate_from_file(
+    bytes: &[u8],
+    csv: &std::path::Path,
+    format: crate::pipeline::AgglomerateFormat,
+    params: &crate::pipeline::StageParams,
+) -> anyhow::Result<(Agglomerate, scene::wet::Wetted)> {
+    let a = format
+        .load(bytes, csv, params.pack.density_kg_m3)
+        .map_err(|e| anyhow!(e))?;
     let n = a.particles.len();
     let mean_d = a.particles.iter().map(|p| p.diameter_m).sum::<f64>() / n as f64;
     let state = crate::engine::Snapshot {
@@ -404,6 +416,7 @@ pub fn import(
     store: &Store,
     key: &KeyInputs,
     csv: &std::path::Path,
+    format: crate::pipeline::AgglomerateFormat,
     params: &crate::pipeline::StageParams,
 ) -> anyhow::Result<Outcome> {
     let (artefact, built) = store.get_or_build(key, threads(), |dir| {
@@ -415,7 +428,7 @@ pub fn import(
                 csv.display()
             ));
         }
-        let (a, w) = agglomerate_from_csv(&bytes, csv, params)?;
+        let (a, w) = agglomerate_from_file(&bytes, csv, format, params)?;
         let bridge = a.world.bridges.expect("wet");
         write_state(&dir.join(STATE), &a.state)?;
         Ok(ImportSummary {

@@ -244,7 +244,10 @@ pub fn run() -> Vec<CaseResult> {
         out.push(CaseResult::new(
             format!("relaxes_sigma_c_{}kpa_eta_{}pa_s", sigma_c / 1e3, eta),
             format!(
-                "translational kinetic over capillary energy of a wet FCC ball of 200 ({} bridges) after                  20,000 steps at σ_c = {} kPa, η = {eta} Pa s; largest energy rise {:.1e}; {:.1} % of                  the particles within 1.5 × the initial radius (NaN unless finite, all inside and no rise                  beyond tolerance)",
+                "translational kinetic over capillary energy of a wet FCC ball of 200 ({} bridges) after \
+                 20,000 steps at σ_c = {} kPa, η = {eta} Pa s; largest energy rise {:.1e}; {:.1} % of \
+                 the particles within 1.5 × the initial radius (NaN unless finite, all inside and no rise \
+                 beyond tolerance)",
                 c.bridges,
                 sigma_c / 1e3,
                 h.largest_rise,
