@@ -114,11 +114,11 @@ pub fn read_data(text: &str, path: &Path) -> Result<(CsvParticles, Vec<f64>), Da
         path: path.display().to_string(),
         message,
     };
-    let mut lines = text.lines().enumerate().skip(1);
+    let lines = text.lines().enumerate().skip(1);
     let mut expected: Option<usize> = None;
     let mut atoms: Vec<(u64, [f64; 3], f64, f64)> = Vec::new();
     let mut in_atoms = false;
-    while let Some((no, raw)) = lines.next() {
+    for (no, raw) in lines {
         let (line, comment) = raw.split_once('#').unwrap_or((raw, ""));
         let line = line.trim();
         if line.is_empty() {
