@@ -85,7 +85,7 @@ fn a_script_plans_runs_inspects_and_rebuilds_one_task_from_the_json() {
     );
     assert!(
         Path::new(run["results"].as_str().unwrap())
-            .join("runs.parquet")
+            .join("impacts.csv")
             .exists()
     );
     let again = text(&["run", MICRO, "--dry-run", "--runs", runs_arg], &store);
