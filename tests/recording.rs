@@ -151,7 +151,12 @@ fn raw_frames(bytes: &[u8]) -> Vec<RawFrame> {
 
 /// A Python with the pinned `mcap` package.
 fn python_with_mcap() -> PathBuf {
-    common::python_with(PY_MCAP, &[PY_MCAP], &[])
+    // The frames are decoded by the repository's own package (python/), installed editable.
+    common::python_with(
+        "mcap-agglo",
+        &[PY_MCAP, "numpy==2.4.6", "polars==1.44.2", "-e", "./python"],
+        &[],
+    )
 }
 
 #[test]
@@ -190,6 +195,10 @@ fn the_python_reader_parses_every_message_and_they_agree_with_each_other() {
         assert_eq!(f["stress_t_s"], f["t_s"], "{f}");
     }
     assert!(list.iter().any(|f| f["tensile"].as_u64() > Some(0)));
+    assert_eq!(
+        v["layout_is_the_package_s"], true,
+        "python/agglo's FRAME_LAYOUT is the channel's"
+    );
 }
 
 /// A Python with the pinned Python wheel `rerun-sdk` (the Rust SDK's version; it brings pyarrow and the

@@ -13,12 +13,17 @@ use common::succeeded;
 use polars::prelude::*;
 
 /// The readers the test installs, and what runs the notebook.
-const PY_PACKAGES: [&str; 5] = [
+/// The readers, the notebooks' runner, and the repository's own package (python/, installed editable, so
+/// that it is always the one in the tree).
+const PY_PACKAGES: [&str; 8] = [
     "polars==1.44.2",
     "pyarrow==26.0.1",
     "matplotlib==3.11.2",
     "nbclient==0.11.0",
     "ipykernel==7.4.0",
+    "mcap==1.6.0",
+    "-e",
+    "./python",
 ];
 
 const TIMESERIES: [&str; 15] = [
@@ -351,11 +356,10 @@ fn python_polars_and_pyarrow_open_every_table_with_its_columns_and_statistics() 
     assert_eq!(v["fit.parquet"]["first"]["alpha_choice"], "paper");
 }
 
-#[test]
-fn the_notebook_in_viz_runs_on_the_tables_and_draws_the_scaling_plot() {
-    let run = analysed();
+/// Executes notebook `path` on the micro sweep's run (case `case`), returning what its last cell printed
+/// and the folder of its figure.
+fn execute_notebook(path: &str, case: usize) -> (String, tempfile::TempDir) {
     let out = tempfile::tempdir().unwrap();
-    let out = out.path();
     let script = r#"
 import sys
 import nbformat
@@ -366,18 +370,96 @@ print(nb.cells[-1].outputs[0]["text"])
 "#;
     let printed = succeeded(
         Command::new(python_with_readers())
-            .args(["-c", script, "viz/scaling.ipynb"])
-            .env("AGGLO_RUN", run)
-            .env("AGGLO_NOTEBOOK_OUT", out)
+            .args(["-c", script, path])
+            .env("AGGLO_RUN", analysed())
+            .env("AGGLO_CASE", case.to_string())
+            .env("AGGLO_NOTEBOOK_OUT", out.path())
             .env("MPLBACKEND", "Agg")
             .output()
             .unwrap(),
     );
-    let text = String::from_utf8_lossy(&printed.stdout);
-    assert!(text.contains("points: 6"), "{text}");
-    let png = std::fs::read(out.join("scaling_notebook.png")).unwrap();
+    (String::from_utf8_lossy(&printed.stdout).into_owned(), out)
+}
+
+fn assert_png(path: &Path) {
+    let png = std::fs::read(path).unwrap();
     assert_eq!(&png[1..4], b"PNG");
-    assert!(png.len() > 10_000, "{} bytes", png.len());
+    assert!(
+        png.len() > 10_000,
+        "{}: {} bytes",
+        path.display(),
+        png.len()
+    );
+}
+
+#[test]
+fn the_notebook_in_viz_runs_on_the_tables_and_draws_the_scaling_plot() {
+    let (text, out) = execute_notebook("viz/scaling.ipynb", 0);
+    assert!(text.contains("points: 6"), "{text}");
+    assert_png(&out.path().join("scaling_notebook.png"));
+}
+
+#[test]
+fn the_impact_notebook_draws_one_case_s_time_series_and_network() {
+    let frames = agglo::record::mcap::read_raw_frames(&analysed().join("case-004.mcap")).unwrap();
+    let last = frames.last().unwrap();
+    let pulling = last.bridges.iter().filter(|b| b.tension_n > 0.0).count();
+    let (text, out) = execute_notebook("viz/impact.ipynb", 4);
+    let want = format!(
+        "frames: {} particles: {} pulling at the end: {pulling}",
+        frames.len(),
+        last.pos_m.len()
+    );
+    assert!(text.contains(&want), "{text} (expected {want})");
+    assert_png(&out.path().join("impact_notebook.png"));
+}
+
+#[test]
+fn the_python_package_reads_the_tables_the_manifests_and_the_frames_as_agglo_wrote_them() {
+    let run = analysed();
+    let out = succeeded(
+        Command::new(python_with_readers())
+            .args(["tests/readers/read_with_package.py"])
+            .arg(run)
+            .arg("2")
+            .output()
+            .unwrap(),
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["runs"], 6);
+    assert_eq!(v["runs_every_reading"], 6, "no readings in this run");
+    assert_eq!(v["fit"], 2);
+    assert_eq!(v["cases"], 6);
+    assert_eq!(v["analysis_stage"], "analyze");
+    let names: Vec<&str> = v["timeseries_columns"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_str().unwrap())
+        .collect();
+    assert_eq!(names, TIMESERIES);
+    let impact = std::fs::canonicalize(run.join("case-002/impact")).unwrap();
+    assert_eq!(
+        v["impact_key"].as_str(),
+        impact.file_name().and_then(|n| n.to_str())
+    );
+    let frames = agglo::record::mcap::read_raw_frames(&run.join("case-002.mcap")).unwrap();
+    let read = v["frames"].as_array().unwrap();
+    assert_eq!(read.len(), frames.len());
+    for (r, f) in read.iter().zip(&frames) {
+        assert_eq!(r["step"], f.step);
+        assert_eq!(r["t_s"].as_f64(), Some(f.t_s));
+        assert_eq!(r["n"], f.pos_m.len());
+        assert_eq!(r["pos_shape"], serde_json::json!([f.pos_m.len(), 3]));
+        for k in 0..3 {
+            assert_eq!(r["first_pos"][k].as_f64().unwrap() as f32, f.pos_m[0][k]);
+        }
+        assert_eq!(r["bridges"], f.bridges.len());
+        let sum: f64 = f.bridges.iter().map(|b| b.tension_n as f64).sum();
+        assert!((r["tension_sum"].as_f64().unwrap() - sum).abs() <= 1e-9 * sum.abs().max(1e-12));
+        assert_eq!(r["contacts"], f.compressive_contacts.len());
+        assert_eq!(r["plane"], f.plane_contacts.len());
+    }
 }
 
 /// Every file of folder `dir` (recursively, links followed) by path relative to it, with its bytes.

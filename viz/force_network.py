@@ -6,11 +6,10 @@ Reads the raw frames (`/agglo/frame`, layout in the channel's metadata) and draw
 side: early in the impact and during deformation (by default at D_p = 0.05 and at the last frame). Each
 panel is the agglomerate seen from the side (x horizontal, z up): particles as grey discs, and every
 bridge that pulls as a line between the two centres, its width proportional to the force and its colour
-by force. Needs the `mcap`, `numpy` and `matplotlib` packages (pip install mcap numpy matplotlib).
+by force. Needs the repository's `agglo` package and `matplotlib` (pip install ./python matplotlib).
 """
 
 import argparse
-import struct
 
 import matplotlib
 
@@ -18,33 +17,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
-from mcap.reader import make_reader  # noqa: E402
 
-
-def frames(path):
-    """Yields (t_s, d_p, pos[n,3], radius[n], bridges[(i, j, tension_n)]) for every raw frame."""
-    with open(path, "rb") as f:
-        for _, channel, msg in make_reader(f).iter_messages(topics=["/agglo/frame"]):
-            b = msg.data
-            assert b[:4] == b"AGF1", "not an agglo frame"
-            _, t_s, d_p = struct.unpack_from("<Qdd", b, 4)
-            n, nb, _, _ = struct.unpack_from("<4I", b, 28)
-            off = 44
-            pos = np.frombuffer(b, "<f4", 3 * n, off).reshape(n, 3)
-            off += 12 * n
-            radius = np.frombuffer(b, "<f4", n, off)
-            off += 16 * n  # radii, then velocities
-            bridges = np.frombuffer(b, np.dtype([("i", "<u4"), ("j", "<u4"), ("f", "<f4")]), nb, off)
-            yield t_s, d_p, pos, radius, bridges
+import agglo  # noqa: E402  (pip install ./python)
 
 
 def panel(ax, frame, f_max):
-    t_s, d_p, pos, radius, bridges = frame
-    for x, z, r in zip(pos[:, 0], pos[:, 2], radius):
+    pos, d_p, t_s = frame.pos_m, frame.d_p, frame.t_s
+    for x, z, r in zip(pos[:, 0], pos[:, 2], frame.radius_m):
         ax.add_patch(plt.Circle((x * 1e3, z * 1e3), r * 1e3, color="0.85", lw=0))
-    pulling = bridges[bridges["f"] > 0]
+    pulling = frame.bridges[frame.bridges["tension_n"] > 0]
     segments = np.stack([pos[pulling["i"]][:, [0, 2]], pos[pulling["j"]][:, [0, 2]]], axis=1) * 1e3
-    force = pulling["f"] / f_max
+    force = pulling["tension_n"] / f_max
     lines = LineCollection(segments, linewidths=0.3 + 3.0 * force, cmap="inferno_r", array=force)
     lines.set_clim(0, 1)
     ax.add_collection(lines)
@@ -64,10 +47,10 @@ def main():
     p.add_argument("--late", type=float, default=None, help="D_p of the second panel (default: last)")
     p.add_argument("--out", default="force_network.png")
     a = p.parse_args()
-    all_frames = list(frames(a.mcap))
-    early = min(all_frames, key=lambda fr: abs(fr[1] - a.early))
-    late = all_frames[-1] if a.late is None else min(all_frames, key=lambda fr: abs(fr[1] - a.late))
-    f_max = max(float(fr[4]["f"].max(initial=0)) for fr in (early, late))
+    all_frames = agglo.read_frames(a.mcap)
+    early = min(all_frames, key=lambda fr: abs(fr.d_p - a.early))
+    late = all_frames[-1] if a.late is None else min(all_frames, key=lambda fr: abs(fr.d_p - a.late))
+    f_max = max(float(fr.bridges["tension_n"].max(initial=0)) for fr in (early, late))
     fig, axes = plt.subplots(1, 2, figsize=(12, 5.5), sharey=True)
     for ax, fr in zip(axes, (early, late)):
         lines = panel(ax, fr, f_max)

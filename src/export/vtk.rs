@@ -19,7 +19,7 @@ use crate::record::PairForce;
 use crate::record::RawFrame;
 use crate::scene::impact::ParticleColour;
 
-/// What [`write`] wrote.
+/// What [`write()`] wrote.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Written {
     /// The collection (`.pvd`).

@@ -31,7 +31,8 @@ pub struct Resources {
     /// The impact's particle-steps: particles × steps to `duration_d_p` (an estimate from the
     /// packing's expected mean diameter; none for the stages that run until they settle).
     pub particle_steps: Option<f64>,
-    /// Wall time at [`PARTICLE_STEPS_PER_CORE_S`] on `cpus` cores, rounded up to 10 minutes.
+    /// Wall time at 1e6 particle-steps per second and core (`PARTICLE_STEPS_PER_CORE_S`) on `cpus`
+    /// cores, rounded up to 10 minutes.
     pub time_minutes: Option<u64>,
 }
 

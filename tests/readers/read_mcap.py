@@ -1,6 +1,7 @@
 """Reads an agglo impact recording with the official Python `mcap` reader and prints what it found as
 JSON: channels (topic, schema name, schema encoding, message encoding, count), and checks of every raw
-frame against its display messages. Used by tests/recording.rs."""
+frame (decoded by the repository's `agglo` Python package) against its display messages. Used by
+tests/recording.rs."""
 
 import base64
 import json
@@ -9,21 +10,7 @@ import sys
 
 from mcap.reader import make_reader
 
-
-def raw_frame(data):
-    assert data[:4] == b"AGF1", data[:4]
-    step, t_s, d_p = struct.unpack_from("<Qdd", data, 4)
-    n, nb, nc, npl = struct.unpack_from("<4I", data, 28)
-    off = 44
-    pos = struct.unpack_from(f"<{3 * n}f", data, off)
-    off += 12 * n
-    radius = struct.unpack_from(f"<{n}f", data, off)
-    off += 4 * n
-    off += 12 * n  # velocities
-    bridges = [struct.unpack_from("<IIf", data, off + 12 * k) for k in range(nb)]
-    off += 12 * (nb + nc) + 16 * npl
-    assert off == len(data), (off, len(data))
-    return dict(step=step, t_s=t_s, n=n, bridges=bridges, pos=pos, radius=radius)
+import agglo
 
 
 def main(path):
@@ -47,21 +34,25 @@ def main(path):
             m = by_time[t]
             if "/agglo/frame" not in m:
                 continue
-            raw = raw_frame(m["/agglo/frame"])
+            raw = agglo.decode_frame(m["/agglo/frame"])
+            n = len(raw.pos_m)
             cloud = json.loads(m["/agglo/particles"])
             points = base64.b64decode(cloud["data"])
-            assert len(points) == 16 * raw["n"], (len(points), raw["n"])
+            assert len(points) == 16 * n, (len(points), n)
             first = struct.unpack_from("<4f", points, 0)
-            assert list(first) == [raw["pos"][0], raw["pos"][1], raw["pos"][2], raw["radius"][0]]
+            assert list(first) == [*raw.pos_m[0].tolist(), float(raw.radius_m[0])]
             lines = json.loads(m["/agglo/tensile_bridges"])["entities"][0]["lines"]
             drawn = sum(len(line["points"]) // 2 for line in lines)
-            tensile = sum(1 for b in raw["bridges"] if b[2] > 0)
+            tensile = int((raw.bridges["tension_n"] > 0).sum())
             stress = json.loads(m["/agglo/stress"])
             out["frames"].append(
-                dict(step=raw["step"], t_s=raw["t_s"], n=raw["n"], bridges=len(raw["bridges"]),
+                dict(step=raw.step, t_s=raw.t_s, n=n, bridges=len(raw.bridges),
                      tensile=tensile, drawn=drawn, stress_bridges=stress["n_bridges"],
                      stress_t_s=stress["t_s"])
             )
+        out["layout_is_the_package_s"] = (
+            out["channels"]["/agglo/frame"]["metadata"].get("layout") == agglo.FRAME_LAYOUT
+        )
     json.dump(out, sys.stdout)
 
 
