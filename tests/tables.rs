@@ -354,6 +354,52 @@ fn python_polars_and_pyarrow_open_every_table_with_its_columns_and_statistics() 
     assert_eq!(runs["pyarrow"]["strength"], "double");
     assert_eq!(v["timeseries.parquet"]["polars"]["n_bridges"], "UInt64");
     assert_eq!(v["fit.parquet"]["first"]["alpha_choice"], "paper");
+    // Every table says what made it, and each column's unit.
+    let key = std::fs::canonicalize(run.join("analysis")).unwrap();
+    let key = key.file_name().unwrap().to_str().unwrap();
+    for (table, t) in v.as_object().unwrap() {
+        let m = &t["metadata"];
+        assert_eq!(m["agglo:version"], env!("CARGO_PKG_VERSION"), "{table}");
+        assert_eq!(m["agglo:analysis_key"], key, "{table}");
+        assert_eq!(m["agglo:schema_version"], "2", "{table}");
+        let units: serde_json::Value =
+            serde_json::from_str(m["agglo:units"].as_str().unwrap()).unwrap();
+        for (column, dtype) in t["pyarrow"].as_object().unwrap() {
+            let text = dtype.as_str().is_some_and(|d| d.contains("string") || d == "bool");
+            let numeric = !text;
+            assert_eq!(
+                units.get(column).is_some(),
+                numeric,
+                "{table}: {column} ({dtype})"
+            );
+        }
+    }
+    let units = |t: &str| -> serde_json::Value {
+        serde_json::from_str(v[t]["metadata"]["agglo:units"].as_str().unwrap()).unwrap()
+    };
+    let ts = units("timeseries.parquet");
+    for (column, unit) in [
+        ("sigma_t_pa", "Pa"),
+        ("t_s", "s"),
+        ("v_a_m3", "m^3"),
+        ("kinetic_energy_j", "J"),
+        ("plane_force_n", "N"),
+        ("com_vz_m_s", "m/s"),
+        ("d_p", "1"),
+    ] {
+        assert_eq!(ts[column], unit, "{column}");
+    }
+    let runs = units("runs.parquet");
+    for (column, unit) in [
+        ("viscosity_pa_s", "Pa s"),
+        ("surface_tension_n_m", "N/m"),
+        ("density_kg_m3", "kg/m^3"),
+        ("gamma_dot_per_s", "1/s"),
+        ("mean_d_m", "m"),
+        ("i_n", "1"),
+    ] {
+        assert_eq!(runs[column], unit, "{column}");
+    }
 }
 
 /// Executes notebook `path` on the micro sweep's run (case `case`), returning what its last cell printed

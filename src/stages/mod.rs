@@ -511,7 +511,7 @@ pub fn analyze(
                 .map(|p| serde_json::from_value(p.clone()))
                 .transpose()
                 .context("the analysis key's replicate_points")?;
-            match crate::tables::write(dir, &cases, params, points.as_deref())? {
+            match crate::tables::write(dir, &key.key(), &cases, params, points.as_deref())? {
                 Ok(t) => {
                     let best = t.fit_best_alpha;
                     Eq7Fits::Fitted {

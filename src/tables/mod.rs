@@ -13,7 +13,8 @@
 //! `runs` is a lazy query over the time series (peak `σ_t` and its time per case, by a group-by over the
 //! samples after first contact) joined with what each impact's artefact records, the dimensionless
 //! numbers of eq. 3-6 as column expressions. The fit is [`crate::analysis::fit`]. Files are written with
-//! zstd and full column statistics.
+//! zstd and full column statistics, and carry agglo's version, the analysis key, the tables' schema
+//! version and each column's unit as key-value metadata ([`metadata`]).
 
 pub mod benchmarks;
 pub mod figures;
@@ -323,12 +324,75 @@ pub fn fits(
     Ok((fit_df, collapse, tables))
 }
 
-/// Writes `df` to `path` as Parquet (zstd, every column's statistics).
-pub fn write_parquet(df: &mut DataFrame, path: &Path) -> anyhow::Result<()> {
+/// The version of the tables' layout (their columns and what they mean), in every file's metadata
+/// (`agglo:schema_version`): 2 since the `measure` column.
+pub const SCHEMA_VERSION: u32 = 2;
+
+/// The unit of a column, read off its name's suffix (the project's SI names: `sigma_t_pa`, `v0_m_s`,
+/// `viscosity_pa_s`, `surface_tension_n_m`; `_mean` and `_sd` of replicates keep the unit); `1` for
+/// the numbers without one (I_n, St, counts, the fit's constants), `None` for text.
+pub fn unit_of(column: &str, dtype: &DataType) -> Option<&'static str> {
+    if !dtype.is_primitive_numeric() {
+        return None;
+    }
+    let base = column
+        .strip_suffix("_mean")
+        .or_else(|| column.strip_suffix("_sd"))
+        .unwrap_or(column);
+    const SUFFIXES: [(&str, &str); 12] = [
+        ("_kg_m3", "kg/m^3"),
+        ("_pa_s", "Pa s"),
+        ("_n_m", "N/m"),
+        ("_m_s", "m/s"),
+        ("_per_s", "1/s"),
+        ("_m3", "m^3"),
+        ("_pa", "Pa"),
+        ("_j", "J"),
+        ("_n", "N"),
+        ("_s", "s"),
+        ("_m", "m"),
+        ("_rad_s", "rad/s"),
+    ];
+    // The inertial number's name ends as a force's does.
+    if base == "i_n" {
+        return Some("1");
+    }
+    Some(
+        SUFFIXES
+            .iter()
+            .find(|(suffix, _)| base.ends_with(suffix))
+            .map_or("1", |(_, unit)| unit),
+    )
+}
+
+/// The file-level metadata of a table of the analysis `analysis_key`: `agglo:version`,
+/// `agglo:schema_version`, `agglo:analysis_key`, and `agglo:units` (a JSON object, column → unit).
+pub fn metadata(df: &DataFrame, analysis_key: &str) -> Vec<(String, String)> {
+    let units: serde_json::Map<String, serde_json::Value> = df
+        .columns()
+        .iter()
+        .filter_map(|c| Some((c.name().to_string(), unit_of(c.name(), c.dtype())?.into())))
+        .collect();
+    vec![
+        ("agglo:version".into(), env!("CARGO_PKG_VERSION").into()),
+        ("agglo:schema_version".into(), SCHEMA_VERSION.to_string()),
+        ("agglo:analysis_key".into(), analysis_key.into()),
+        (
+            "agglo:units".into(),
+            serde_json::Value::Object(units).to_string(),
+        ),
+    ]
+}
+
+/// Writes `df` to `path` as Parquet (zstd, every column's statistics), with the [`metadata`] of the
+/// analysis `analysis_key`.
+pub fn write_parquet(df: &mut DataFrame, path: &Path, analysis_key: &str) -> anyhow::Result<()> {
+    let meta = KeyValueMetadata::from_static(metadata(df, analysis_key));
     let file = std::fs::File::create(path)?;
     ParquetWriter::new(file)
         .with_compression(ParquetCompression::Zstd(None))
         .with_statistics(StatisticsOptions::full())
+        .with_key_value_metadata(Some(meta))
         .finish(df)?;
     Ok(())
 }
@@ -553,6 +617,7 @@ fn fmt_value(v: f64) -> String {
 /// Builds the four tables of `cases` and writes them into `dir`; returns the fits, or why there are none.
 pub fn write(
     dir: &Path,
+    analysis_key: &str,
     cases: &[CaseData],
     params: &AnalyzeParams,
     replicate_points: Option<&[usize]>,
@@ -560,7 +625,7 @@ pub fn write(
     let mut ts = timeseries(cases)?;
     let runs = runs(&ts, cases, params)?;
     let (fit_df, collapse, tables) = fits(&runs)?;
-    write_parquet(&mut ts, &dir.join(TIMESERIES_PARQUET))?;
+    write_parquet(&mut ts, &dir.join(TIMESERIES_PARQUET), analysis_key)?;
     // The default reading's rows, then every other reading's (`measures`).
     let extra = measures::extra(dir, &runs, &tables, cases)?;
     for (default, others, file) in [
@@ -576,7 +641,7 @@ pub fn write(
         for rows in others.into_iter().flatten() {
             table.vstack_mut(rows)?;
         }
-        write_parquet(&mut table, &dir.join(file))?;
+        write_parquet(&mut table, &dir.join(file), analysis_key)?;
     }
     // Artefacts are flat folders: the figures sit beside the tables (`data/runs/<name>/figures/`
     // links them).
@@ -585,7 +650,7 @@ pub fn write(
     }
     network_figure(dir, &runs, cases)?;
     if let Some(points) = replicate_points {
-        replicates::write(dir, &runs, points)?;
+        replicates::write(dir, &runs, points, analysis_key)?;
     }
     Ok(tables)
 }

@@ -49,8 +49,17 @@ pub fn table(runs: &DataFrame, points: &[usize]) -> PolarsResult<DataFrame> {
 }
 
 /// Writes [`table`] into `dir`.
-pub fn write(dir: &Path, runs: &DataFrame, points: &[usize]) -> anyhow::Result<()> {
-    write_parquet(&mut table(runs, points)?, &dir.join(REPLICATES_PARQUET))
+pub fn write(
+    dir: &Path,
+    runs: &DataFrame,
+    points: &[usize],
+    analysis_key: &str,
+) -> anyhow::Result<()> {
+    write_parquet(
+        &mut table(runs, points)?,
+        &dir.join(REPLICATES_PARQUET),
+        analysis_key,
+    )
 }
 
 #[cfg(test)]

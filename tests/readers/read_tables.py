@@ -34,6 +34,9 @@ def main(folder):
             "no_min_max": sorted(no_min_max),
             "all_null": sorted(c for c in df.columns if df[c].null_count() == df.height),
             "first": df.head(1).to_dicts()[0] if df.height else None,
+            "metadata": {
+                k.decode(): v.decode() for k, v in (meta.metadata or {}).items() if k.startswith(b"agglo:")
+            },
         }
     json.dump(out, sys.stdout, default=str)
 
