@@ -44,6 +44,10 @@ pub struct BenchArgs {
     /// every particle then moves down at `v_start_m_s` (in the output).
     #[arg(long, value_name = "FILE")]
     write_csv: Option<PathBuf>,
+    /// Also write the agglomerate as placed as a LAMMPS data file (atom_style sphere; LIGGGHTS
+    /// granular), for tests/bench/peers/ (`agglo export --format lammps-data` writes an extracted one).
+    #[arg(long, value_name = "FILE")]
+    write_lammps_data: Option<PathBuf>,
 }
 
 fn source(args: &BenchArgs) -> anyhow::Result<(Agglomerate, agglo::scene::impact::ImpactParams)> {
@@ -122,15 +126,35 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
             p.bridge_volume_m3 = 0.0;
         }
     }
-    if let Some(path) = &args.write_csv {
+    if args.write_csv.is_some() || args.write_lammps_data.is_some() {
         let placed = agglo::scene::impact::place(&a.state, &a.world, &impact)?;
         let p = &placed.world.particles;
         let ids: Vec<u64> = a.state.particles.iter().map(|r| r.id).collect();
         let d: Vec<f64> = p.radius_m.iter().map(|r| 2.0 * r).collect();
-        let f =
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        agglo::io::csv::write_agglomerate(std::io::BufWriter::new(f), &ids, &p.pos_m, &d)
-            .with_context(|| format!("writing {}", path.display()))?;
+        if let Some(path) = &args.write_csv {
+            let f = std::fs::File::create(path)
+                .with_context(|| format!("creating {}", path.display()))?;
+            agglo::io::csv::write_agglomerate(std::io::BufWriter::new(f), &ids, &p.pos_m, &d)
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+        if let Some(path) = &args.write_lammps_data {
+            let particles = agglo::io::csv::CsvParticles {
+                particles: p
+                    .pos_m
+                    .iter()
+                    .zip(&d)
+                    .map(|(x, &d)| agglo::engine::ParticleSpec::at_rest(*x, d))
+                    .collect(),
+                ids,
+            };
+            let text = agglo::export::lammps::data(
+                &particles,
+                a.world.density_kg_m3,
+                "agglo bench: the agglomerate as placed over the plane (SI units)",
+            );
+            agglo::io::atomic::write(path, text.as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
     }
     let mut r = agglo::bench::run(&a.state, &a.world, &impact, args.steps, a.mean_diameter_m)?;
     r.peak_rss_bytes = peak_rss_bytes();

@@ -365,7 +365,9 @@ fn python_polars_and_pyarrow_open_every_table_with_its_columns_and_statistics() 
         let units: serde_json::Value =
             serde_json::from_str(m["agglo:units"].as_str().unwrap()).unwrap();
         for (column, dtype) in t["pyarrow"].as_object().unwrap() {
-            let text = dtype.as_str().is_some_and(|d| d.contains("string") || d == "bool");
+            let text = dtype
+                .as_str()
+                .is_some_and(|d| d.contains("string") || d == "bool");
             let numeric = !text;
             assert_eq!(
                 units.get(column).is_some(),

@@ -74,22 +74,6 @@ def read_csv(path):
     return rows
 
 
-def write_data(rows, path):
-    """A LAMMPS/LIGGGHTS data file (atom_style sphere/granular: id type diameter density x y z)."""
-    xs, ys, zs = ([r[k] for r in rows] for k in (1, 2, 3))
-    d_max = max(r[4] for r in rows)
-    m = 4 * d_max
-    with open(path, "w") as f:
-        f.write("agglo agglomerate\n\n")
-        f.write(f"{len(rows)} atoms\n1 atom types\n\n")
-        f.write(f"{min(xs) - m:.9e} {max(xs) + m:.9e} xlo xhi\n")
-        f.write(f"{min(ys) - m:.9e} {max(ys) + m:.9e} ylo yhi\n")
-        f.write(f"{-d_max:.9e} {max(zs) + m:.9e} zlo zhi\n\n")
-        f.write("Atoms\n\n")
-        for k, (_, x, y, z, d) in enumerate(rows, start=1):
-            f.write(f"{k} 1 {d:.17e} {DENSITY} {x:.17e} {y:.17e} {z:.17e}\n")
-
-
 REPORT = """
 compute ke all ke
 compute rke all erotate/sphere
@@ -209,7 +193,7 @@ def run_peers(source, work, fmt, t, wet, only, keep):
         keep((code, t, wet), dict(p, source=source, code=code, threads=t, wet=wet))
 
 
-def agglo_bench(agglo, source, threads, steps, dry, placed):
+def agglo_bench(agglo, source, threads, steps, dry, placed, data=None):
     cmd = [agglo, "--threads", str(threads), "bench", "--steps", str(steps), "--json"]
     if source.endswith(".csv"):
         cmd += ["--agglomerate-csv", source]
@@ -220,6 +204,8 @@ def agglo_bench(agglo, source, threads, steps, dry, placed):
         cmd.append("--dry")
     if placed is not None:
         cmd += ["--write-csv", str(placed)]
+    if data is not None:
+        cmd += ["--write-lammps-data", str(data)]
     p = subprocess.run(cmd, capture_output=True, text=True)
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed:\n{p.stderr}")
@@ -258,11 +244,11 @@ def main():
         work = out.parent / re.sub(r"[^A-Za-z0-9_.-]", "_", source)
         work.mkdir(parents=True, exist_ok=True)
         placed = work / "placed.csv"
-        first = agglo_bench(args.agglo, source, 1, 1, True, placed)
+        # agglo writes the data file the peers read (the same particles, full precision).
+        first = agglo_bench(args.agglo, source, 1, 1, True, placed, work / "agglomerate.data")
         v = first["v_start_m_s"]
         rows = read_csv(placed)
         n = len(rows)
-        write_data(rows, work / "agglomerate.data")
         mean_d = sum(r[4] for r in rows) / n
         # LIGGGHTS wet: bridges on contact with the paper's surface tension gamma = sigma_c <d>; the liquid
         # per particle (in % of its volume) that gives a rupture distance near agglo's 0.05 d_min for
