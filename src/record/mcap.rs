@@ -58,31 +58,31 @@ f32 vel_m_s[n_particles][3]; (u32 i, u32 j, f32 tension_n)[n_bridges]; \
 
 /// `frame` in the binary layout of [`FRAME_LAYOUT`].
 pub fn encode_frame(f: &Frame) -> Vec<u8> {
-    let n = f.pos_m.len();
-    let pairs = f.bridges.len() + f.compressive_contacts.len();
-    let mut b = Vec::with_capacity(44 + 28 * n + 12 * pairs + 16 * f.plane_contacts.len());
+    let n = f.raw.pos_m.len();
+    let pairs = f.raw.bridges.len() + f.raw.compressive_contacts.len();
+    let mut b = Vec::with_capacity(44 + 28 * n + 12 * pairs + 16 * f.raw.plane_contacts.len());
     b.extend_from_slice(b"AGF1");
-    b.extend_from_slice(&f.step.to_le_bytes());
-    b.extend_from_slice(&f.t_s.to_le_bytes());
-    b.extend_from_slice(&f.d_p.to_le_bytes());
+    b.extend_from_slice(&f.raw.step.to_le_bytes());
+    b.extend_from_slice(&f.raw.t_s.to_le_bytes());
+    b.extend_from_slice(&f.raw.d_p.to_le_bytes());
     for count in [
         n,
-        f.bridges.len(),
-        f.compressive_contacts.len(),
-        f.plane_contacts.len(),
+        f.raw.bridges.len(),
+        f.raw.compressive_contacts.len(),
+        f.raw.plane_contacts.len(),
     ] {
         b.extend_from_slice(&(count as u32).to_le_bytes());
     }
     let mut put = |v: f32| b.extend_from_slice(&v.to_le_bytes());
-    f.pos_m.iter().flatten().for_each(|&v| put(v));
-    f.radius_m.iter().for_each(|&v| put(v));
-    f.vel_m_s.iter().flatten().for_each(|&v| put(v));
-    for p in f.bridges.iter().chain(&f.compressive_contacts) {
+    f.raw.pos_m.iter().flatten().for_each(|&v| put(v));
+    f.raw.radius_m.iter().for_each(|&v| put(v));
+    f.raw.vel_m_s.iter().flatten().for_each(|&v| put(v));
+    for p in f.raw.bridges.iter().chain(&f.raw.compressive_contacts) {
         b.extend_from_slice(&p.i.to_le_bytes());
         b.extend_from_slice(&p.j.to_le_bytes());
         b.extend_from_slice(&p.tension_n.to_le_bytes());
     }
-    for c in &f.plane_contacts {
+    for c in &f.raw.plane_contacts {
         b.extend_from_slice(&c.particle.to_le_bytes());
         for v in c.force_n {
             b.extend_from_slice(&v.to_le_bytes());
@@ -274,8 +274,8 @@ impl McapRecorder {
             "position": { "x": 0.0, "y": 0.0, "z": 0.0 },
             "orientation": { "x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0 }
         });
-        let mut bytes = Vec::with_capacity(16 * f.pos_m.len());
-        for (x, r) in f.pos_m.iter().zip(&f.radius_m) {
+        let mut bytes = Vec::with_capacity(16 * f.raw.pos_m.len());
+        for (x, r) in f.raw.pos_m.iter().zip(&f.raw.radius_m) {
             for v in [x[0], x[1], x[2], *r] {
                 bytes.extend_from_slice(&v.to_le_bytes());
             }
@@ -313,7 +313,7 @@ impl McapRecorder {
             );
             for (k, p) in pairs.iter().enumerate() {
                 for (m, q) in [p.i, p.j].into_iter().enumerate() {
-                    let x = f.pos_m[q as usize];
+                    let x = f.raw.pos_m[q as usize];
                     let sep = if k + m == 0 { "" } else { "," };
                     let _ = write!(out, r#"{sep}{{"x":{},"y":{},"z":{}}}"#, x[0], x[1], x[2]);
                 }
@@ -325,7 +325,7 @@ impl McapRecorder {
                 r#"{{"deletions":[],"entities":[{{"timestamp":{stamp},"frame_id":"world","id":"{id}","lifetime":{{"sec":0,"nsec":0}},"frame_locked":false,"metadata":[],"arrows":[],"cubes":[{cubes}],"spheres":[],"cylinders":[],"lines":[{lines}],"triangles":[],"texts":[],"models":[]}}]}}"#
             )
         };
-        let tensile: Vec<&PairForce> = f.bridges.iter().filter(|b| b.tension_n > 0.0).collect();
+        let tensile: Vec<&PairForce> = f.raw.bridges.iter().filter(|b| b.tension_n > 0.0).collect();
         let f_max = tensile.iter().map(|b| b.tension_n).fold(0.0, f32::max);
         let mut lines = String::new();
         for c in 0..FORCE_CLASSES {
@@ -406,37 +406,39 @@ mod tests {
     #[test]
     fn a_raw_frame_decodes_to_what_was_encoded() {
         let f = Frame {
-            step: 7,
-            t_s: 1.5e-6,
-            d_p: 0.25,
-            pos_m: vec![[1e-3, 2e-3, 3e-3], [4e-3, 5e-3, 6e-3]],
-            radius_m: vec![4e-4, 5e-4],
-            vel_m_s: vec![[0.0, 0.0, -1.0]; 2],
-            bridges: vec![PairForce {
-                i: 0,
-                j: 1,
-                tension_n: 2.5e-4,
-            }],
-            compressive_contacts: vec![PairForce {
-                i: 0,
-                j: 1,
-                tension_n: -1e-3,
-            }],
-            plane_contacts: vec![PlaneContact {
-                particle: 0,
-                force_n: [0.0, 0.0, 1e-3],
-            }],
+            raw: RawFrame {
+                step: 7,
+                t_s: 1.5e-6,
+                d_p: 0.25,
+                pos_m: vec![[1e-3, 2e-3, 3e-3], [4e-3, 5e-3, 6e-3]],
+                radius_m: vec![4e-4, 5e-4],
+                vel_m_s: vec![[0.0, 0.0, -1.0]; 2],
+                bridges: vec![PairForce {
+                    i: 0,
+                    j: 1,
+                    tension_n: 2.5e-4,
+                }],
+                compressive_contacts: vec![PairForce {
+                    i: 0,
+                    j: 1,
+                    tension_n: -1e-3,
+                }],
+                plane_contacts: vec![PlaneContact {
+                    particle: 0,
+                    force_n: [0.0, 0.0, 1e-3],
+                }],
+            },
             sample: Sample::default(),
         };
         let b = encode_frame(&f);
         let d = decode_frame(&b).unwrap();
-        assert_eq!((d.step, d.t_s, d.d_p), (f.step, f.t_s, f.d_p));
-        assert_eq!(d.pos_m, f.pos_m);
-        assert_eq!(d.radius_m, f.radius_m);
-        assert_eq!(d.vel_m_s, f.vel_m_s);
-        assert_eq!(d.bridges, f.bridges);
-        assert_eq!(d.compressive_contacts, f.compressive_contacts);
-        assert_eq!(d.plane_contacts, f.plane_contacts);
+        assert_eq!((d.step, d.t_s, d.d_p), (f.raw.step, f.raw.t_s, f.raw.d_p));
+        assert_eq!(d.pos_m, f.raw.pos_m);
+        assert_eq!(d.radius_m, f.raw.radius_m);
+        assert_eq!(d.vel_m_s, f.raw.vel_m_s);
+        assert_eq!(d.bridges, f.raw.bridges);
+        assert_eq!(d.compressive_contacts, f.raw.compressive_contacts);
+        assert_eq!(d.plane_contacts, f.raw.plane_contacts);
         assert_eq!(decode_frame(&b[..b.len() - 1]), None, "a truncated frame");
     }
 }

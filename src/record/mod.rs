@@ -125,9 +125,9 @@ pub fn plane_patch_m(pos_m: &[[f32; 3]], radius_m: &[f32]) -> ([f32; 2], f32) {
     ([cx, cy], 1.5 * reach)
 }
 
-/// A frame as the MCAP recording's raw frames store it (`mcap::FRAME_LAYOUT`): what [`Frame`] holds
-/// but its time-series sample.
-#[derive(Clone, Debug, PartialEq)]
+/// A frame as the MCAP recording's raw frames store it (`mcap::FRAME_LAYOUT`): every particle (as `f32`
+/// columns, plenty for viewing: 1e-7 relative on a centimetre), bridge and contact.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RawFrame {
     /// Steps since the start of the impact run.
     pub step: u64,
@@ -149,27 +149,11 @@ pub struct RawFrame {
     pub plane_contacts: Vec<PlaneContact>,
 }
 
-/// One frame of an impact.
+/// One frame of an impact: what the raw frames store, and the time-series sample taken with it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Frame {
-    /// Steps since the start of the impact run.
-    pub step: u64,
-    /// Time since first contact \[s\].
-    pub t_s: f64,
-    /// `D_p = v0 t/<d>`.
-    pub d_p: f64,
-    /// Particle centres \[m\].
-    pub pos_m: Vec<[f32; 3]>,
-    /// Particle radii \[m\].
-    pub radius_m: Vec<f32>,
-    /// Particle velocities [m/s].
-    pub vel_m_s: Vec<[f32; 3]>,
-    /// Every liquid bridge (the tensile ones have `tension_n > 0`).
-    pub bridges: Vec<PairForce>,
-    /// Every pair in contact whose total normal force pushes (`tension_n < 0`), bridged or not.
-    pub compressive_contacts: Vec<PairForce>,
-    /// Particles touching the plane.
-    pub plane_contacts: Vec<PlaneContact>,
+    /// The particles, bridges and contacts (what the MCAP recording's raw frames hold).
+    pub raw: RawFrame,
     /// The time-series sample taken at this frame.
     pub sample: Sample,
 }
@@ -178,19 +162,19 @@ impl Frame {
     /// The frame's time since first contact in whole nanoseconds (rounded), the time stamp of both
     /// writers.
     pub fn t_ns(&self) -> u64 {
-        (self.t_s.max(0.0) * 1e9).round() as u64
+        (self.raw.t_s.max(0.0) * 1e9).round() as u64
     }
 
     /// The mean particle radius \[m\] (0 for no particles).
     pub fn mean_radius_m(&self) -> f32 {
-        self.radius_m.iter().sum::<f32>() / self.radius_m.len().max(1) as f32
+        self.raw.radius_m.iter().sum::<f32>() / self.raw.radius_m.len().max(1) as f32
     }
 
     /// The square patch of the plane z = 0 that both writers draw: centred under the particles'
     /// centroid, reaching 1.5 times as far as the farthest particle (plus its radius) horizontally.
     /// Returns the centre `(x, y)` and the half side \[m\].
     pub fn plane_patch_m(&self) -> ([f32; 2], f32) {
-        plane_patch_m(&self.pos_m, &self.radius_m)
+        plane_patch_m(&self.raw.pos_m, &self.raw.radius_m)
     }
 
     /// The frame of `world` at `sample`.
@@ -224,15 +208,17 @@ impl Frame {
             })
             .collect();
         Frame {
-            step,
-            t_s: sample.t_s,
-            d_p: sample.d_p,
-            pos_m: p.pos_m.iter().map(f32x3).collect(),
-            radius_m: p.radius_m.iter().map(|&r| r as f32).collect(),
-            vel_m_s: p.vel_m_s.iter().map(f32x3).collect(),
-            bridges,
-            compressive_contacts,
-            plane_contacts,
+            raw: RawFrame {
+                step,
+                t_s: sample.t_s,
+                d_p: sample.d_p,
+                pos_m: p.pos_m.iter().map(f32x3).collect(),
+                radius_m: p.radius_m.iter().map(|&r| r as f32).collect(),
+                vel_m_s: p.vel_m_s.iter().map(f32x3).collect(),
+                bridges,
+                compressive_contacts,
+                plane_contacts,
+            },
             sample: *sample,
         }
     }
@@ -263,16 +249,16 @@ mod tests {
         w.wet();
         w.step();
         let f = Frame::of(&w, 1, &Sample::default());
-        assert_eq!(f.pos_m.len(), 2);
+        assert_eq!(f.raw.pos_m.len(), 2);
         // Both spheres on the z axis: the patch is centred there and reaches 1.5 radii.
         let ([cx, cy], half) = f.plane_patch_m();
         assert!(cx.abs() < 1e-12 && cy.abs() < 1e-12, "{cx} {cy}");
         assert_eq!(half, 1.5 * 0.5e-3);
-        assert_eq!(f.bridges.len(), 1);
-        assert!(f.bridges[0].tension_n > 0.0, "{:?}", f.bridges);
-        assert!(f.compressive_contacts.is_empty());
-        assert_eq!(f.plane_contacts.len(), 1);
-        assert_eq!(f.plane_contacts[0].particle, 0);
-        assert!(f.plane_contacts[0].force_n[2] > 0.0);
+        assert_eq!(f.raw.bridges.len(), 1);
+        assert!(f.raw.bridges[0].tension_n > 0.0, "{:?}", f.raw.bridges);
+        assert!(f.raw.compressive_contacts.is_empty());
+        assert_eq!(f.raw.plane_contacts.len(), 1);
+        assert_eq!(f.raw.plane_contacts[0].particle, 0);
+        assert!(f.raw.plane_contacts[0].force_n[2] > 0.0);
     }
 }

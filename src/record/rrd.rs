@@ -150,7 +150,7 @@ impl RrdRecorder {
             .set_time("t", std::time::Duration::from_nanos(f.t_ns()));
         self.rec.set_time_sequence("frame", self.frames as i64);
         self.rec
-            .set_time_sequence(D_P_TIMELINE, (f.d_p * D_P_SCALE).round() as i64);
+            .set_time_sequence(D_P_TIMELINE, (f.raw.d_p * D_P_SCALE).round() as i64);
         let mean_r = f.mean_radius_m();
         if self.frames == 0 {
             let ([cx, cy], half) = f.plane_patch_m();
@@ -166,16 +166,16 @@ impl RrdRecorder {
         let colours = self.particle_colours(f);
         self.log(
             "world/particles",
-            &rerun::Points3D::new(f.pos_m.iter().copied())
-                .with_radii(f.radius_m.iter().copied())
+            &rerun::Points3D::new(f.raw.pos_m.iter().copied())
+                .with_radii(f.raw.radius_m.iter().copied())
                 .with_colors(colours),
         )?;
-        let tensile: Vec<_> = f.bridges.iter().filter(|b| b.tension_n > 0.0).collect();
+        let tensile: Vec<_> = f.raw.bridges.iter().filter(|b| b.tension_n > 0.0).collect();
         let f_max = tensile
             .iter()
             .map(|b| b.tension_n)
             .fold(f32::MIN_POSITIVE, f32::max);
-        let strip = |i: u32, j: u32| vec![f.pos_m[i as usize], f.pos_m[j as usize]];
+        let strip = |i: u32, j: u32| vec![f.raw.pos_m[i as usize], f.raw.pos_m[j as usize]];
         let strips = rerun::LineStrips3D::new(tensile.iter().map(|b| strip(b.i, b.j)))
             .with_radii(tensile.iter().map(|b| 0.3 * mean_r * b.tension_n / f_max))
             .with_colors(tensile.iter().map(|b| force_colour(b.tension_n / f_max)));
@@ -189,7 +189,7 @@ impl RrdRecorder {
         )?;
         self.log(
             "world/contacts/compressive",
-            &rerun::LineStrips3D::new(f.compressive_contacts.iter().map(|c| strip(c.i, c.j)))
+            &rerun::LineStrips3D::new(f.raw.compressive_contacts.iter().map(|c| strip(c.i, c.j)))
                 .with_radii([0.05 * mean_r])
                 .with_colors([rerun::Color::from_rgb(150, 150, 170)]),
         )?;
@@ -213,11 +213,13 @@ impl RrdRecorder {
         let v0 = self.v0_m_s.max(f32::MIN_POSITIVE);
         match self.colour_by {
             ParticleColour::Speed => f
+                .raw
                 .vel_m_s
                 .iter()
                 .map(|v| blues((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() / v0))
                 .collect(),
             ParticleColour::VerticalVelocity => f
+                .raw
                 .vel_m_s
                 .iter()
                 .map(|v| {
@@ -227,8 +229,8 @@ impl RrdRecorder {
                 })
                 .collect(),
             ParticleColour::Bridges => {
-                let mut n = vec![0u32; f.pos_m.len()];
-                for b in &f.bridges {
+                let mut n = vec![0u32; f.raw.pos_m.len()];
+                for b in &f.raw.bridges {
                     n[b.i as usize] += 1;
                     n[b.j as usize] += 1;
                 }
@@ -274,24 +276,26 @@ impl super::FrameSink for RrdRecorder {
 mod tests {
     use super::*;
     use crate::measure::Sample;
-    use crate::record::PairForce;
+    use crate::record::{PairForce, RawFrame};
 
     /// Three particles: at rest, falling at v0, rebounding at v0/2; a bridge between the first two.
     fn frame() -> Frame {
         Frame {
-            step: 0,
-            t_s: 0.0,
-            d_p: 0.0,
-            pos_m: vec![[0.0; 3], [1e-3, 0.0, 0.0], [2e-3, 0.0, 0.0]],
-            radius_m: vec![4e-4; 3],
-            vel_m_s: vec![[0.0; 3], [0.0, 0.0, -2.0], [0.0, 0.0, 1.0]],
-            bridges: vec![PairForce {
-                i: 0,
-                j: 1,
-                tension_n: 1e-4,
-            }],
-            compressive_contacts: Vec::new(),
-            plane_contacts: Vec::new(),
+            raw: RawFrame {
+                step: 0,
+                t_s: 0.0,
+                d_p: 0.0,
+                pos_m: vec![[0.0; 3], [1e-3, 0.0, 0.0], [2e-3, 0.0, 0.0]],
+                radius_m: vec![4e-4; 3],
+                vel_m_s: vec![[0.0; 3], [0.0, 0.0, -2.0], [0.0, 0.0, 1.0]],
+                bridges: vec![PairForce {
+                    i: 0,
+                    j: 1,
+                    tension_n: 1e-4,
+                }],
+                compressive_contacts: Vec::new(),
+                plane_contacts: Vec::new(),
+            },
             sample: Sample::default(),
         }
     }
