@@ -63,7 +63,13 @@ fn frames() -> Vec<agglo::record::RawFrame> {
     agglo::record::mcap::read_raw_frames(&mcap).unwrap()
 }
 
-fn json(out: std::process::Output) -> serde_json::Value {
+/// What the reader `script` (in a Python with `packages`, named `venv`) prints of `file`, as JSON.
+fn read_back(venv: &str, packages: &[&str], script: &str, file: &Path) -> serde_json::Value {
+    let out = Command::new(python_with(venv, packages, &[]))
+        .arg(script)
+        .arg(file)
+        .output()
+        .unwrap();
     serde_json::from_slice(&succeeded(out).stdout).unwrap()
 }
 
@@ -71,13 +77,11 @@ fn json(out: std::process::Output) -> serde_json::Value {
 fn paraview_s_readers_open_every_part_of_every_frame() {
     let dir = tempfile::tempdir().unwrap();
     export("vtk", dir.path());
-    let python = python_with("vtk", &["vtk==9.7.2"], &[]);
-    let steps = json(
-        Command::new(python)
-            .arg("tests/readers/read_vtk.py")
-            .arg(dir.path().join("impact.pvd"))
-            .output()
-            .unwrap(),
+    let steps = read_back(
+        "vtk",
+        &["vtk==9.7.2"],
+        "tests/readers/read_vtk.py",
+        &dir.path().join("impact.pvd"),
     );
     let steps = steps.as_array().unwrap();
     let frames = frames();
@@ -140,13 +144,11 @@ fn paraview_s_readers_open_every_part_of_every_frame() {
 fn ovito_reads_the_dump_frame_by_frame() {
     let dir = tempfile::tempdir().unwrap();
     export("lammps-dump", dir.path());
-    let python = python_with("ovito", &["ovito==3.17.2"], &[]);
-    let read = json(
-        Command::new(python)
-            .arg("tests/readers/read_dump.py")
-            .arg(dir.path().join("impact.dump"))
-            .output()
-            .unwrap(),
+    let read = read_back(
+        "ovito",
+        &["ovito==3.17.2"],
+        "tests/readers/read_dump.py",
+        &dir.path().join("impact.dump"),
     );
     let read = read.as_array().unwrap();
     let frames = frames();

@@ -6,44 +6,26 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
-use super::{UsageError, load_pipeline, store_root};
+use super::UsageError;
 use crate::export::Format;
 use crate::stage::Stage;
 use crate::stages::summary::{AgglomerateSummary, Summary};
-use crate::store::{Artefact, Store};
+use crate::store::Artefact;
 
 /// The artefacts an export reads: the impact (if the target is one) and the agglomerate it started from.
-struct Target {
+struct Exported {
     impact: Option<Artefact>,
     agglomerate: Artefact,
 }
 
-fn target(words: &[String], store: Option<PathBuf>) -> anyhow::Result<Target> {
-    let (store, key, stage) = match words {
-        [file, case] => {
-            let loaded = load_pipeline(Path::new(file))?;
-            let n: usize = case.parse().map_err(|_| {
-                UsageError(format!(
-                    "agglo export {file} {case}: give a case number (as `agglo status` shows them)"
-                ))
-            })?;
-            let case = super::selected(&loaded.plan, &[n])?[0];
-            let store = Store::for_reading(store_root(store, &loaded.file));
-            (store, case.impact_key(), Stage::Impact)
-        }
-        [key] => {
-            let store = Store::for_reading(store.unwrap_or_else(|| PathBuf::from("data/store")));
-            let (stage, key) = super::plan::find_key(&store, key)?;
-            (store, key, stage)
-        }
-        _ => {
-            return Err(UsageError(
-                "agglo export: give a pipeline file and a case number (agglo export \
-                 pipelines/quick.toml 3 --format vtk) or an artefact key"
-                    .into(),
-            )
-            .into());
-        }
+fn target(words: &[String], store: Option<PathBuf>) -> anyhow::Result<Exported> {
+    let (store, key, stage) = match super::Target::parse("export", words, store)? {
+        super::Target::Case {
+            loaded,
+            case,
+            store,
+        } => (store, loaded.plan.cases[case].impact_key(), Stage::Impact),
+        super::Target::Key { store, stage, key } => (store, key, stage),
     };
     let missing = |stage: Stage, key: &str| {
         UsageError(format!(
@@ -70,7 +52,7 @@ fn target(words: &[String], store: Option<PathBuf>) -> anyhow::Result<Target> {
             .find_map(|s| store.load(*s, &input).transpose())
             .transpose()?
             .ok_or_else(|| missing(Stage::Extract, &input))?;
-        return Ok(Target {
+        return Ok(Exported {
             impact: Some(a),
             agglomerate,
         });
@@ -82,7 +64,7 @@ fn target(words: &[String], store: Option<PathBuf>) -> anyhow::Result<Target> {
         ))
         .into());
     }
-    Ok(Target {
+    Ok(Exported {
         impact: None,
         agglomerate: a,
     })

@@ -88,8 +88,7 @@ pub fn status(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<Ex
             "analysis": analysis,
             "to_compute": stale.len(),
         });
-        serde_json::to_writer_pretty(&mut out, &doc)?;
-        writeln!(out)?;
+        super::print_json(&doc)?;
         return Ok(ExitCode::SUCCESS);
     }
     writeln!(
@@ -167,8 +166,7 @@ pub fn verify(root: &Path, json: bool) -> anyhow::Result<ExitCode> {
             .map(|p| serde_json::json!({ "path": p.path, "reason": p.reason }))
             .collect();
         let doc = serde_json::json!({ "store": root, "checked": n, "problems": problems });
-        serde_json::to_writer_pretty(&mut out, &doc)?;
-        writeln!(out)?;
+        super::print_json(&doc)?;
         return Ok(code);
     }
     for p in &problems {
@@ -212,8 +210,7 @@ pub fn gc(
             "bytes": r.bytes,
             "kept": keep.len(),
         });
-        serde_json::to_writer_pretty(&mut out, &doc)?;
-        writeln!(out)?;
+        super::print_json(&doc)?;
         return Ok(ExitCode::SUCCESS);
     }
     let verb = if dry_run { "would remove" } else { "removed" };

@@ -22,7 +22,7 @@ use ui::Ui;
 
 pub use export::export;
 pub use inspect::{describe, gc, last_run, status, verify};
-pub use plan::{DagFormat, Resources, Task, dag, dag_text, dry_run, plan, show, tasks};
+pub use plan::{DagFormat, Resources, Task, dag, dag_text, dry_run, find_key, plan, show, tasks};
 pub use results::{expose, publish};
 pub use tools::{csv_info, validate};
 
@@ -43,6 +43,75 @@ pub struct PipelineArgs {
     /// data/runs/ need every case, so they are skipped.
     #[arg(long = "case", value_name = "N")]
     pub cases: Vec<usize>,
+}
+
+/// Prints `value` on stdout as pretty JSON and a newline (what every `--json` prints).
+pub fn print_json(value: &impl serde::Serialize) -> anyhow::Result<()> {
+    let mut out = std::io::stdout().lock();
+    serde_json::to_writer_pretty(&mut out, value)?;
+    std::io::Write::write_all(&mut out, b"\n")?;
+    Ok(())
+}
+
+/// What a command names: a pipeline's case (`PIPELINE CASE`) or an artefact (`KEY`, at least its first
+/// 6 hex digits), with the store to read it from (read only).
+pub enum Target {
+    /// Case `case` of the pipeline `loaded`.
+    Case {
+        /// The pipeline.
+        loaded: Box<Loaded>,
+        /// The case's number.
+        case: usize,
+        /// The pipeline's store (or `--store`).
+        store: Store,
+    },
+    /// The artefact `key` of `stage`.
+    Key {
+        /// `--store`, else data/store.
+        store: Store,
+        /// Its stage.
+        stage: Stage,
+        /// Its whole key.
+        key: String,
+    },
+}
+
+impl Target {
+    /// Reads `words` as `command` takes them (`agglo show`, `agglo export`).
+    pub fn parse(
+        command: &str,
+        words: &[String],
+        store: Option<PathBuf>,
+    ) -> anyhow::Result<Target> {
+        match words {
+            [file, case] => {
+                let loaded = load_pipeline(Path::new(file))?;
+                let n: usize = case.parse().map_err(|_| {
+                    UsageError(format!(
+                        "agglo {command} {file} {case}: give a case number (as `agglo status` shows them)"
+                    ))
+                })?;
+                selected(&loaded.plan, &[n])?;
+                let store = Store::for_reading(store_root(store, &loaded.file));
+                Ok(Target::Case {
+                    loaded: Box::new(loaded),
+                    case: n,
+                    store,
+                })
+            }
+            [key] => {
+                let store =
+                    Store::for_reading(store.unwrap_or_else(|| PathBuf::from("data/store")));
+                let (stage, key) = plan::find_key(&store, key)?;
+                Ok(Target::Key { store, stage, key })
+            }
+            _ => Err(UsageError(format!(
+                "agglo {command}: give a pipeline file and a case number (agglo {command} \
+                 pipelines/quick.toml 3) or an artefact key (at least 6 hex digits)"
+            ))
+            .into()),
+        }
+    }
 }
 
 /// A pipeline file read and planned.
@@ -409,9 +478,7 @@ pub fn execute_reporting(
             "analysis": report.analysis.as_ref().map(|a| &a.dir),
             "results": report.results,
         });
-        let mut out = std::io::stdout().lock();
-        serde_json::to_writer_pretty(&mut out, &doc)?;
-        std::io::Write::write_all(&mut out, b"\n")?;
+        print_json(&doc)?;
     }
     Ok(ExitCode::SUCCESS)
 }

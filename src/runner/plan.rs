@@ -10,7 +10,9 @@ use std::process::ExitCode;
 
 use serde::Serialize;
 
-use super::{Loaded, PipelineArgs, UsageError, describe, last_run, load_pipeline, store_root};
+use super::{
+    Loaded, PipelineArgs, Target, UsageError, describe, last_run, load_pipeline, store_root,
+};
 use crate::pipeline::Source;
 use crate::stage::Stage;
 use crate::store::Store;
@@ -188,8 +190,7 @@ pub fn plan(args: &PipelineArgs, json: bool) -> anyhow::Result<ExitCode> {
             cases,
             tasks: &tasks,
         };
-        serde_json::to_writer_pretty(&mut out, &doc)?;
-        writeln!(out)?;
+        super::print_json(&doc)?;
         return Ok(ExitCode::SUCCESS);
     }
     writeln!(
@@ -350,8 +351,7 @@ pub fn dry_run(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<E
     }
     let mut out = std::io::stdout().lock();
     if json {
-        serde_json::to_writer_pretty(&mut out, &would)?;
-        writeln!(out)?;
+        super::print_json(&would)?;
     } else {
         for w in &would {
             writeln!(
@@ -376,46 +376,35 @@ pub fn dry_run(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<E
 /// with a key (or its first 6 or more hex digits), that artefact's manifest and the chain of artefacts
 /// it was made from.
 pub fn show(target: &[String], store: Option<PathBuf>) -> anyhow::Result<ExitCode> {
-    let mut out = std::io::stdout().lock();
-    match target {
-        [file, case] => {
-            let path = Path::new(file);
-            let loaded = load_pipeline(path)?;
-            let n: usize = case.parse().map_err(|_| {
-                UsageError(format!(
-                    "agglo show {file} {case}: give a case number (as `agglo status` shows them)"
-                ))
-            })?;
-            let case = super::selected(&loaded.plan, &[n])?[0];
-            let root = store_root(store, &loaded.file);
-            let st = Store::for_reading(&root);
+    match Target::parse("show", target, store)? {
+        Target::Case {
+            loaded,
+            case,
+            store,
+        } => {
+            let case = &loaded.plan.cases[case];
             let keys: BTreeMap<Stage, serde_json::Value> = case
                 .stages
                 .iter()
                 .map(|k| {
                     let key = k.key();
-                    let v =
-                        serde_json::json!({ "in_store": st.contains(k.stage, &key), "key": key });
+                    let v = serde_json::json!({ "in_store": store.contains(k.stage, &key), "key": key });
                     (k.stage, v)
                 })
                 .collect();
-            let doc = serde_json::json!({
+            super::print_json(&serde_json::json!({
                 "pipeline": loaded.file.name,
                 "case": case.index,
                 "label": case.label,
                 "parameters": case.params,
                 "keys": keys,
-            });
-            serde_json::to_writer_pretty(&mut out, &doc)?;
+            }))?;
         }
-        [key] => {
-            let root = store.unwrap_or_else(|| PathBuf::from("data/store"));
-            let st = Store::for_reading(&root);
-            let (stage, full) = find_key(&st, key)?;
+        Target::Key { store, stage, key } => {
             let mut chain = Vec::new();
-            let mut next = vec![(stage, full)];
+            let mut next = vec![(stage, key)];
             while let Some((stage, key)) = next.pop() {
-                let Some(a) = st.load(stage, &key)? else {
+                let Some(a) = store.load(stage, &key)? else {
                     chain
                         .push(serde_json::json!({ "stage": stage, "key": key, "in_store": false }));
                     continue;
@@ -428,7 +417,7 @@ pub fn show(target: &[String], store: Option<PathBuf>) -> anyhow::Result<ExitCod
                         .find(|(r, _)| role == r || r.ends_with("NNN"))
                         .map(|(_, s)| *s)
                         .unwrap_or(&[]);
-                    if let Some(s) = from.iter().find(|s| st.contains(**s, input)) {
+                    if let Some(s) = from.iter().find(|s| store.contains(**s, input)) {
                         next.push((*s, input.clone()));
                     }
                 }
@@ -449,23 +438,14 @@ pub fn show(target: &[String], store: Option<PathBuf>) -> anyhow::Result<ExitCod
                     next.clear();
                 }
             }
-            serde_json::to_writer_pretty(&mut out, &chain)?;
-        }
-        _ => {
-            return Err(UsageError(
-                "agglo show: give a pipeline file and a case number (agglo show pipelines/quick.toml 3) \
-                 or an artefact key (agglo show 3f2a9c, at least 6 hex digits)"
-                    .into(),
-            )
-            .into());
+            super::print_json(&chain)?;
         }
     }
-    writeln!(out)?;
     Ok(ExitCode::SUCCESS)
 }
 
 /// The one artefact whose key starts with `prefix`.
-pub(super) fn find_key(store: &Store, prefix: &str) -> anyhow::Result<(Stage, String)> {
+pub fn find_key(store: &Store, prefix: &str) -> anyhow::Result<(Stage, String)> {
     let hex = prefix.len() >= 6 && prefix.chars().all(|c| c.is_ascii_hexdigit());
     if !hex {
         return Err(UsageError(format!(

@@ -51,8 +51,7 @@ pub fn validate(json: bool, only: &[String], list: bool) -> anyhow::Result<ExitC
     }
     let failed = results.iter().filter(|r| !r.passed).count();
     if json {
-        serde_json::to_writer_pretty(&mut out, &results)?;
-        writeln!(out)?;
+        super::print_json(&results)?;
     } else {
         writeln!(
             out,
