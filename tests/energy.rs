@@ -343,6 +343,54 @@ fn a_pipeline_with_the_budget_writes_its_time_series_and_fragments() {
                 serde_json::from_str(&std::fs::read_to_string(impact).unwrap()).unwrap();
             assert_eq!(*d, m["summary"]["budget"]["damage_ratio"].as_f64());
         }
+        // timeseries.parquet has every column of budget.csv at every sample, counts as integers.
+        let file = std::fs::File::open(dir.path().join("runs/budget/timeseries.parquet")).unwrap();
+        let ts = ParquetReader::new(file).finish().unwrap();
+        let case = ts.column("case_id").unwrap().u32().unwrap().clone();
+        for k in 0..2u32 {
+            let impact = dir.path().join(format!("runs/budget/case-{k:03}/impact"));
+            let mut csv = csv::Reader::from_path(impact.join("budget.csv")).unwrap();
+            let header = csv.headers().unwrap().clone();
+            let rows: Vec<csv::StringRecord> = csv.records().map(|r| r.unwrap()).collect();
+            let mine = ts.filter(&case.equal(k)).unwrap();
+            assert_eq!(mine.height(), rows.len());
+            for (j, name) in header.iter().enumerate().skip(2) {
+                let column = mine.column(name).unwrap();
+                let counted = ["bridges_broken", "bridges_formed", "fragments"].contains(&name);
+                assert_eq!(
+                    *column.dtype(),
+                    if counted {
+                        DataType::UInt64
+                    } else {
+                        DataType::Float64
+                    },
+                    "{name}"
+                );
+                let values = column.cast(&DataType::Float64).unwrap();
+                for (r, v) in rows.iter().zip(values.f64().unwrap().iter()) {
+                    assert_eq!(v, Some(r[j].parse::<f64>().unwrap()), "{name}");
+                }
+            }
+        }
+        // The figures of the budget, and the analysis key that names their version.
+        for figure in ["fig_damage_vs_i_n", "fig_energy_budget"] {
+            for ext in ["svg", "png"] {
+                let path = dir
+                    .path()
+                    .join(format!("runs/budget/figures/{figure}.{ext}"));
+                assert!(path.is_file(), "{}", path.display());
+            }
+        }
+        let text = agglo::pipeline::read_text(&pipeline).unwrap();
+        let plan = agglo::pipeline::plan(
+            &agglo::pipeline::parse(&text, "budget").unwrap(),
+            dir.path(),
+        )
+        .unwrap();
+        assert_eq!(
+            plan.analyze.params["budget_tables"],
+            agglo::pipeline::BUDGET_TABLES_VERSION
+        );
     }
     // The same cases without the flag plan to keys without it.
     let text = agglo::pipeline::read_text(&micro).unwrap();
@@ -355,4 +403,5 @@ fn a_pipeline_with_the_budget_writes_its_time_series_and_fragments() {
         let impact = case.stages.last().unwrap();
         assert!(impact.params.get("budget").is_none(), "{:?}", impact.params);
     }
+    assert!(plan.analyze.params.get("budget_tables").is_none());
 }

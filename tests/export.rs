@@ -103,6 +103,7 @@ fn paraview_s_readers_open_every_part_of_every_frame() {
             ("speed_m_s", 1),
             ("vz_m_s", 1),
             ("n_bridges", 1),
+            ("fragment", 1),
         ] {
             assert_eq!(p["point_data"][name][0], components, "{name}");
             assert_eq!(p["point_data"][name][1], n, "{name}");
@@ -116,6 +117,8 @@ fn paraview_s_readers_open_every_part_of_every_frame() {
         // Each bridge end counted once per particle.
         let ends = p["point_data"]["n_bridges"][3].as_f64().unwrap();
         assert_eq!(ends as usize, 2 * f.bridges.len());
+        // The fragments (0 the heaviest): the agglomerate holds together over this short impact.
+        assert_eq!(p["point_data"]["fragment"][3].as_f64(), Some(0.0), "{p}");
         let b = &parts["bridges"];
         assert_eq!(b["lines"], f.bridges.len());
         let tension: f64 = f.bridges.iter().map(|b| b.tension_n as f64).sum();

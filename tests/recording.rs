@@ -249,7 +249,7 @@ fn the_python_rerun_reader_finds_every_entity_and_the_frames_of_the_mcap_file() 
     assert_eq!(blueprints.len(), 1, "{v}");
     assert_eq!(blueprints[0]["application_id"], "agglo");
     assert_eq!(
-        blueprints[0]["views"], 4,
+        blueprints[0]["views"], 5,
         "the layout of viz/agglo.rbl: {v}"
     );
 
@@ -284,6 +284,10 @@ fn the_python_rerun_reader_finds_every_entity_and_the_frames_of_the_mcap_file() 
             );
         }
     }
+    assert!(
+        !entities.keys().any(|e| e.starts_with("/budget/")),
+        "no budget without impact.budget: {v}"
+    );
     for entity in ["world", "world/plane"] {
         assert_eq!(entities[&format!("/{entity}")]["static"], true, "{entity}");
         assert_eq!(logged[entity].as_u64(), Some(1), "{entity}");
@@ -325,6 +329,91 @@ fn the_python_rerun_reader_finds_every_entity_and_the_frames_of_the_mcap_file() 
     }
     assert!(raw.iter().any(|r| r.tensile > 0));
     assert!(raw.iter().any(|r| r.compressive > 0));
+}
+
+/// The micro pipeline with `impact.budget = true` and the particles coloured by fragment: the Rerun
+/// recording holds, at every frame, each stored energy, each mechanism's work and their sum, which
+/// stays the impact's initial energy (`budget.csv`) within the budget's tolerance; the particles take
+/// the fragment palette, the heaviest fragment's grey in every frame. Without the budget (the test
+/// above) no `budget/` entity is logged.
+#[cfg(feature = "rerun")]
+#[test]
+fn a_recording_with_the_budget_plots_it_and_colours_the_fragments() {
+    let dir = tempfile::tempdir().unwrap();
+    let pipeline = dir.path().join("budget.toml");
+    let micro = std::fs::canonicalize("tests/data/micro.toml").unwrap();
+    std::fs::write(
+        &pipeline,
+        format!(
+            "name = \"budget\"\nextends = {:?}\n[impact]\nbudget = true\n\
+             colour_particles_by = \"fragment\"\n",
+            micro.display().to_string()
+        ),
+    )
+    .unwrap();
+    succeeded(
+        Command::new(env!("CARGO_BIN_EXE_agglo"))
+            .args(["--threads", "2", "run"])
+            .arg(&pipeline)
+            .arg("--store")
+            .arg(dir.path().join("store"))
+            .arg("--runs")
+            .arg(dir.path().join("runs"))
+            .output()
+            .unwrap(),
+    );
+    let impact = std::fs::canonicalize(dir.path().join("runs/budget/case-001/impact")).unwrap();
+    let mut budget = csv::Reader::from_path(impact.join("budget.csv")).unwrap();
+    let header = budget.headers().unwrap().clone();
+    let e0_at = header.iter().position(|h| h == "initial_energy_j").unwrap();
+    let first = budget.records().next().unwrap().unwrap();
+    let e0: f64 = first[e0_at].parse().unwrap();
+    let stored = [
+        "kinetic_translational_j",
+        "kinetic_rotational_j",
+        "elastic_j",
+        "capillary_j",
+        "gravitational_j",
+    ];
+    let works = [
+        "normal_damping_j",
+        "tangential_damping_j",
+        "sliding_j",
+        "spring_rescale_j",
+        "lubrication_j",
+        "bridge_rupture_j",
+        "bridge_formation_j",
+        "background_damping_j",
+    ];
+
+    let v = read_rrd(&impact.join("impact.rrd"));
+    let entities = v["entities"].as_object().unwrap();
+    let frames = v["frames"].as_array().unwrap();
+    let names = (stored.iter().map(|n| format!("stored/{n}")))
+        .chain(works.iter().map(|n| format!("dissipated/{n}")))
+        .chain(["total_j".to_owned()]);
+    for name in names {
+        let e = &entities[&format!("/budget/{name}")];
+        assert_eq!(e["rows"].as_u64(), Some(frames.len() as u64), "{name}: {e}");
+    }
+    let grey = u64::from_be_bytes([0, 0, 0, 0, 200, 200, 200, 255]);
+    for f in frames {
+        let b = &f["budget"];
+        let sum: f64 = (stored.iter().map(|n| format!("stored/{n}")))
+            .chain(works.iter().map(|n| format!("dissipated/{n}")))
+            .map(|n| b[&n].as_f64().unwrap())
+            .sum();
+        let total = b["total_j"].as_f64().unwrap();
+        assert!((sum - total).abs() <= 1e-12 * e0, "{f}");
+        assert!(
+            (total - e0).abs() <= 1e-3 * e0,
+            "the budget closes: {total} vs {e0}"
+        );
+        let colours = f["colours"].as_array().unwrap();
+        assert!(colours.contains(&grey.into()), "{f}");
+        assert!((1..=11).contains(&colours.len()), "{f}");
+    }
+    assert!(frames.len() > 2);
 }
 
 /// What Rerun's viewer shows of the MCAP file, through its own MCAP importer: the particles (Foxglove
@@ -380,11 +469,11 @@ fn the_blueprints_in_viz_are_rerun_blueprints_for_agglo_and_their_script_makes_t
         assert_eq!(v["kind"], "blueprint", "{}: {v}", path.display());
         assert_eq!(v["application_id"], "agglo", "{}: {v}", path.display());
         let entities = v["entities"].as_object().unwrap();
-        // The layout's views (`/view/<id>`): the 3-D scene and three time-series plots.
+        // The layout's views (`/view/<id>`): the 3-D scene and four time-series plots.
         let views = entities
             .keys()
             .filter(|e| e.starts_with("/view/") && e.matches('/').count() == 2)
             .count();
-        assert_eq!(views, 4, "{}: {v}", path.display());
+        assert_eq!(views, 5, "{}: {v}", path.display());
     }
 }

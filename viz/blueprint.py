@@ -1,10 +1,11 @@
 """Rerun blueprint (viewer layout) for agglo's impact recordings.
 
 Builds, with the `rerun.blueprint` API of rerun-sdk 0.36.3, the layout for application id
-"agglo": on the left the 3-D scene under /world (particles coloured by speed, tensile liquid
+"agglo": on the left the 3-D scene under /world (particles coloured by `impact.colour_particles_by`, tensile liquid
 bridges, compressive contacts, the impact plane), seen from the side and a little above; on the
-right a column of three plots: the stresses σ_t, σ_xx, σ_yy (/stress), the kinetic energy
-(/energy) and the bridge counts (/bridges). The time panel shows the timeline `t` (seconds since
+right a column of four plots: the stresses σ_t, σ_xx, σ_yy (/stress), the kinetic energy
+(/energy), the bridge counts (/bridges) and, for an impact that books it (`impact.budget = true`),
+the energy budget (/budget: each stored energy, each mechanism's work and their sum). The time panel shows the timeline `t` (seconds since
 first contact), paused at its start.
 
     pip install rerun-sdk==0.36.3
@@ -39,7 +40,7 @@ NETWORK_DOT_M = 1e-4
 
 
 def build(network: bool = False) -> rrb.Blueprint:
-    """The agglo layout: the 3-D view beside a column of time series."""
+    """The agglo layout: the 3-D view beside a column of four time series."""
     overrides = {}
     if network:
         overrides["/world/particles"] = rr.Points3D.from_fields(radii=NETWORK_DOT_M)
@@ -62,6 +63,7 @@ def build(network: bool = False) -> rrb.Blueprint:
         rrb.TimeSeriesView(name="Stress σ_t, σ_xx, σ_yy (Pa)", origin="/stress"),
         rrb.TimeSeriesView(name="Kinetic energy (J)", origin="/energy"),
         rrb.TimeSeriesView(name="Liquid bridges (all, tensile)", origin="/bridges"),
+        rrb.TimeSeriesView(name="Energy budget (J): stored, dissipated, total", origin="/budget"),
     )
     return rrb.Blueprint(
         rrb.Horizontal(scene, plots, column_shares=[3, 2]),

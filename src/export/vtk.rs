@@ -3,7 +3,7 @@
 //!
 //! | part | file | geometry | data |
 //! |---|---|---|---|
-//! | 0 | `particles_NNNN.vtp` | a vertex per particle centre | point data `id`, `radius_m`, `velocity_m_s` (3), `speed_m_s`, `vz_m_s`, `n_bridges`; the impact's colour quantity is the active scalar |
+//! | 0 | `particles_NNNN.vtp` | a vertex per particle centre | point data `id`, `radius_m`, `velocity_m_s` (3), `speed_m_s`, `vz_m_s`, `n_bridges`, `fragment` (0 the heaviest; joined by bridges or compressive contacts); the impact's colour quantity is the active scalar |
 //! | 1 | `bridges_NNNN.vtp` | a line per liquid bridge | cell data `tension_n` (total normal force, > 0 pulling) |
 //! | 2 | `contacts_NNNN.vtp` | a line per compressive contact | cell data `force_n` (the push, > 0) |
 //! | 3 | `plane.vtp` | the square of the plane z = 0 under the agglomerate | none |
@@ -71,6 +71,15 @@ fn cells(s: &mut String, tag: &str, per: usize, connectivity: &[u32]) {
     let _ = writeln!(s, "</{tag}>");
 }
 
+/// The fragments of `f`: particles joined by a liquid bridge or a compressive contact, numbered by
+/// volume (one material: by mass), 0 the heaviest. (A frame holds no contact that pulls without a
+/// bridge: such a pair counts as apart.)
+fn fragments(f: &RawFrame) -> crate::measure::budget::Fragments {
+    let volume: Vec<f64> = f.radius_m.iter().map(|&r| f64::from(r).powi(3)).collect();
+    let joined = f.bridges.iter().chain(&f.compressive_contacts);
+    crate::measure::budget::fragments_of(&volume, joined.map(|p| (p.i, p.j)))
+}
+
 /// The particles of `f` as vertices with their data.
 pub fn particles(f: &RawFrame, colour: ParticleColour) -> String {
     let n = f.pos_m.len();
@@ -86,7 +95,9 @@ pub fn particles(f: &RawFrame, colour: ParticleColour) -> String {
         ParticleColour::Speed => "speed_m_s",
         ParticleColour::VerticalVelocity => "vz_m_s",
         ParticleColour::Bridges => "n_bridges",
+        ParticleColour::Fragment => "fragment",
     };
+    let fragment = fragments(f).label;
     let mut s = String::new();
     header(&mut s);
     let _ = writeln!(
@@ -119,6 +130,7 @@ pub fn particles(f: &RawFrame, colour: ParticleColour) -> String {
         f.vel_m_s.iter().map(|v| v[2]),
     );
     array(&mut s, "UInt32", "n_bridges", 1, bridges.iter());
+    array(&mut s, "UInt32", "fragment", 1, fragment.iter());
     s.push_str("</PointData>\n");
     points(&mut s, &f.pos_m);
     let ids: Vec<u32> = (0..n as u32).collect();

@@ -51,11 +51,18 @@ fn root(parent: &mut [u32], mut k: u32) -> u32 {
 
 /// The fragments of `w`: particles joined by a bridge or a contact.
 pub fn fragments(w: &World) -> Fragments {
-    let p = &w.particles;
-    let n = p.len();
+    let joined = w.pairs().iter().filter(|q| q.has_bridge() || q.in_contact);
+    fragments_of(&w.particles.mass_kg, joined.map(|q| (q.i, q.j)))
+}
+
+/// The fragments of the particles of masses `mass_kg` joined by the pairs `joined` (any order: the
+/// result does not depend on it). Any weights of the particles will do for `mass_kg` (their volumes,
+/// for one material).
+pub fn fragments_of(mass_kg: &[f64], joined: impl Iterator<Item = (u32, u32)>) -> Fragments {
+    let n = mass_kg.len();
     let mut parent: Vec<u32> = (0..n as u32).collect();
-    for pair in w.pairs().iter().filter(|q| q.has_bridge() || q.in_contact) {
-        let (a, b) = (root(&mut parent, pair.i), root(&mut parent, pair.j));
+    for (i, j) in joined {
+        let (a, b) = (root(&mut parent, i), root(&mut parent, j));
         if a != b {
             // The lower index is the root: the result does not depend on the pairs' order.
             let (lo, hi) = (a.min(b), a.max(b));
@@ -71,7 +78,7 @@ pub fn fragments(w: &World) -> Fragments {
             mass_kg: 0.0,
         });
         f.particles += 1;
-        f.mass_kg += p.mass_kg[k];
+        f.mass_kg += mass_kg[k];
     }
     let mut order: Vec<(u32, Fragment)> = by_root.into_iter().collect();
     order.sort_by(|a, b| b.1.mass_kg.total_cmp(&a.1.mass_kg).then(a.0.cmp(&b.0)));
@@ -185,6 +192,37 @@ mod tests {
         );
         assert!((f.largest_mass_fraction() - 0.75).abs() < 1e-12);
         assert_eq!(row(&w), None, "the ledger is closed");
+    }
+
+    #[test]
+    fn fragments_are_numbered_by_mass_whatever_the_order_of_the_pairs() {
+        // Particles 0-1 (mass 1 + 1), 2-3-4 (0.5 each: 1.5) and 5 alone (3): the lone heavy one first.
+        let mass = [1.0, 1.0, 0.5, 0.5, 0.5, 3.0];
+        let pairs = [(0, 1), (3, 4), (2, 3)];
+        let f = fragments_of(&mass, pairs.iter().copied());
+        assert_eq!(f.label, vec![1, 1, 2, 2, 2, 0]);
+        assert_eq!(
+            f.fragments,
+            vec![
+                Fragment {
+                    particles: 1,
+                    mass_kg: 3.0
+                },
+                Fragment {
+                    particles: 2,
+                    mass_kg: 2.0
+                },
+                Fragment {
+                    particles: 3,
+                    mass_kg: 1.5
+                },
+            ]
+        );
+        let reversed = fragments_of(&mass, pairs.iter().rev().map(|&(i, j)| (j, i)));
+        assert_eq!(reversed, f);
+        // Equal masses: the fragment with the lower particle first.
+        let tie = fragments_of(&[1.0; 4], [(2, 3), (0, 1)].into_iter());
+        assert_eq!(tie.label, vec![0, 0, 1, 1]);
     }
 
     #[test]

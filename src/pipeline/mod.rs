@@ -390,6 +390,11 @@ impl AgglomerateFormat {
     }
 }
 
+/// The version of the analysis's tables and figures of the energy budget (`tables::budget`), in the
+/// analysis key of a pipeline whose impacts book their budget: 1 is the per-sample columns of
+/// `timeseries.parquet`, `fig_damage_vs_i_n` and `fig_energy_budget`.
+pub const BUDGET_TABLES_VERSION: u32 = 1;
+
 fn json<T: Serialize>(v: &T) -> serde_json::Value {
     serde_json::to_value(v).expect("parameters serialise")
 }
@@ -640,6 +645,11 @@ pub fn plan(file: &PipelineFile, base: &Path) -> Result<Plan, PipelineError> {
         // The grouping is the analysis's business, so it is in its key (only with replicates: no other
         // key changes).
         analyze_params["replicate_points"] = json(&points);
+    }
+    if cases.iter().any(|c| c.params.impact.budget) {
+        // So are the budget's columns and figures: in the key only when an impact books its budget
+        // (no other key changes), numbered so that changing them makes new keys.
+        analyze_params["budget_tables"] = BUDGET_TABLES_VERSION.into();
     }
     let analyze = KeyInputs {
         stage: Stage::Analyze,

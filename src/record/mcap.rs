@@ -650,6 +650,8 @@ mod tests {
                 }],
             },
             sample: Sample::default(),
+            fragment: None,
+            budget: None,
         }
     }
 

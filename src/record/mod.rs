@@ -163,6 +163,11 @@ pub struct Frame {
     pub raw: RawFrame,
     /// The time-series sample taken at this frame.
     pub sample: Sample,
+    /// Each particle's fragment, 0 the heaviest (`measure::budget::fragments`), when the particles
+    /// are coloured by fragment (`impact.colour_particles_by = "fragment"`).
+    pub fragment: Option<Vec<u32>>,
+    /// The energy budget at this frame, when the impact books it (`impact.budget`).
+    pub budget: Option<crate::measure::budget::BudgetRow>,
 }
 
 impl Frame {
@@ -227,6 +232,8 @@ impl Frame {
                 plane_contacts,
             },
             sample: *sample,
+            fragment: None,
+            budget: None,
         }
     }
 }

@@ -7,7 +7,10 @@
 //! force, and each bridge's force in newtons as the extra component `tension_n`, shown on selection),
 //! `world/contacts/compressive` (LineStrips3D, grey, toggled apart), `world/plane`
 //! (static Boxes3D), and the time series under `stress/` (σ_xx, σ_yy, σ_t), `energy/kinetic_j` and
-//! `bridges/count`, `bridges/tensile`. Timelines: `t` (seconds since first contact), `D_p×1e4` (the
+//! `bridges/count`, `bridges/tensile`; with `impact.budget`, the energy budget under `budget/`: each
+//! stored energy (`budget/stored/<name>_j`), each mechanism's work (`budget/dissipated/<name>_j`) and
+//! their sum `budget/total_j`, flat when the budget closes. Particles coloured by fragment take the
+//! frame's fragment labels (the heaviest grey). Timelines: `t` (seconds since first contact), `D_p×1e4` (the
 //! travelled distance `D_p = v0 t/<d>` times 10⁴, a sequence because Rerun timelines are integers;
 //! 1e-4 resolves every frame) and `frame`.
 //!
@@ -145,6 +148,16 @@ fn blues(x: f32) -> rerun::Color {
     rgb(colorous::BLUES.eval_continuous(f64::from(0.3 + 0.7 * x.clamp(0.0, 1.0))))
 }
 
+/// Fragment `k` (0 the heaviest) → colour: the heaviest light grey, so that what breaks off stands out
+/// in Tableau's ten colours, in order of mass (then again from the first).
+fn fragment_colour(k: u32) -> rerun::Color {
+    if k == 0 {
+        return rerun::Color::from_rgb(200, 200, 200);
+    }
+    let c = colorous::TABLEAU10[(k as usize - 1) % colorous::TABLEAU10.len()];
+    rerun::Color::from_rgb(c.r, c.g, c.b)
+}
+
 /// Force → colour, `x` the force over the frame's strongest: pale yellow (weak) to dark red.
 fn force_colour(x: f32) -> rerun::Color {
     rgb(colorous::YELLOW_ORANGE_RED.eval_continuous(f64::from(0.15 + 0.85 * x.clamp(0.0, 1.0))))
@@ -271,6 +284,24 @@ impl RrdRecorder {
         ] {
             self.log(path, &rerun::Scalars::new([value]))?;
         }
+        if let Some(b) = &f.budget {
+            // The energy budget: what is stored, what each mechanism took, and their sum (flat when
+            // the budget closes).
+            for (name, value) in b.stored.named_j() {
+                self.log(
+                    &format!("budget/stored/{name}"),
+                    &rerun::Scalars::new([value]),
+                )?;
+            }
+            for (name, value) in b.dissipation.named_j() {
+                self.log(
+                    &format!("budget/dissipated/{name}"),
+                    &rerun::Scalars::new([value]),
+                )?;
+            }
+            let total = b.stored.total_j() + b.dissipation.total_j();
+            self.log("budget/total_j", &rerun::Scalars::new([total]))?;
+        }
         self.frames += 1;
         Ok(())
     }
@@ -303,6 +334,10 @@ impl RrdRecorder {
                 }
                 n.iter().map(|&k| blues(k as f32 / 12.0)).collect()
             }
+            ParticleColour::Fragment => match &f.fragment {
+                Some(label) => label.iter().map(|&k| fragment_colour(k)).collect(),
+                None => vec![fragment_colour(0); f.raw.pos_m.len()],
+            },
         }
     }
 
@@ -364,19 +399,47 @@ mod tests {
                 plane_contacts: Vec::new(),
             },
             sample: Sample::default(),
+            fragment: None,
+            budget: None,
         }
     }
 
     fn colours(by: ParticleColour) -> Vec<rerun::Color> {
+        colours_of(by, &frame())
+    }
+
+    fn colours_of(by: ParticleColour, f: &Frame) -> Vec<rerun::Color> {
         let dir = tempfile::tempdir().unwrap();
         let identity = RecordingIdentity {
             name: "test".into(),
             id: "0".repeat(64),
         };
         let r = RrdRecorder::create(&dir.path().join("c.rrd"), &identity, by, 2.0).unwrap();
-        let c = r.particle_colours(&frame());
+        let c = r.particle_colours(f);
         r.finish().unwrap();
         c
+    }
+
+    #[test]
+    fn particles_coloured_by_fragment_take_the_frames_labels() {
+        // The bridged pair is the heaviest fragment (0); the third particle left alone is fragment 1.
+        let mut f = frame();
+        f.fragment = Some(vec![0, 0, 1]);
+        let c = colours_of(ParticleColour::Fragment, &f);
+        let grey = rerun::Color::from_rgb(200, 200, 200);
+        let first = colorous::TABLEAU10[0];
+        assert_eq!(
+            c,
+            [
+                grey,
+                grey,
+                rerun::Color::from_rgb(first.r, first.g, first.b)
+            ]
+        );
+        // The eleventh fragment after the heaviest takes the first colour again.
+        assert_eq!(fragment_colour(11), fragment_colour(1));
+        // A frame without labels is one fragment.
+        assert_eq!(colours_of(ParticleColour::Fragment, &frame()), [grey; 3]);
     }
 
     #[test]

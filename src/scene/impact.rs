@@ -47,6 +47,9 @@ pub enum ParticleColour {
     VerticalVelocity,
     /// Liquid bridges of the particle, 0 (light blue) to 12 (dark blue).
     Bridges,
+    /// The particle's fragment (`measure::budget::fragments`: clusters joined by bridges or
+    /// contacts): the heaviest light grey, the others Tableau's ten colours in order of mass.
+    Fragment,
 }
 
 /// Parameters of the impact stage.
@@ -66,7 +69,8 @@ pub struct ImpactParams {
     /// default impact (v0 = 1 m/s to D_p = 1 with `<d>` = 0.8 mm), a smooth scrub in a viewer, and keep
     /// the cost of writing them near a tenth of the impact's (examples/bench_recording.rs).
     pub frame_every_steps: u64,
-    /// What colours the particles in the Rerun recording: `speed`, `vertical_velocity` or `bridges`.
+    /// What colours the particles in the Rerun recording: `speed`, `vertical_velocity`, `bridges` or
+    /// `fragment`.
     pub colour_particles_by: ParticleColour,
     /// Time step \[s\]. Paper: 2e-8.
     pub time_step_s: f64,

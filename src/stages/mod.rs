@@ -319,8 +319,12 @@ pub fn impact(
                                   s: &crate::measure::Sample|
                  -> Result<(), scene::impact::SinkError> {
                     if recording {
-                        log.borrow_mut()
-                            .append(&crate::record::Frame::of(w, w.steps(), s))?;
+                        let mut frame = crate::record::Frame::of(w, w.steps(), s);
+                        if params.colour_particles_by == scene::impact::ParticleColour::Fragment {
+                            frame.fragment = Some(crate::measure::budget::fragments(w).label);
+                        }
+                        frame.budget = crate::measure::budget::row(w);
+                        log.borrow_mut().append(&frame)?;
                     }
                     Ok(())
                 };
@@ -398,21 +402,9 @@ pub fn impact(
     Ok(Outcome { artefact, built })
 }
 
-/// The columns of `budget.csv` after `t_s` and `d_p`.
-pub const BUDGET_COLUMNS: [&str; 20] = [
-    "kinetic_translational_j",
-    "kinetic_rotational_j",
-    "elastic_j",
-    "capillary_j",
-    "gravitational_j",
-    "normal_damping_j",
-    "tangential_damping_j",
-    "sliding_j",
-    "spring_rescale_j",
-    "lubrication_j",
-    "bridge_rupture_j",
-    "bridge_formation_j",
-    "background_damping_j",
+/// The columns of `budget.csv` after `t_s`, `d_p`, the stored energies and the works (each named as
+/// its field of `StoredEnergy` and `Dissipation`).
+pub const BUDGET_TAIL_COLUMNS: [&str; 7] = [
     "imbalance_j",
     "bridges_broken",
     "bridges_formed",
@@ -438,27 +430,16 @@ fn write_budget(
     let e0 = first.stored.total_j() + first.dissipation.total_j();
     let mut w = csv::Writer::from_path(dir.join(BUDGET))?;
     let mut header = vec!["t_s", "d_p"];
-    header.extend(BUDGET_COLUMNS);
+    header.extend(first.stored.named_j().map(|(name, _)| name));
+    header.extend(first.dissipation.named_j().map(|(name, _)| name));
+    header.extend(BUDGET_TAIL_COLUMNS);
     w.write_record(&header)?;
     for (k, (row, s)) in b.rows.iter().zip(samples).enumerate() {
-        let (e, d) = (&row.stored, &row.dissipation);
         let (broken, formed) = b.since_contact(k);
-        let values = [
-            s.t_s,
-            s.d_p,
-            e.kinetic_translational_j,
-            e.kinetic_rotational_j,
-            e.elastic_j,
-            e.capillary_j,
-            e.gravitational_j,
-            d.normal_damping_j,
-            d.tangential_damping_j,
-            d.sliding_j,
-            d.spring_rescale_j,
-            d.lubrication_j,
-            d.bridge_rupture_j,
-            d.bridge_formation_j,
-            d.background_damping_j,
+        let mut values = vec![s.t_s, s.d_p];
+        values.extend(row.stored.named_j().map(|(_, v)| v));
+        values.extend(row.dissipation.named_j().map(|(_, v)| v));
+        values.extend([
             row.imbalance_j(e0),
             broken as f64,
             formed as f64,
@@ -466,7 +447,7 @@ fn write_budget(
             row.fragments as f64,
             row.largest_fragment_mass_fraction,
             e0,
-        ];
+        ]);
         w.write_record(values.iter().map(f64::to_string))?;
     }
     w.flush()?;
@@ -617,6 +598,10 @@ pub fn analyze(
                 .iter()
                 .map(read_measures)
                 .collect::<anyhow::Result<Vec<_>>>()?;
+            let budget_series = impacts
+                .iter()
+                .map(read_budget)
+                .collect::<anyhow::Result<Vec<_>>>()?;
             let cases: Vec<crate::tables::CaseData> = inputs
                 .iter()
                 .zip(case_keys)
@@ -624,16 +609,20 @@ pub fn analyze(
                 .zip(impacts)
                 .zip(&readings)
                 .zip(&budgets)
-                .map(|(((((input, keys), samples), a), readings), budget)| {
-                    crate::tables::CaseData {
-                        input,
-                        keys,
-                        samples,
-                        recording: Some(a.file(RECORDING_MCAP)).filter(|p| p.exists()),
-                        readings: readings.as_ref(),
-                        budget: budget.as_ref(),
-                    }
-                })
+                .zip(&budget_series)
+                .map(
+                    |((((((input, keys), samples), a), readings), budget), series)| {
+                        crate::tables::CaseData {
+                            input,
+                            keys,
+                            samples,
+                            recording: Some(a.file(RECORDING_MCAP)).filter(|p| p.exists()),
+                            readings: readings.as_ref(),
+                            budget: budget.as_ref(),
+                            budget_series: series.as_ref(),
+                        }
+                    },
+                )
                 .collect();
             // With replicates, the plan put each case's parameter point into the analysis's key.
             let points: Option<Vec<usize>> = key
@@ -710,20 +699,34 @@ fn read_timeseries(impact: &Artefact) -> anyhow::Result<Vec<crate::measure::Samp
         .collect()
 }
 
-/// The readings of σ_t of an impact artefact (`measures.csv`), if it has them.
+/// The budget of an impact artefact at every sample (`budget.csv`), if it booked it.
 #[cfg(feature = "tables")]
-fn read_measures(impact: &Artefact) -> anyhow::Result<Option<crate::tables::measures::Readings>> {
-    let path = impact.file(MEASURES);
-    if !impact.manifest.files.contains_key(MEASURES) {
+fn read_budget(impact: &Artefact) -> anyhow::Result<Option<crate::tables::budget::BudgetSeries>> {
+    if !impact.manifest.files.contains_key(BUDGET) {
         return Ok(None);
     }
-    let mut r = csv::Reader::from_path(&path)?;
-    let header = r.headers()?.clone();
-    let names: Vec<String> = header.iter().skip(2).map(str::to_owned).collect();
-    let mut out = crate::tables::measures::Readings {
+    let (names, rows) = read_numbers(&impact.file(BUDGET))?;
+    Ok(Some(crate::tables::budget::BudgetSeries {
         names,
-        ..Default::default()
-    };
+        rows: rows.into_iter().map(|r| r[2..].to_vec()).collect(),
+    }))
+}
+
+/// A CSV file of numbers with `t_s` and `d_p` first: the names of the other columns, and per row
+/// its values (all of them).
+#[cfg(feature = "tables")]
+fn read_numbers(path: &std::path::Path) -> anyhow::Result<(Vec<String>, Vec<Vec<f64>>)> {
+    let mut r = csv::Reader::from_path(path)?;
+    let header = r.headers()?.clone();
+    if header.get(0) != Some("t_s") || header.get(1) != Some("d_p") {
+        anyhow::bail!(
+            "{}: the columns start {:?}, not t_s, d_p",
+            path.display(),
+            header.iter().take(2).collect::<Vec<_>>()
+        );
+    }
+    let names: Vec<String> = header.iter().skip(2).map(str::to_owned).collect();
+    let mut rows = Vec::new();
     for record in r.records() {
         let record = record.map_err(|e| anyhow!("{}: {e}", path.display()))?;
         let values: Vec<f64> = record
@@ -731,8 +734,21 @@ fn read_measures(impact: &Artefact) -> anyhow::Result<Option<crate::tables::meas
             .map(|v| v.parse::<f64>())
             .collect::<Result<_, _>>()
             .map_err(|e| anyhow!("{}: {e}", path.display()))?;
-        out.t_s.push(values[0]);
-        out.rows.push(values[2..].to_vec());
+        rows.push(values);
     }
-    Ok(Some(out))
+    Ok((names, rows))
+}
+
+/// The readings of σ_t of an impact artefact (`measures.csv`), if it has them.
+#[cfg(feature = "tables")]
+fn read_measures(impact: &Artefact) -> anyhow::Result<Option<crate::tables::measures::Readings>> {
+    if !impact.manifest.files.contains_key(MEASURES) {
+        return Ok(None);
+    }
+    let (names, rows) = read_numbers(&impact.file(MEASURES))?;
+    Ok(Some(crate::tables::measures::Readings {
+        names,
+        t_s: rows.iter().map(|r| r[0]).collect(),
+        rows: rows.into_iter().map(|r| r[2..].to_vec()).collect(),
+    }))
 }

@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use super::figures::{self, Figure, Series};
+use super::figures::{self, Figure, Legend, Mark, Series};
 use crate::validate::benchmarks::Curves;
 
 /// The panels of one benchmark.
@@ -20,19 +20,19 @@ pub fn panels(c: &Curves) -> Vec<Figure> {
                 Series {
                     label: "reference integration".into(),
                     points: pts(&o.reference),
-                    line: true,
+                    mark: Mark::Line,
                 },
                 Series {
                     label: format!("agglo (Δt = {:.0e} s)", crate::validate::benchmarks::DT_S),
                     points: pts(&o.engine),
-                    line: false,
+                    mark: Mark::Markers,
                 },
             ];
             if o.gross_sliding.iter().any(|g| g.is_finite()) {
                 series.push(Series {
                     label: "gross sliding, closed form".into(),
                     points: pts(&o.gross_sliding),
-                    line: false,
+                    mark: Mark::Markers,
                 });
             }
             Figure {
@@ -41,6 +41,7 @@ pub fn panels(c: &Curves) -> Vec<Figure> {
                 x_label: c.x_label.into(),
                 y_label: o.label.to_string(),
                 log: false,
+                legend: Legend::Inside,
                 series,
             }
         })

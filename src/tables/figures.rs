@@ -9,6 +9,8 @@
 //! | `fig6_strength_vs_v_i` | Fig. 6 | σ_t^p/σ_c against v_i, one marker per impact |
 //! | `fig7_strength_vs_i_n` | Fig. 7 | σ_t^p/σ_c against I_n (α = 0.113), the fit of eq. 7 and the paper's curve |
 //! | `fig8_strength_vs_i_n_loglog` | Fig. 8 | the same on log-log axes |
+//! | `fig_damage_vs_i_n` | beyond the paper | each impact's final damage ratio against I_n, one series per η (impacts that booked their budget; [`super::budget`]) |
+//! | `fig_energy_budget` | beyond the paper | where the energy of one impact goes, as stacked areas against D_p ([`super::budget`]) |
 //! | `fig2_tensile_network` | Fig. 2(c,d) | the tensile bridges of one impact seen from the side (x–z), early in the impact and on its last frame, line width and colour ∝ force (from the MCAP raw frames) |
 //!
 //! A figure whose sweep has fewer than two values (no v0 varied, say) is not drawn.
@@ -28,8 +30,25 @@ pub struct Series {
     pub label: String,
     /// Points `(x, y)`.
     pub points: Vec<(f64, f64)>,
-    /// Drawn as a line (else as markers).
-    pub line: bool,
+    /// How the points are drawn.
+    pub mark: Mark,
+}
+
+/// How a series is drawn.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Mark {
+    /// A line through the points.
+    Line,
+    /// A marker at each point.
+    Markers,
+    /// A band filled with `fill` (RGB) from `base` up (or down) to the points' `y`, point by point: a
+    /// layer of a stacked-area figure.
+    Band {
+        /// The band's other edge, one value per point.
+        base: Vec<f64>,
+        /// Its colour.
+        fill: (u8, u8, u8),
+    },
 }
 
 /// A figure: axes, series, scales.
@@ -45,8 +64,27 @@ pub struct Figure {
     pub y_label: String,
     /// Log-log axes.
     pub log: bool,
+    /// Where the legend goes.
+    pub legend: Legend,
     /// The series, drawn in order.
     pub series: Vec<Series>,
+}
+
+/// Where a figure's legend goes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Legend {
+    /// In the plot's upper left corner.
+    Inside,
+    /// In a column right of the plot (the figure half as wide again): for plots the data fill.
+    Right,
+}
+
+/// The colour of series `k` of the figure's `n`: a band's own, else [`series_colour`].
+fn colour_of(s: &Series, k: usize, n: usize) -> RGBColor {
+    match s.mark {
+        Mark::Band { fill, .. } => RGBColor(fill.0, fill.1, fill.2),
+        _ => series_colour(k, n),
+    }
 }
 
 /// The colour of series `k` of `n`: Tableau's for up to eight, ColorBrewer's Paired for up to twelve,
@@ -96,12 +134,28 @@ where
 {
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("figure {}: {e:?}", f.name);
     root.fill(&WHITE).map_err(e)?;
+    let root = match f.legend {
+        Legend::Inside => root,
+        Legend::Right => {
+            let width = root.dim_in_pixel().0;
+            let (plot, side) = root.split_horizontally(width * 2 / 3);
+            legend_column(&side, f).map_err(e)?;
+            plot
+        }
+    };
     let (x0, x1) = range(
         f.series.iter().flat_map(|s| s.points.iter().map(|p| p.0)),
         f.log,
     );
+    let bottoms = f.series.iter().flat_map(|s| match &s.mark {
+        Mark::Band { base, .. } => base.as_slice(),
+        _ => &[],
+    });
     let (y0, y1) = range(
-        f.series.iter().flat_map(|s| s.points.iter().map(|p| p.1)),
+        f.series
+            .iter()
+            .flat_map(|s| s.points.iter().map(|p| p.1))
+            .chain(bottoms.copied()),
         f.log,
     );
     let mut builder = ChartBuilder::on(&root);
@@ -123,35 +177,58 @@ where
                 .map_err(e)?;
             let n = f.series.len();
             for (k, s) in f.series.iter().enumerate() {
-                let colour = series_colour(k, n);
+                let colour = colour_of(s, k, n);
                 let pts = s.points.iter().copied().filter(|&(x, y)| {
                     x.is_finite() && y.is_finite() && (!f.log || (x > 0.0 && y > 0.0))
                 });
                 let legend = move |(x, y): (i32, i32)| {
                     PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(3))
                 };
-                if s.line {
-                    chart
-                        .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
-                        .map_err(e)?
-                        .label(s.label.as_str())
-                        .legend(legend);
-                } else {
-                    chart
-                        .draw_series(pts.map(|p| Circle::new(p, 4, colour.filled())))
-                        .map_err(e)?
-                        .label(s.label.as_str())
-                        .legend(legend);
+                match &s.mark {
+                    Mark::Line => {
+                        chart
+                            .draw_series(LineSeries::new(pts, colour.stroke_width(2)))
+                            .map_err(e)?
+                            .label(s.label.as_str())
+                            .legend(legend);
+                    }
+                    Mark::Markers => {
+                        chart
+                            .draw_series(pts.map(|p| Circle::new(p, 4, colour.filled())))
+                            .map_err(e)?
+                            .label(s.label.as_str())
+                            .legend(legend);
+                    }
+                    Mark::Band { base, .. } => {
+                        // The top from left to right, then the bottom back.
+                        let outline: Vec<(f64, f64)> = s
+                            .points
+                            .iter()
+                            .copied()
+                            .chain(s.points.iter().zip(base).rev().map(|(p, &b)| (p.0, b)))
+                            .filter(|&(x, y)| x.is_finite() && y.is_finite())
+                            .collect();
+                        let fill = colour.mix(0.8).filled();
+                        chart
+                            .draw_series(std::iter::once(Polygon::new(outline, fill)))
+                            .map_err(e)?
+                            .label(s.label.as_str())
+                            .legend(move |(x, y): (i32, i32)| {
+                                Rectangle::new([(x, y - 5), (x + 18, y + 5)], fill)
+                            });
+                    }
                 }
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
-                .label_font(("sans-serif", 15))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.4))
-                .draw()
-                .map_err(e)?;
+            if f.legend == Legend::Inside {
+                chart
+                    .configure_series_labels()
+                    .position(SeriesLabelPosition::UpperLeft)
+                    .label_font(("sans-serif", 15))
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK.mix(0.4))
+                    .draw()
+                    .map_err(e)?;
+            }
         }};
     }
     if f.log {
@@ -164,6 +241,35 @@ where
         body!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(e)?);
     }
     root.present().map_err(e)?;
+    Ok(())
+}
+
+/// The legend of `f` down the area `side`: a swatch (a band's fill, a line, a marker) and the label
+/// of each series, the last drawn first (as a stack of bands is seen, top down).
+fn legend_column<DB: DrawingBackend>(
+    side: &DrawingArea<DB, Shift>,
+    f: &Figure,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let n = f.series.len();
+    for (row, (k, s)) in f.series.iter().enumerate().rev().enumerate() {
+        let colour = colour_of(s, k, n);
+        let y = 70 + 26 * row as i32;
+        match s.mark {
+            Mark::Band { .. } => {
+                side.draw(&Rectangle::new([(8, y - 7), (30, y + 7)], colour.filled()))?
+            }
+            Mark::Line => side.draw(&PathElement::new(
+                vec![(8, y), (30, y)],
+                colour.stroke_width(3),
+            ))?,
+            Mark::Markers => side.draw(&Circle::new((19, y), 4, colour.filled()))?,
+        }
+        side.draw(&Text::new(
+            s.label.as_str(),
+            (38, y - 8),
+            ("sans-serif", 15).into_font(),
+        ))?;
+    }
     Ok(())
 }
 
@@ -199,7 +305,11 @@ macro_rules! write_svg_and_png {
 
 /// Writes `f` as `<dir>/<name>.svg` and `<dir>/<name>.png`.
 pub fn write(dir: &Path, f: &Figure) -> anyhow::Result<()> {
-    write_svg_and_png!(dir, &f.name, SIZE, draw(f))
+    let size = match f.legend {
+        Legend::Inside => SIZE,
+        Legend::Right => (SIZE.0 * 3 / 2, SIZE.1),
+    };
+    write_svg_and_png!(dir, &f.name, size, draw(f))
 }
 
 fn draw_row<DB: DrawingBackend>(

@@ -12,7 +12,7 @@ use std::path::Path;
 
 use polars::prelude::*;
 
-use super::figures::{self, Figure, Series};
+use super::figures::{self, Figure, Legend, Series};
 use super::{CaseData, case_id_column, eq7_curve, f64_column, fits};
 use crate::analysis::fit;
 
@@ -174,6 +174,7 @@ fn collapse_figure(runs: &DataFrame, curves: &[(String, fit::Fit)]) -> PolarsRes
         x_label: "I_n".into(),
         y_label: "σ_t^p/σ_c".into(),
         log: false,
+        legend: Legend::Inside,
         series,
     })
 }

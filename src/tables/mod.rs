@@ -2,8 +2,8 @@
 //!
 //! | file | rows | columns |
 //! |---|---|---|
-//! | `timeseries.parquet` | one per sample of every impact | `case_id`, `t_s` (0 at first plane contact), `d_p`, `sigma_xx_pa`, `sigma_yy_pa`, `sigma_zz_pa`, `sigma_t_pa`, `v_a_m3`, `n_bridges`, `n_tensile_bridges`, `n_contacts`, `kinetic_energy_j`, `plane_force_n`, `com_z_m`, `com_vz_m_s` |
-//! | `runs.parquet` | one per impact (and reading of σ_t) | `measure`, `case_id`, the stage keys, `n_particles`, `mean_d_m`, `density_kg_m3`, `sigma_c_pa`, `surface_tension_n_m`, `viscosity_pa_s`, `v0_m_s`, `v_i_m_s`, `gamma_dot_per_s`, `sigma_i_pa`, `sigma_v_pa`, `st`, `ca`, `i_n`, `sigma_t_peak_pa`, `t_peak_s`, `strength` |
+//! | `timeseries.parquet` | one per sample of every impact | `case_id`, `t_s` (0 at first plane contact), `d_p`, `sigma_xx_pa`, `sigma_yy_pa`, `sigma_zz_pa`, `sigma_t_pa`, `v_a_m3`, `n_bridges`, `n_tensile_bridges`, `n_contacts`, `kinetic_energy_j`, `plane_force_n`, `com_z_m`, `com_vz_m_s`; when impacts booked their budget, its columns ([`budget`]) |
+//! | `runs.parquet` | one per impact (and reading of σ_t) | `measure`, `case_id`, the stage keys, `n_particles`, `mean_d_m`, `density_kg_m3`, `sigma_c_pa`, `surface_tension_n_m`, `viscosity_pa_s`, `v0_m_s`, `v_i_m_s`, `gamma_dot_per_s`, `sigma_i_pa`, `sigma_v_pa`, `st`, `ca`, `i_n`, `sigma_t_peak_pa`, `t_peak_s`, `strength`; when impacts booked their budget, its end: `initial_energy_j`, each mechanism's work, `imbalance_j`, `bridges_at_contact`, `bridges_broken`, `bridges_formed`, `damage_ratio`, `fragments`, `largest_fragment_mass_fraction`, `restitution`, `final_state` |
 //! | `fit.parquet` | two per reading: α at the paper's 0.113, and α of the best collapse | `measure`, `alpha_choice`, `alpha`, `a`, `a_se`, `beta`, `beta_se`, `b`, `b_se`, `r2`, `n_runs`, `alpha_on_scan_edge` |
 //! | `collapse.parquet` | one per α of the scan and reading | `measure`, `alpha`, `r2`, `a`, `beta`, `b` |
 //!
@@ -17,6 +17,7 @@
 //! version and each column's unit as key-value metadata ([`metadata`]).
 
 pub mod benchmarks;
+pub mod budget;
 pub mod figures;
 
 use std::collections::BTreeMap;
@@ -24,7 +25,7 @@ use std::path::Path;
 
 use polars::prelude::*;
 
-use figures::{Figure, Series};
+use figures::{Figure, Legend, Mark, Series};
 
 pub mod measures;
 pub mod replicates;
@@ -62,6 +63,8 @@ pub struct CaseData<'a> {
     /// The end of the impact's energy budget, damage and fragments, if it booked them
     /// (`impact.budget`).
     pub budget: Option<&'a crate::stages::summary::BudgetSummary>,
+    /// The budget at every sample (`budget.csv`), if the impact booked it.
+    pub budget_series: Option<&'a budget::BudgetSeries>,
 }
 
 /// What [`write()`] fitted, for the artefact's summary.
@@ -92,7 +95,7 @@ pub fn timeseries(cases: &[CaseData]) -> PolarsResult<DataFrame> {
             rows().map(|(_, s)| get(s) as u64).collect::<Vec<u64>>(),
         )
     };
-    DataFrame::new_infer_height(vec![
+    let mut columns = vec![
         Column::new(
             "case_id".into(),
             rows().map(|(c, _)| c as u32).collect::<Vec<u32>>(),
@@ -111,7 +114,9 @@ pub fn timeseries(cases: &[CaseData]) -> PolarsResult<DataFrame> {
         f64s("plane_force_n", |s| s.plane_force_n),
         f64s("com_z_m", |s| s.com_z_m),
         f64s("com_vz_m_s", |s| s.com_vz_m_s),
-    ])
+    ];
+    columns.extend(budget::timeseries_columns(cases)?);
+    DataFrame::new_infer_height(columns)
 }
 
 /// What each impact's artefact records, with its stage keys.
@@ -470,7 +475,7 @@ pub(crate) fn eq7_curve(label: String, p: fit::Eq7, lo: f64, hi: f64) -> Series 
                 (x, p.eval(x))
             })
             .collect(),
-        line: true,
+        mark: Mark::Line,
     }
 }
 
@@ -560,7 +565,7 @@ pub fn figures(
                     Series {
                         label: format!("{symbol} = {} {unit}", fmt_value(v * scale)),
                         points: curve(case),
-                        line: true,
+                        mark: Mark::Line,
                     },
                 )
             })
@@ -572,6 +577,7 @@ pub fn figures(
             x_label: "D_p = v0 t/<d>".into(),
             y_label: "σ_t (kPa)".into(),
             log: false,
+            legend: Legend::Inside,
             series: series.into_iter().map(|(_, s)| s).collect(),
         });
     }
@@ -588,10 +594,11 @@ pub fn figures(
         x_label: "v_i (m/s)".into(),
         y_label: "σ_t^p/σ_c".into(),
         log: false,
+        legend: Legend::Inside,
         series: vec![Series {
             label: "impacts".into(),
             points: points("v_i_m_s"),
-            line: false,
+            mark: Mark::Markers,
         }],
     });
     let i_n = &columns["i_n"];
@@ -608,7 +615,7 @@ pub fn figures(
         let mut series = vec![Series {
             label: "impacts (α = 0.113)".into(),
             points: points("i_n"),
-            line: false,
+            mark: Mark::Markers,
         }];
         if let Ok(t) = fitted {
             let p = t.fit_paper_alpha.params;
@@ -629,6 +636,7 @@ pub fn figures(
             x_label: "I_n".into(),
             y_label: "σ_t^p/σ_c".into(),
             log,
+            legend: Legend::Inside,
             series,
         });
     }
@@ -671,7 +679,7 @@ fn network_figure(dir: &Path, runs: &DataFrame, cases: &[CaseData]) -> anyhow::R
 }
 
 /// A value for a legend: up to four significant digits, no trailing zeros.
-fn fmt_value(v: f64) -> String {
+pub(crate) fn fmt_value(v: f64) -> String {
     let s = format!("{:.4}", v);
     let s = s.trim_end_matches('0').trim_end_matches('.');
     if s.is_empty() { "0".into() } else { s.into() }
@@ -709,6 +717,9 @@ pub fn write(
     // Artefacts are flat folders: the figures sit beside the tables (`data/runs/<name>/figures/`
     // links them).
     for f in figures(&ts, &runs, &tables)? {
+        figures::write(dir, &f)?;
+    }
+    for f in budget::figures(&ts, &runs)? {
         figures::write(dir, &f)?;
     }
     network_figure(dir, &runs, cases)?;

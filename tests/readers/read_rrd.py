@@ -1,7 +1,8 @@
 """Reads an agglo impact recording (.rrd), or a blueprint (.rbl), with the official Python reader of the
 pinned rerun-sdk (`rerun.experimental.RrdReader`) and prints what it found as JSON: the store's kind
 and application id, per entity the rows logged, whether it is static and its timelines, and per frame
-(sequence timeline `frame`) the other timelines, the sizes of the logged batches and some scalars.
+(sequence timeline `frame`) the other timelines, the sizes of the logged batches, some scalars, every
+scalar under /budget/ and the particles' distinct colours (RGBA as integers).
 Used by tests/recording.rs."""
 
 import json
@@ -70,6 +71,11 @@ def main(path):
             if chunk.entity_path in SCALARS:
                 (value,) = cols["Scalars:scalars"][row].as_py()
                 f[SCALARS[chunk.entity_path]] = value
+            if chunk.entity_path.startswith("/budget/"):
+                (value,) = cols["Scalars:scalars"][row].as_py()
+                f.setdefault("budget", {})[chunk.entity_path[len("/budget/") :]] = value
+            if chunk.entity_path == "/world/particles" and "Points3D:colors" in cols:
+                f["colours"] = sorted(set(cols["Points3D:colors"][row].as_py()))
     out["entities"] = entities
     # The layout's views (`/view/<id>`) in each blueprint the file embeds.
     for b, store in zip(out["blueprints"], blueprints):

@@ -125,6 +125,17 @@ impl StoredEnergy {
             + self.capillary_j
             + self.gravitational_j
     }
+
+    /// Each energy with its name (the field's), in the order of the fields.
+    pub fn named_j(&self) -> [(&'static str, f64); 5] {
+        [
+            ("kinetic_translational_j", self.kinetic_translational_j),
+            ("kinetic_rotational_j", self.kinetic_rotational_j),
+            ("elastic_j", self.elastic_j),
+            ("capillary_j", self.capillary_j),
+            ("gravitational_j", self.gravitational_j),
+        ]
+    }
 }
 
 /// A kinematics record with only the geometry filled in (for energies).

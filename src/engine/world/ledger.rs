@@ -73,6 +73,20 @@ impl Dissipation {
             + self.background_damping_j
     }
 
+    /// Each mechanism's work with its name (the field's), in the order of the fields.
+    pub fn named_j(&self) -> [(&'static str, f64); 8] {
+        [
+            ("normal_damping_j", self.normal_damping_j),
+            ("tangential_damping_j", self.tangential_damping_j),
+            ("sliding_j", self.sliding_j),
+            ("spring_rescale_j", self.spring_rescale_j),
+            ("lubrication_j", self.lubrication_j),
+            ("bridge_rupture_j", self.bridge_rupture_j),
+            ("bridge_formation_j", self.bridge_formation_j),
+            ("background_damping_j", self.background_damping_j),
+        ]
+    }
+
     fn add(&mut self, w: &StepWork) {
         self.normal_damping_j += w.normal_damping_j;
         self.tangential_damping_j += w.tangential_damping_j;
