@@ -372,6 +372,27 @@ fn a_pipeline_with_the_budget_writes_its_time_series_and_fragments() {
                 }
             }
         }
+        // fragments.parquet: each impact's fragments.csv, row for row.
+        let file = std::fs::File::open(dir.path().join("runs/budget/fragments.parquet")).unwrap();
+        let end = ParquetReader::new(file).finish().unwrap();
+        let case = end.column("case_id").unwrap().u32().unwrap().clone();
+        for k in 0..2u32 {
+            let impact = dir.path().join(format!("runs/budget/case-{k:03}/impact"));
+            let rows: Vec<csv::StringRecord> = csv::Reader::from_path(impact.join("fragments.csv"))
+                .unwrap()
+                .records()
+                .map(|r| r.unwrap())
+                .collect();
+            let mine = end.filter(&case.equal(k)).unwrap();
+            assert_eq!(mine.height(), rows.len());
+            let particles = mine.column("particles").unwrap().u64().unwrap().clone();
+            let fraction = mine.column("mass_fraction").unwrap().f64().unwrap().clone();
+            for (j, r) in rows.iter().enumerate() {
+                assert_eq!(particles.get(j), Some(r[1].parse::<u64>().unwrap()));
+                let f: f64 = r[3].parse().unwrap();
+                assert!((fraction.get(j).unwrap() - f).abs() <= 1e-15, "{r:?}");
+            }
+        }
         // The figures of the budget, and the analysis key that names their version.
         for figure in ["fig_damage_vs_i_n", "fig_energy_budget"] {
             for ext in ["svg", "png"] {

@@ -99,9 +99,11 @@ fn every_committed_study_reanalyses_from_its_impacts_to_its_tables() {
             Some(key),
             "{study}: the committed pipeline plans the committed analysis key"
         );
-        let replicated = published.join("replicates.parquet").exists();
-        let replicates = ["replicates.parquet"].into_iter().filter(|_| replicated);
-        for table in TABLES.into_iter().chain(replicates) {
+        // The tables a study has only with replicates, or with the impacts' budget.
+        let optional = ["replicates.parquet", "fragments.parquet"]
+            .into_iter()
+            .filter(|t| published.join(t).exists());
+        for table in TABLES.into_iter().chain(optional) {
             let (a, b) = (published.join(table), again.join(table));
             assert!(
                 std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),

@@ -100,8 +100,8 @@ class Run:
             )
 
     def table(self, name: str, measure: str | None = DEFAULT_MEASURE) -> pl.DataFrame:
-        """A Parquet table of the analysis (`runs`, `fit`, `collapse`, `timeseries`, `replicates`);
-        for those with a `measure` column, the rows of `measure` (None: every reading's)."""
+        """A Parquet table of the analysis (`runs`, `fit`, `collapse`, `timeseries`, `replicates`,
+        `fragments`); for those with a `measure` column, the rows of `measure` (None: every reading's)."""
         df = pl.read_parquet(self.path / f"{name}.parquet")
         if measure is not None and "measure" in df.columns:
             df = df.filter(pl.col("measure") == measure)

@@ -392,7 +392,7 @@ impl AgglomerateFormat {
 
 /// The version of the analysis's tables and figures of the energy budget (`tables::budget`), in the
 /// analysis key of a pipeline whose impacts book their budget: 1 is the per-sample columns of
-/// `timeseries.parquet`, `fig_damage_vs_i_n` and `fig_energy_budget`.
+/// `timeseries.parquet`, `fragments.parquet`, `fig_damage_vs_i_n` and `fig_energy_budget`.
 pub const BUDGET_TABLES_VERSION: u32 = 1;
 
 fn json<T: Serialize>(v: &T) -> serde_json::Value {

@@ -160,6 +160,7 @@ pub fn expose(
         "fit.parquet",
         "collapse.parquet",
         "replicates.parquet",
+        "fragments.parquet",
     ] {
         if analysis.dir.join(name).exists() {
             link(&analysis.dir.join(name), &tmp.join(name))?;

@@ -706,9 +706,20 @@ fn read_budget(impact: &Artefact) -> anyhow::Result<Option<crate::tables::budget
         return Ok(None);
     }
     let (names, rows) = read_numbers(&impact.file(BUDGET))?;
+    let path = impact.file(FRAGMENTS);
+    let mut fragments = Vec::new();
+    for record in csv::Reader::from_path(&path)?.records() {
+        let record = record.map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        let bad = |e: &dyn std::fmt::Display| anyhow!("{}: {e}", path.display());
+        fragments.push(crate::measure::budget::Fragment {
+            particles: record.get(1).unwrap_or("").parse().map_err(|e| bad(&e))?,
+            mass_kg: record.get(2).unwrap_or("").parse().map_err(|e| bad(&e))?,
+        });
+    }
     Ok(Some(crate::tables::budget::BudgetSeries {
         names,
         rows: rows.into_iter().map(|r| r[2..].to_vec()).collect(),
+        fragments,
     }))
 }
 

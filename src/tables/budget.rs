@@ -1,5 +1,7 @@
 //! The energy budget, damage and fragments of the impacts that booked them (`impact.budget = true`):
 //!
+//! - `fragments.parquet`: the fragments at the end of each impact, one row per fragment (the
+//!   fragment-size distribution; [`fragments_table`]);
 //! - `timeseries.parquet` gains, per sample, every column of the impact's `budget.csv` after `t_s` and
 //!   `d_p` (the stored energies, each mechanism's work, the imbalance, the bridges broken and formed
 //!   since first contact, the damage ratio, the fragments, the largest fragment's mass fraction and the
@@ -18,14 +20,48 @@ use polars::prelude::*;
 use super::figures::{Figure, Legend, Mark, Series};
 use super::{CaseData, case_id_column, f64_column, fmt_value};
 
-/// One impact's `budget.csv`: the names of its columns after `t_s` and `d_p`, and one row of their
-/// values per sample.
+/// One impact's `budget.csv` (the names of its columns after `t_s` and `d_p`, and one row of their
+/// values per sample) and `fragments.csv` (the fragments at the end, heaviest first).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct BudgetSeries {
     /// The columns' names.
     pub names: Vec<String>,
     /// One row per sample, in the order of `names`.
     pub rows: Vec<Vec<f64>>,
+    /// The fragments at the end of the impact, heaviest first.
+    pub fragments: Vec<crate::measure::budget::Fragment>,
+}
+
+/// The file of the fragments at the end of every impact that booked its budget.
+pub const FRAGMENTS_PARQUET: &str = "fragments.parquet";
+
+/// The fragment-size distribution at the end of each impact that booked its budget: one row per
+/// fragment (`case_id`, `fragment`, 0 the heaviest, `particles`, `mass_kg`, `mass_fraction`); `None`
+/// when no impact booked it.
+pub fn fragments_table(cases: &[CaseData]) -> PolarsResult<Option<DataFrame>> {
+    if cases.iter().all(|c| c.budget_series.is_none()) {
+        return Ok(None);
+    }
+    let (mut case, mut number, mut particles, mut mass, mut fraction) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for c in cases {
+        let Some(b) = c.budget_series else { continue };
+        let total: f64 = b.fragments.iter().map(|f| f.mass_kg).sum();
+        for (k, f) in b.fragments.iter().enumerate() {
+            case.push(c.input.case as u32);
+            number.push(k as u32);
+            particles.push(f.particles as u64);
+            mass.push(f.mass_kg);
+            fraction.push(f.mass_kg / total);
+        }
+    }
+    Ok(Some(DataFrame::new_infer_height(vec![
+        Column::new("case_id".into(), case),
+        Column::new("fragment".into(), number),
+        Column::new("particles".into(), particles),
+        Column::new("mass_kg".into(), mass),
+        Column::new("mass_fraction".into(), fraction),
+    ])?))
 }
 
 /// The columns that count things (whole numbers in the table).
@@ -242,6 +278,12 @@ mod tests {
         let series = BudgetSeries {
             names: vec!["lubrication_j".into(), "fragments".into()],
             rows: vec![vec![1e-6, 1.0], vec![2e-6, 3.0]],
+            fragments: [3.0, 1.0]
+                .map(|mass_kg| crate::measure::budget::Fragment {
+                    particles: 2,
+                    mass_kg,
+                })
+                .to_vec(),
         };
         let case = |input, series| CaseData {
             input,
@@ -270,6 +312,17 @@ mod tests {
             .iter()
             .collect();
         assert_eq!(fragments, [None, None, Some(1), Some(3)]);
+        // The fragments at the end: the booked impact's only, heaviest first.
+        let end = fragments_table(&cases).unwrap().unwrap();
+        assert_eq!(end.height(), 2);
+        let fraction: Vec<Option<f64>> = end
+            .column("mass_fraction")
+            .unwrap()
+            .f64()
+            .unwrap()
+            .iter()
+            .collect();
+        assert_eq!(fraction, [Some(0.75), Some(0.25)]);
 
         // A budget.csv with a row too few is refused, naming the case.
         let short = BudgetSeries {
@@ -290,6 +343,7 @@ mod tests {
         let cases = [case(&a, None), case(&b, None)];
         let ts = super::super::timeseries(&cases).unwrap();
         assert!(ts.column("fragments").is_err());
+        assert!(fragments_table(&cases).unwrap().is_none());
         assert!(figures(&ts, &ts).unwrap().is_empty());
     }
 }

@@ -6,6 +6,7 @@
 //! | `runs.parquet` | one per impact (and reading of σ_t) | `measure`, `case_id`, the stage keys, `n_particles`, `mean_d_m`, `density_kg_m3`, `sigma_c_pa`, `surface_tension_n_m`, `viscosity_pa_s`, `v0_m_s`, `v_i_m_s`, `gamma_dot_per_s`, `sigma_i_pa`, `sigma_v_pa`, `st`, `ca`, `i_n`, `sigma_t_peak_pa`, `t_peak_s`, `strength`; when impacts booked their budget, its end: `initial_energy_j`, each mechanism's work, `imbalance_j`, `bridges_at_contact`, `bridges_broken`, `bridges_formed`, `damage_ratio`, `fragments`, `largest_fragment_mass_fraction`, `restitution`, `final_state` |
 //! | `fit.parquet` | two per reading: α at the paper's 0.113, and α of the best collapse | `measure`, `alpha_choice`, `alpha`, `a`, `a_se`, `beta`, `beta_se`, `b`, `b_se`, `r2`, `n_runs`, `alpha_on_scan_edge` |
 //! | `collapse.parquet` | one per α of the scan and reading | `measure`, `alpha`, `r2`, `a`, `beta`, `b` |
+//! | `fragments.parquet` | when impacts booked their budget: one per fragment at the end of each | `case_id`, `fragment` (0 the heaviest), `particles`, `mass_kg`, `mass_fraction` |
 //!
 //! `measure` names the reading of σ_t: the default's rows ([`measures::DEFAULT_MEASURE`], the time
 //! series's `sigma_t_pa`) first, then, when the impacts made them, every other reading's ([`measures`]).
@@ -407,8 +408,9 @@ pub fn unit_of(column: &str, dtype: &DataType) -> Option<&'static str> {
         .strip_suffix("_mean")
         .or_else(|| column.strip_suffix("_sd"))
         .unwrap_or(column);
-    const SUFFIXES: [(&str, &str); 12] = [
+    const SUFFIXES: [(&str, &str); 13] = [
         ("_kg_m3", "kg/m^3"),
+        ("_kg", "kg"),
         ("_pa_s", "Pa s"),
         ("_n_m", "N/m"),
         ("_m_s", "m/s"),
@@ -718,6 +720,9 @@ pub fn write(
     // links them).
     for f in figures(&ts, &runs, &tables)? {
         figures::write(dir, &f)?;
+    }
+    if let Some(mut end) = budget::fragments_table(cases)? {
+        write_parquet(&mut end, &dir.join(budget::FRAGMENTS_PARQUET), analysis_key)?;
     }
     for f in budget::figures(&ts, &runs)? {
         figures::write(dir, &f)?;
