@@ -30,7 +30,11 @@
 //! the paper's heavily damped contacts, `ω Δt = 0.05`); a wet impact closes to within 1e-3 of its
 //! initial energy (`tests/energy.rs`). Sums run in a fixed order
 //! (pairs in list order, then planes, then particles), so the ledger has the same bits on any number of
-//! threads. The ledger costs nothing when closed (the default).
+//! threads. The ledger costs nothing when closed (the default: −0.1 % instructions against the step
+//! before the ledger existed). Open, the step costs 16 % more instructions (callgrind, the reduced
+//! study's first agglomerate, 4,000 particles, 1 thread, 999 steps with the set-up subtracted:
+//! 12.0e9 against 10.3e9): 6.5 % for summing the works in their fixed order, 3 % for the tracked
+//! contact law, 4 % for the kinetic energy around the lubrication operators and its copies.
 
 use serde::{Deserialize, Serialize};
 
