@@ -253,26 +253,8 @@ fn the_ledger_changes_no_bit_and_is_the_same_on_any_thread_count() {
 #[test]
 fn a_pipeline_with_the_budget_writes_its_time_series_and_fragments() {
     let dir = tempfile::tempdir().unwrap();
-    let pipeline = dir.path().join("budget.toml");
+    let pipeline = common::run_micro_with(dir.path(), "budget", "budget = true");
     let micro = std::fs::canonicalize("tests/data/micro.toml").unwrap();
-    std::fs::write(
-        &pipeline,
-        format!(
-            "name = \"budget\"\nextends = {:?}\n[impact]\nbudget = true\n",
-            micro.display().to_string()
-        ),
-    )
-    .unwrap();
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_agglo"))
-        .args(["-q", "--threads", "2", "run"])
-        .arg(&pipeline)
-        .arg("--store")
-        .arg(dir.path().join("store"))
-        .arg("--runs")
-        .arg(dir.path().join("runs"))
-        .output()
-        .unwrap();
-    common::succeeded(out);
     for case in ["case-000", "case-001"] {
         let impact = dir.path().join("runs/budget").join(case).join("impact");
         let manifest: serde_json::Value =

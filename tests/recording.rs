@@ -340,27 +340,10 @@ fn the_python_rerun_reader_finds_every_entity_and_the_frames_of_the_mcap_file() 
 #[test]
 fn a_recording_with_the_budget_plots_it_and_colours_the_fragments() {
     let dir = tempfile::tempdir().unwrap();
-    let pipeline = dir.path().join("budget.toml");
-    let micro = std::fs::canonicalize("tests/data/micro.toml").unwrap();
-    std::fs::write(
-        &pipeline,
-        format!(
-            "name = \"budget\"\nextends = {:?}\n[impact]\nbudget = true\n\
-             colour_particles_by = \"fragment\"\n",
-            micro.display().to_string()
-        ),
-    )
-    .unwrap();
-    succeeded(
-        Command::new(env!("CARGO_BIN_EXE_agglo"))
-            .args(["--threads", "2", "run"])
-            .arg(&pipeline)
-            .arg("--store")
-            .arg(dir.path().join("store"))
-            .arg("--runs")
-            .arg(dir.path().join("runs"))
-            .output()
-            .unwrap(),
+    common::run_micro_with(
+        dir.path(),
+        "budget",
+        "budget = true\ncolour_particles_by = \"fragment\"",
     );
     let impact = std::fs::canonicalize(dir.path().join("runs/budget/case-001/impact")).unwrap();
     let mut budget = csv::Reader::from_path(impact.join("budget.csv")).unwrap();

@@ -20,8 +20,9 @@ use polars::prelude::*;
 const RESULTS: &str = "data/results/vo2021";
 const DOC: &str = "REPRODUCTION.md";
 /// The committed studies: the results folder's name is the pipeline's.
-const STUDIES: [&str; 15] = [
+const STUDIES: [&str; 16] = [
     "vo2021_reduced",
+    "vo2021_reduced_budget",
     "vo2021_reduced_measures",
     "vo2021_reduced_measures_v0",
     "vo2021_reduced_measures_fig4",
@@ -676,6 +677,136 @@ fn seeds_block() -> String {
     s
 }
 
+/// The budget study's runs table (the default reading's rows).
+fn budget_runs() -> DataFrame {
+    default_rows(read(
+        &Path::new(RESULTS).join("vo2021_reduced_budget/runs.parquet"),
+    ))
+}
+
+/// The end of each impact of the budget study: its damage, fragments, restitution and state, and
+/// where its initial energy went (percent of it).
+fn budget_rows(runs: &DataFrame, rows: &[usize], first: &str) -> String {
+    let col = |c: &str| f64s(runs, c);
+    let (e0, imbalance) = (col("initial_energy_j"), col("imbalance_j"));
+    let works = [
+        "lubrication_j",
+        "normal_damping_j",
+        "tangential_damping_j",
+        "sliding_j",
+        "spring_rescale_j",
+        "bridge_rupture_j",
+        "bridge_formation_j",
+    ];
+    let w: Vec<Vec<f64>> = works.iter().map(|c| col(c)).collect();
+    let (i_n, damage, largest, restitution) = (
+        col("i_n"),
+        col("damage_ratio"),
+        col("largest_fragment_mass_fraction"),
+        col("restitution"),
+    );
+    let (v0, eta) = (col("v0_m_s"), col("viscosity_pa_s"));
+    let fragments = col("fragments");
+    let state = runs.column("final_state").unwrap().str().unwrap().clone();
+    let mut s = format!(
+        "| {first} | I_n | damage | fragments | largest | v_z,end/v_i | state | lubrication | normal dashpot | tangential dashpot | sliding | rescale | rupture | stored at the end | imbalance |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+    );
+    for &k in rows {
+        let pct = |v: f64| 100.0 * v / e0[k];
+        let worked: f64 = w.iter().map(|c| c[k]).sum();
+        let stored = e0[k] + imbalance[k] - worked;
+        let label = if first == "v0 (m/s)" {
+            format!("{}", v0[k])
+        } else {
+            format!("{}", eta[k] * 1e3)
+        };
+        writeln!(
+            s,
+            "| {label} | {:.2} | {:.3} | {} | {:.3} | {:+.3} | {} | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.1} % | {:.1e} |",
+            i_n[k],
+            damage[k],
+            fragments[k],
+            largest[k],
+            restitution[k],
+            state.get(k).unwrap(),
+            pct(w[0][k]),
+            pct(w[1][k]),
+            pct(w[2][k]),
+            pct(w[3][k]),
+            pct(w[4][k]),
+            pct(w[5][k]),
+            pct(stored),
+            imbalance[k] / e0[k],
+        )
+        .unwrap();
+    }
+    s
+}
+
+/// The budget study (issue 25): the end of the impacts of Fig. 3 (v0) and Fig. 5 (η at v0 = 3 m/s),
+/// the budget's worst imbalance over the study, and eq. 7's form fitted to the damage against I_n
+/// beside the strength's fit.
+fn budget_block() -> String {
+    let runs = budget_runs();
+    let (sc, eta, v0) = (
+        f64s(&runs, "sigma_c_pa"),
+        f64s(&runs, "viscosity_pa_s"),
+        f64s(&runs, "v0_m_s"),
+    );
+    let at = |k: usize, s: f64, e: f64, v: f64| {
+        (sc[k].round() as u64, eta[k].to_bits(), v0[k].to_bits()) == key(s * 1e3, e, v)
+    };
+    let find = |s: f64, e: f64, v: f64| (0..sc.len()).find(|&k| at(k, s, e, v)).unwrap();
+    let fig3: Vec<usize> = V0S.iter().map(|&v| find(46.4, 1.0, v)).collect();
+    let fig5: Vec<usize> = ETAS.iter().map(|&e| find(46.4, e, 3.0)).collect();
+    let mut s = budget_rows(&runs, &fig3, "v0 (m/s)");
+    s.push('\n');
+    s.push_str(&budget_rows(&runs, &fig5, "η (mPa s)"));
+    let (e0, imbalance) = (f64s(&runs, "initial_energy_j"), f64s(&runs, "imbalance_j"));
+    let worst = (0..e0.len())
+        .map(|k| (imbalance[k] / e0[k]).abs())
+        .fold(0.0, f64::max);
+    // Cases that share an impact are one point (as in the strength's fit).
+    let mut points: BTreeMap<String, (f64, f64)> = BTreeMap::new();
+    let keys = runs.column("impact_key").unwrap().str().unwrap().clone();
+    let (i_n, damage) = (f64s(&runs, "i_n"), f64s(&runs, "damage_ratio"));
+    for k in 0..i_n.len() {
+        points.insert(keys.get(k).unwrap().to_owned(), (i_n[k], damage[k]));
+    }
+    let points: Vec<(f64, f64)> = points.into_values().collect();
+    let f = agglo::analysis::fit::fit(&points).unwrap();
+    let strength = study("vo2021_reduced_budget").fit;
+    let r2 = f64s(&strength, "r2");
+    let (lo, hi) = damage
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &d| (a.min(d), b.max(d)));
+    writeln!(
+        s,
+        "\n{} distinct impacts; the budget's worst imbalance |E + W − E0|/E0 at the end: {worst:.1e}. \
+         Damage from {lo:.3} to {hi:.3}. Eq. 7's form fitted to the damage against I_n (α = 0.113): \
+         {:.3} I_n^{:.2} + {:.3}, R² = {:.3}; the strength's (the same impacts): R² = {:.3}.",
+        points.len(),
+        f.params.a,
+        f.params.beta,
+        f.params.b,
+        f.r2,
+        r2[0],
+    )
+    .unwrap();
+    s
+}
+
+#[test]
+fn the_budget_study_s_impacts_are_the_reduced_study_s_to_the_bit() {
+    // The ledger changes no bit: the same peaks, times and arrival velocities as the reduced study,
+    // case by case (the impacts have keys of their own).
+    let (budget, reduced) = (budget_runs(), study("vo2021_reduced").runs);
+    assert_eq!(budget.height(), reduced.height());
+    for c in ["sigma_t_peak_pa", "t_peak_s", "v_i_m_s", "i_n", "strength"] {
+        assert_eq!(f64s(&budget, c), f64s(&reduced, c), "{c}");
+    }
+}
+
 fn blocks() -> Vec<(&'static str, String)> {
     vec![
         // The studies that vary σ_c, η and v0 (the others hold two of them, or mix δ_max).
@@ -696,6 +827,7 @@ fn blocks() -> Vec<(&'static str, String)> {
         ("measures", measures_block("vo2021_reduced_measures", 4)),
         ("measures_pressure", pressure_block()),
         ("measures_seeds", seeds_block()),
+        ("budget", budget_block()),
     ]
 }
 

@@ -56,6 +56,30 @@ pub fn succeeded(out: std::process::Output) -> std::process::Output {
     out
 }
 
+/// Runs tests/data/micro.toml with `impact` (TOML lines) added to its `[impact]` table, as the pipeline
+/// `name`, into `dir/store` and `dir/runs` on 2 threads; returns the pipeline file it wrote.
+pub fn run_micro_with(dir: &Path, name: &str, impact: &str) -> PathBuf {
+    let pipeline = dir.join(format!("{name}.toml"));
+    let micro = std::fs::canonicalize("tests/data/micro.toml").unwrap();
+    let text = format!(
+        "name = {name:?}\nextends = {:?}\n[impact]\n{impact}\n",
+        micro.display().to_string()
+    );
+    std::fs::write(&pipeline, text).unwrap();
+    succeeded(
+        Command::new(env!("CARGO_BIN_EXE_agglo"))
+            .args(["-q", "--threads", "2", "run"])
+            .arg(&pipeline)
+            .arg("--store")
+            .arg(dir.join("store"))
+            .arg("--runs")
+            .arg(dir.join("runs"))
+            .output()
+            .unwrap(),
+    );
+    pipeline
+}
+
 /// Every file under `root`: relative path → (length, blake3). Folders are listed too (empty ones
 /// matter: a build folder left behind is a change).
 pub fn snapshot(root: &Path) -> std::collections::BTreeMap<PathBuf, Option<(u64, String)>> {
