@@ -8,7 +8,8 @@
 //!   initial energy; null for an impact that did not book them);
 //! - `fig_damage_vs_i_n`: each impact's final damage ratio against `I_n` (α = 0.113), one series per
 //!   viscosity: does the damage collapse on `I_n` as the strength does?
-//! - `fig_energy_budget`: where the energy of the booked impact with the largest `I_n` goes, as
+//! - `fig_energy_budget`: where the energy of the booked impact that dissipated the largest share of
+//!   it by the end goes, as
 //!   stacked areas against `D_p` from first contact: each mechanism's work from the bottom, then the
 //!   stored energies; a work that gives energy back (the springs' rescaling) is stacked below zero. The
 //!   initial energy is the line the stack meets when the budget closes.
@@ -68,7 +69,7 @@ pub fn fragments_table(cases: &[CaseData]) -> PolarsResult<Option<DataFrame>> {
 const COUNTS: [&str; 3] = ["bridges_broken", "bridges_formed", "fragments"];
 
 /// The layers of `fig_energy_budget`, bottom to top, with their colours (Tableau 20): each
-/// mechanism's work in warm colours, then the stored energies in cool ones.
+/// mechanism's work in warm colours (the first eight), then the stored energies in cool ones.
 const LAYERS: [(&str, &str, (u8, u8, u8)); 13] = [
     ("lubrication_j", "lubrication", (214, 39, 40)),
     ("normal_damping_j", "normal dashpot", (255, 127, 14)),
@@ -184,8 +185,17 @@ pub fn figures(ts: &DataFrame, runs: &DataFrame) -> PolarsResult<Vec<Figure>> {
         legend: Legend::Inside,
         series: series.into_iter().map(|(_, s)| s).collect(),
     }];
-    let booked = (0..case_ids.len()).filter(|&k| damage[k].is_finite());
-    if let Some(k) = booked.max_by(|&a, &b| i_n[a].total_cmp(&i_n[b])) {
+    // The impact whose mechanisms took the largest share of its energy by the end (ties: the first).
+    let e0 = nullable_f64s(runs, "initial_energy_j")?;
+    let mut worked = vec![0.0; case_ids.len()];
+    for (column, _, _) in &LAYERS[..8] {
+        for (w, v) in worked.iter_mut().zip(nullable_f64s(runs, column)?) {
+            *w += v;
+        }
+    }
+    let share = |k: usize| worked[k] / e0[k];
+    let booked = (0..case_ids.len()).filter(|&k| damage[k].is_finite() && share(k).is_finite());
+    if let Some(k) = booked.reduce(|a, b| if share(b) > share(a) { b } else { a }) {
         out.push(energy_figure(ts, runs, k, case_ids[k])?);
     }
     Ok(out)

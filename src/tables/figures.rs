@@ -10,7 +10,7 @@
 //! | `fig7_strength_vs_i_n` | Fig. 7 | σ_t^p/σ_c against I_n (α = 0.113), the fit of eq. 7 and the paper's curve |
 //! | `fig8_strength_vs_i_n_loglog` | Fig. 8 | the same on log-log axes |
 //! | `fig_damage_vs_i_n` | beyond the paper | each impact's final damage ratio against I_n, one series per η (impacts that booked their budget; [`super::budget`]) |
-//! | `fig_energy_budget` | beyond the paper | where the energy of one impact goes, as stacked areas against D_p ([`super::budget`]) |
+//! | `fig_energy_budget` | beyond the paper | where the energy of the impact that dissipated the largest share of it goes, as stacked areas against D_p ([`super::budget`]) |
 //! | `fig2_tensile_network` | Fig. 2(c,d) | the tensile bridges of one impact seen from the side (x–z), early in the impact and on its last frame, line width and colour ∝ force (from the MCAP raw frames) |
 //!
 //! A figure whose sweep has fewer than two values (no v0 varied, say) is not drawn.

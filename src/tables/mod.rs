@@ -3,7 +3,7 @@
 //! | file | rows | columns |
 //! |---|---|---|
 //! | `timeseries.parquet` | one per sample of every impact | `case_id`, `t_s` (0 at first plane contact), `d_p`, `sigma_xx_pa`, `sigma_yy_pa`, `sigma_zz_pa`, `sigma_t_pa`, `v_a_m3`, `n_bridges`, `n_tensile_bridges`, `n_contacts`, `kinetic_energy_j`, `plane_force_n`, `com_z_m`, `com_vz_m_s`; when impacts booked their budget, its columns ([`budget`]) |
-//! | `runs.parquet` | one per impact (and reading of σ_t) | `measure`, `case_id`, the stage keys, `n_particles`, `mean_d_m`, `density_kg_m3`, `sigma_c_pa`, `surface_tension_n_m`, `viscosity_pa_s`, `v0_m_s`, `v_i_m_s`, `gamma_dot_per_s`, `sigma_i_pa`, `sigma_v_pa`, `st`, `ca`, `i_n`, `sigma_t_peak_pa`, `t_peak_s`, `strength`; when impacts booked their budget, its end: `initial_energy_j`, each mechanism's work, `imbalance_j`, `bridges_at_contact`, `bridges_broken`, `bridges_formed`, `damage_ratio`, `fragments`, `largest_fragment_mass_fraction`, `restitution`, `final_state` |
+//! | `runs.parquet` | one per impact (and reading of σ_t) | `measure`, `case_id`, the stage keys, `n_particles`, `mean_d_m`, `density_kg_m3`, `sigma_c_pa`, `surface_tension_n_m`, `viscosity_pa_s`, `v0_m_s`, `v_i_m_s`, `gamma_dot_per_s`, `sigma_i_pa`, `sigma_v_pa`, `st`, `ca`, `i_n`, `sigma_t_peak_pa`, `t_peak_s`, `strength`; when impacts booked their budget, its end: `initial_energy_j`, each mechanism's work (`…_j`), `imbalance_j`, `bridges_at_contact`, `bridges_broken`, `bridges_formed`, `damage_ratio`, `fragments`, `largest_fragment_mass_fraction`, `restitution`, `final_state` |
 //! | `fit.parquet` | two per reading: α at the paper's 0.113, and α of the best collapse | `measure`, `alpha_choice`, `alpha`, `a`, `a_se`, `beta`, `beta_se`, `b`, `b_se`, `r2`, `n_runs`, `alpha_on_scan_edge` |
 //! | `collapse.parquet` | one per α of the scan and reading | `measure`, `alpha`, `r2`, `a`, `beta`, `b` |
 //! | `fragments.parquet` | when impacts booked their budget: one per fragment at the end of each | `case_id`, `fragment` (0 the heaviest), `particles`, `mass_kg`, `mass_fraction` |
@@ -202,6 +202,9 @@ fn budget_columns(cases: &[CaseData]) -> Vec<Column> {
         f64s("lubrication_j", |b| b.dissipation.lubrication_j),
         f64s("bridge_rupture_j", |b| b.dissipation.bridge_rupture_j),
         f64s("bridge_formation_j", |b| b.dissipation.bridge_formation_j),
+        f64s("background_damping_j", |b| {
+            b.dissipation.background_damping_j
+        }),
         f64s("imbalance_j", |b| b.imbalance_j),
         u64s("bridges_at_contact", |b| b.bridges_at_contact as u64),
         u64s("bridges_broken", |b| b.bridges_broken),
