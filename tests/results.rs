@@ -762,35 +762,95 @@ fn budget_block() -> String {
     let mut s = budget_rows(&runs, &fig3, "v0 (m/s)");
     s.push('\n');
     s.push_str(&budget_rows(&runs, &fig5, "η (mPa s)"));
-    let (e0, imbalance) = (f64s(&runs, "initial_energy_j"), f64s(&runs, "imbalance_j"));
-    let worst = (0..e0.len())
-        .map(|k| (imbalance[k] / e0[k]).abs())
-        .fold(0.0, f64::max);
-    // Cases that share an impact are one point (as in the strength's fit).
-    let mut points: BTreeMap<String, (f64, f64)> = BTreeMap::new();
+    // Over the distinct impacts (cases that share one are one).
     let keys = runs.column("impact_key").unwrap().str().unwrap().clone();
-    let (i_n, damage) = (f64s(&runs, "i_n"), f64s(&runs, "damage_ratio"));
-    for k in 0..i_n.len() {
-        points.insert(keys.get(k).unwrap().to_owned(), (i_n[k], damage[k]));
+    let mut distinct: BTreeMap<String, usize> = BTreeMap::new();
+    for k in 0..sc.len() {
+        distinct.entry(keys.get(k).unwrap().to_owned()).or_insert(k);
     }
-    let points: Vec<(f64, f64)> = points.into_values().collect();
-    let f = agglo::analysis::fit::fit(&points).unwrap();
-    let strength = study("vo2021_reduced_budget").fit;
-    let r2 = f64s(&strength, "r2");
-    let (lo, hi) = damage
-        .iter()
-        .fold((f64::INFINITY, 0.0f64), |(a, b), &d| (a.min(d), b.max(d)));
+    let all: Vec<usize> = distinct.into_values().collect();
+    let col = |c: &str| f64s(&runs, c);
+    let (e0, imbalance, i_n, damage) = (
+        col("initial_energy_j"),
+        col("imbalance_j"),
+        col("i_n"),
+        col("damage_ratio"),
+    );
+    let span = |rows: &[usize], v: &dyn Fn(usize) -> f64| {
+        rows.iter()
+            .map(|&k| v(k))
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(x), b.max(x))
+            })
+    };
+    let e0_ref = &e0;
+    let share = |c: &str| {
+        let w = col(c);
+        move |k: usize| 100.0 * w[k] / e0_ref[k]
+    };
+    let (dlo, dhi) = span(&all, &|k| damage[k]);
+    let (largest, _) = span(&all, &|k| col("largest_fragment_mass_fraction")[k]);
+    let (rlo, rhi) = span(&all, &|k| col("restitution")[k]);
     writeln!(
         s,
-        "\n{} distinct impacts; the budget's worst imbalance |E + W − E0|/E0 at the end: {worst:.1e}. \
-         Damage from {lo:.3} to {hi:.3}. Eq. 7's form fitted to the damage against I_n (α = 0.113): \
-         {:.3} I_n^{:.2} + {:.3}, R² = {:.3}; the strength's (the same impacts): R² = {:.3}.",
-        points.len(),
-        f.params.a,
-        f.params.beta,
-        f.params.b,
-        f.r2,
-        r2[0],
+        "\n- {} distinct impacts: damage {dlo:.3} to {dhi:.3}; the heaviest fragment holds at least \
+         {:.1} % of the mass; v_z,end/v_i from {rlo:+.2} to {rhi:+.2}.",
+        all.len(),
+        100.0 * largest,
+    )
+    .unwrap();
+    let eta_one: Vec<usize> = all.iter().copied().filter(|&k| eta[k] == 1.0).collect();
+    let (low, high): (Vec<usize>, Vec<usize>) = eta_one.iter().partition(|&&k| i_n[k] < 0.5);
+    let (a, b) = span(&low, &|k| damage[k]);
+    let (c, d) = span(&high, &|k| damage[k]);
+    writeln!(
+        s,
+        "- η = 1 Pa s (the v0 and σ_c families): damage {a:.3} to {b:.3} for I_n < 0.5 ({} impacts), \
+         {c:.3} to {d:.3} for I_n ≥ 0.5 ({}).",
+        low.len(),
+        high.len()
+    )
+    .unwrap();
+    let (xlo, xhi) = span(&fig5, &|k| i_n[k]);
+    let strength = col("strength");
+    let (first, last) = (fig5[0], fig5[fig5.len() - 1]);
+    writeln!(
+        s,
+        "- v0 = 3 m/s, η = 1 mPa s to 3 Pa s: I_n {xlo:.3} to {xhi:.3}; damage {:.3} to {:.3} \
+         ({:+.0} %); strength {:.3} to {:.3} ({:+.0} %).",
+        damage[first],
+        damage[last],
+        100.0 * (damage[last] / damage[first] - 1.0),
+        strength[first],
+        strength[last],
+        100.0 * (strength[last] / strength[first] - 1.0),
+    )
+    .unwrap();
+    let (slo, shi) = span(&all, &share("sliding_j"));
+    let (_, lub) = span(&all, &share("lubrication_j"));
+    let (nlo, nhi) = span(&all, &share("normal_damping_j"));
+    let (_, rup) = span(&all, &share("bridge_rupture_j"));
+    let (wlo, whi) = span(&all, &|k| {
+        let w: f64 = [
+            "lubrication_j",
+            "normal_damping_j",
+            "tangential_damping_j",
+            "sliding_j",
+            "spring_rescale_j",
+            "bridge_rupture_j",
+            "bridge_formation_j",
+        ]
+        .iter()
+        .map(|c| col(c)[k])
+        .sum();
+        100.0 * w / e0[k]
+    });
+    let (_, worst) = span(&all, &|k| (imbalance[k] / e0[k]).abs());
+    writeln!(
+        s,
+        "- Of E0, by the end: all mechanisms {wlo:.0} to {whi:.0} %; Coulomb sliding {slo:.0} to \
+         {shi:.0} %, lubrication at most {lub:.0} %, the normal dashpots {nlo:.1} to {nhi:.1} %, bridge \
+         rupture at most {rup:.1} %. The worst imbalance |E + W − E0|/E0: {worst:.1e}."
     )
     .unwrap();
     s
