@@ -58,18 +58,6 @@ fn f64s(df: &DataFrame, name: &str) -> Vec<f64> {
     c.f64().unwrap().iter().map(|v| v.unwrap()).collect()
 }
 
-fn copy_dir(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap();
-    for e in std::fs::read_dir(from).unwrap().flatten() {
-        let (src, dst) = (e.path(), to.join(e.file_name()));
-        if src.is_dir() {
-            copy_dir(&src, &dst);
-        } else {
-            std::fs::copy(&src, &dst).unwrap();
-        }
-    }
-}
-
 #[test]
 fn every_committed_study_reanalyses_from_its_impacts_to_its_tables() {
     let tmp = Path::new(env!("CARGO_TARGET_TMPDIR")).join("results-reanalysis");
@@ -77,7 +65,7 @@ fn every_committed_study_reanalyses_from_its_impacts_to_its_tables() {
         let published = Path::new(RESULTS).join(study);
         let _ = std::fs::remove_dir_all(&tmp);
         let store = tmp.join("store");
-        copy_dir(&Path::new(RESULTS).join("store"), &store);
+        common::copy_dir(&Path::new(RESULTS).join("store"), &store);
         // The study's own analysis goes; the impacts stay (without their recordings).
         let analysis = std::fs::canonicalize(published.join("analysis")).unwrap();
         let key = analysis.file_name().unwrap();

@@ -632,6 +632,59 @@ fn a_published_copy_is_small_verifies_and_reanalyses_to_the_same_tables() {
     for (p, bytes) in &a {
         assert!(bytes == &b[p], "{} differs", p.display());
     }
+    // The copy counts as done: a run over it computes nothing (the impacts need no agglomerate, so no
+    // packing, wetting or extraction runs), and `status` says so.
+    let status = |store: &Path| -> serde_json::Value {
+        let out = agglo()
+            .args(["status", "tests/data/micro_sweep.toml", "--json", "--store"])
+            .arg(store)
+            .arg("--runs")
+            .arg(base.join("status-runs"))
+            .output()
+            .unwrap();
+        serde_json::from_slice(&succeeded(out).stdout).unwrap()
+    };
+    let s = status(&store);
+    assert_eq!(s["to_compute"], 0, "{s}");
+    let why = &s["cases"][0]["stages"][0]["why"];
+    assert!(why.as_str().unwrap().starts_with("not needed"), "{s}");
+    let run_over = |store: &Path| -> serde_json::Value {
+        let out = agglo()
+            .args([
+                "-q",
+                "run",
+                "tests/data/micro_sweep.toml",
+                "--json",
+                "--store",
+            ])
+            .arg(store)
+            .arg("--runs")
+            .arg(base.join("lazy-runs"))
+            .output()
+            .unwrap();
+        serde_json::from_slice(&succeeded(out).stdout).unwrap()
+    };
+    let r = run_over(&store);
+    assert_eq!(r["computed"], 0, "{r}");
+    assert!(!store.join("objects/pack").exists());
+    // With one impact gone, the run builds that case's chain and nothing else: one packing (shared),
+    // one wetting, one extraction and the impact (the same again, so the analysis stands).
+    let lazy = base.join("lazy-store");
+    let _ = std::fs::remove_dir_all(&lazy);
+    common::copy_dir(&store, &lazy);
+    let key = s["cases"][5]["stages"][3]["key"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    std::fs::remove_dir_all(lazy.join("objects/impact").join(&key)).unwrap();
+    let s = status(&lazy);
+    assert_eq!(s["to_compute"], 4, "pack, wet, extract and impact: {s}");
+    let r = run_over(&lazy);
+    assert_eq!(r["computed"], 4, "{r}");
+    assert_eq!(
+        std::fs::read_dir(lazy.join("objects/wet")).unwrap().count(),
+        1
+    );
     // Publishing a study whose impacts are not all in the store is refused, naming the command.
     let empty = base.join("empty-store");
     let out = agglo()

@@ -147,6 +147,8 @@ pub fn arrays(plan: &Plan, present: impl Fn(Stage, &str) -> bool) -> Vec<StageAr
     let mut before: BTreeMap<Stage, BTreeSet<Stage>> = BTreeMap::new();
     let mut seen = BTreeSet::new();
     for case in &plan.cases {
+        // The stages before the deepest artefact present are not needed.
+        let first = case.first_needed(&present);
         for (i, k) in case.stages.iter().enumerate() {
             if i > 0 {
                 before
@@ -155,7 +157,7 @@ pub fn arrays(plan: &Plan, present: impl Fn(Stage, &str) -> bool) -> Vec<StageAr
                     .insert(case.stages[i - 1].stage);
             }
             let key = k.key();
-            if present(k.stage, &key) || !seen.insert((k.stage, key.clone())) {
+            if i < first || present(k.stage, &key) || !seen.insert((k.stage, key.clone())) {
                 continue;
             }
             tasks.entry(k.stage).or_default().push(Task {
@@ -272,5 +274,20 @@ mod tests {
         assert_eq!(one[0].tasks[0].case, 4);
         // Everything there: nothing to submit.
         assert!(arrays(&plan, |_, _| true).is_empty());
+        // The impacts there without their agglomerates (a published study): nothing upstream either;
+        // with one impact not there, its chain alone (one packing, one wet and extract).
+        let published = |stage: Stage, _: &str| stage == Impact || stage == Analyze;
+        assert!(arrays(&plan, published).is_empty());
+        let but_one = |stage: Stage, key: &str| published(stage, key) && key != lost;
+        assert_eq!(
+            shape(&arrays(&plan, but_one)),
+            [
+                (Pack, 1, s(&[])),
+                (Wet, 1, s(&[Pack])),
+                (Extract, 1, s(&[Wet])),
+                (Impact, 1, s(&[Extract])),
+                (Analyze, 1, s(&[Impact])),
+            ]
+        );
     }
 }

@@ -307,6 +307,18 @@ impl Case {
     pub fn impact_key(&self) -> String {
         self.key(Stage::Impact).expect("every chain ends in impact")
     }
+
+    /// The index of the first stage of the chain that a run still needs, given which artefacts are
+    /// `present` (stage, key): the one after the deepest artefact present (0 if none is; the chain's
+    /// length if the impact is). The stages before it are not needed, in the store or not: an impact
+    /// in the store (say, published without its agglomerate) needs neither its agglomerate nor its
+    /// packing.
+    pub fn first_needed(&self, present: impl Fn(Stage, &str) -> bool) -> usize {
+        self.stages
+            .iter()
+            .rposition(|k| present(k.stage, &k.key()))
+            .map_or(0, |i| i + 1)
+    }
 }
 
 fn label(overrides: &BTreeMap<String, toml::Value>) -> String {

@@ -50,14 +50,27 @@ pub fn status(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<Ex
     let root = store_root(args.store.clone(), &loaded.file);
     let store = Store::open(&root)?;
     let plan = &loaded.plan;
-    // Distinct stale artefacts (cases share their pack, wet and extract).
+    // The stages a run still needs: those after each case's deepest artefact in the store (a
+    // published impact needs no agglomerate).
+    let present = |s: Stage, k: &str| store.contains(s, k);
+    let mut needed = std::collections::BTreeSet::new();
+    for case in selected(plan, &args.cases)? {
+        for k in &case.stages[case.first_needed(present)..] {
+            needed.insert((k.stage, k.key()));
+        }
+    }
+    needed.insert((Stage::Analyze, plan.analyze.key()));
+    // Distinct stale artefacts that a run needs (cases share their pack, wet and extract).
     let mut stale = std::collections::BTreeSet::new();
     let mut manifests = std::collections::BTreeMap::new();
-    let mut of = |k: &KeyInputs, before: Option<&String>| {
-        let why = describe(&store, &mut manifests, k, before.map(String::as_str));
+    let mut of = |k: &KeyInputs, before: Option<&String>, downstream: Option<Stage>| {
+        let mut why = describe(&store, &mut manifests, k, before.map(String::as_str));
         let fresh = why == "fresh";
-        if !fresh {
-            stale.insert(k.key());
+        if !fresh && !needed.contains(&(k.stage, k.key())) {
+            let deepest = downstream.expect("only a case's stages can be unneeded");
+            why = format!("not needed: its case's {deepest} artefact is in the store");
+        } else if !fresh {
+            stale.insert((k.stage, k.key()));
         }
         StageStatus {
             stage: k.stage,
@@ -68,14 +81,16 @@ pub fn status(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<Ex
     };
     let mut cases = Vec::new();
     for case in selected(plan, &args.cases)? {
+        let first = case.first_needed(present);
+        let deepest = first.checked_sub(1).map(|i| case.stages[i].stage);
         let stages: Vec<StageStatus> = case
             .stages
             .iter()
-            .map(|k| of(k, last.get(&(case.index, k.stage))))
+            .map(|k| of(k, last.get(&(case.index, k.stage)), deepest))
             .collect();
         cases.push((case, stages));
     }
-    let analysis = of(&plan.analyze, None);
+    let analysis = of(&plan.analyze, None, None);
     if json {
         let cases: Vec<serde_json::Value> = cases
             .iter()

@@ -277,7 +277,14 @@ impl<'a> Runner<'a> {
     ) -> anyhow::Result<std::collections::BTreeMap<(Stage, String), Artefact>> {
         let mut needed = std::collections::BTreeSet::new();
         for case in cases {
-            for (i, k) in case.stages.iter().enumerate() {
+            // A whole run reads the deepest artefact present and builds what follows it.
+            let from = match only {
+                None => case
+                    .first_needed(|s, k| self.store.contains(s, k))
+                    .saturating_sub(1),
+                Some(_) => 0,
+            };
+            for (i, k) in case.stages.iter().enumerate().skip(from) {
                 let next = case.stages.get(i + 1).map(|n| n.stage);
                 if only.is_none_or(|s| s == k.stage || next == Some(s)) {
                     needed.insert((k.stage, k.key()));
@@ -315,7 +322,14 @@ impl<'a> Runner<'a> {
         self.observer.case(case, n);
         let case_of = format!("case {}/{n}", case.index);
         let mut prev: Option<Artefact> = None;
-        for (idx, k) in case.stages.iter().enumerate() {
+        // A whole run starts at the deepest artefact present: what comes before it is not needed.
+        let from = match only {
+            None => case
+                .first_needed(|s, k| report.artefacts.contains_key(&(s, k.to_owned())))
+                .saturating_sub(1),
+            Some(_) => 0,
+        };
+        for (idx, k) in case.stages.iter().enumerate().skip(from) {
             let key = k.key();
             let id = (k.stage, key.clone());
             if only.is_some_and(|s| s != k.stage) {
@@ -323,7 +337,7 @@ impl<'a> Runner<'a> {
                 prev = report.artefacts.get(&id).cloned();
                 continue;
             }
-            if idx > 0 && prev.is_none() {
+            if idx > from && prev.is_none() {
                 let before = &case.stages[idx - 1];
                 return Err(UsageError(format!(
                     "case {}: {} needs the {} artefact {}, which is not in the store {}; run \

@@ -52,6 +52,9 @@ pub struct Task {
     pub inputs: BTreeMap<String, String>,
     /// Whether the store has it already.
     pub in_store: bool,
+    /// Whether a run needs it: false for a stage every one of whose cases has a later artefact in the
+    /// store (an agglomerate whose impacts are all there).
+    pub needed: bool,
     /// The command that builds it (and only it), from the folder `agglo` was run in.
     pub command: Vec<String>,
     /// What to ask of a scheduler.
@@ -70,8 +73,11 @@ pub fn tasks(loaded: &Loaded, store: &Store, pipeline: &Path, root: &Path) -> Ve
                 continue;
             };
             let key = k.key();
+            let index = case.stages.iter().position(|s| s.stage == stage);
+            let needed = index >= Some(case.first_needed(|s, k| store.contains(s, k)));
             if let Some(&t) = by_key.get(&(stage, key.clone())) {
                 out[t].cases.push(case.index);
+                out[t].needed |= needed;
                 continue;
             }
             by_key.insert((stage, key.clone()), out.len());
@@ -79,6 +85,7 @@ pub fn tasks(loaded: &Loaded, store: &Store, pipeline: &Path, root: &Path) -> Ve
             command.extend(["--case".to_owned(), case.index.to_string()]);
             out.push(Task {
                 stage,
+                needed,
                 in_store: store.contains(stage, &key),
                 key,
                 cases: vec![case.index],
@@ -91,6 +98,7 @@ pub fn tasks(loaded: &Loaded, store: &Store, pipeline: &Path, root: &Path) -> Ve
     let key = plan.analyze.key();
     out.push(Task {
         stage: Stage::Analyze,
+        needed: true,
         in_store: store.contains(Stage::Analyze, &key),
         key,
         cases: plan.cases.iter().map(|c| c.index).collect(),
@@ -212,7 +220,11 @@ pub fn plan(args: &PipelineArgs, json: bool) -> anyhow::Result<ExitCode> {
             t.stage,
             &t.key[..12],
             cases_text(&t.cases),
-            if t.in_store { "in store" } else { "to build" },
+            match (t.in_store, t.needed) {
+                (true, _) => "in store",
+                (false, true) => "to build",
+                (false, false) => "not needed (a later artefact is in the store)",
+            },
             r.cpus,
             r.mem_mb,
             t.command.join(" ")
@@ -324,7 +336,7 @@ pub fn dry_run(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<E
     for t in tasks(&loaded, &store, &args.pipeline, &root) {
         let wanted = args.cases.is_empty() || t.cases.iter().any(|c| args.cases.contains(c));
         let analysis_runs = t.stage != Stage::Analyze || args.cases.is_empty();
-        if t.in_store || !wanted || !analysis_runs {
+        if t.in_store || !t.needed || !wanted || !analysis_runs {
             continue;
         }
         let k = if t.stage == Stage::Analyze {

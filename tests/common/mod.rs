@@ -80,6 +80,19 @@ pub fn run_micro_with(dir: &Path, name: &str, impact: &str) -> PathBuf {
     pipeline
 }
 
+/// Copies the folder `from` into `to`, recursively.
+pub fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap().flatten() {
+        let (src, dst) = (e.path(), to.join(e.file_name()));
+        if src.is_dir() {
+            copy_dir(&src, &dst);
+        } else {
+            std::fs::copy(&src, &dst).unwrap();
+        }
+    }
+}
+
 /// Every file under `root`: relative path → (length, blake3). Folders are listed too (empty ones
 /// matter: a build folder left behind is a change).
 pub fn snapshot(root: &Path) -> std::collections::BTreeMap<PathBuf, Option<(u64, String)>> {
