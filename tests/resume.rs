@@ -412,6 +412,25 @@ fn an_impact_killed_at_random_moments_resumes_and_ends_bit_for_bit_as_an_uninter
         "{log}"
     );
     assert_same(&results(damaged.path()), &expected);
+
+    // A frame log written by a build whose frames differ (its layout beside it is not this build's)
+    // is not resumed: the impact starts afresh, to the same end.
+    if cfg!(feature = "mcap") {
+        let other = tempfile::tempdir().unwrap();
+        let q = long_micro(other.path());
+        assert!(
+            kill_after_checkpoint(&q, other.path(), 2, None, Duration::from_millis(5)).is_some(),
+            "the kill did not land"
+        );
+        let layout = impact_checkpoint(other.path())
+            .unwrap()
+            .with_file_name("frames.layout");
+        assert_eq!(std::fs::read(&layout).unwrap().len(), 8);
+        std::fs::write(&layout, [0u8; 8]).unwrap();
+        let log = finish(&q, other.path(), 2);
+        assert!(log.contains("frames of another layout"), "{log}");
+        assert_same(&results(other.path()), &expected);
+    }
 }
 
 // ---- Pack and extract: resumed at their checks, bit for bit. ----

@@ -87,6 +87,8 @@ fn the_runner_runs_each_stage_once_reports_it_and_links_the_results() {
     assert!(log.take().iter().all(|l| !l.starts_with("built")));
 
     // The whole pipeline: one packing, wet and extract shared by the two impacts, then the analysis.
+    // The second case starts at the deepest artefact there, the shared agglomerate: its packing and
+    // wetting are not needed.
     let report = Runner::new(&loaded, pipeline, &store, &log)
         .linking_results_in(&runs)
         .run(None, &[])
@@ -97,7 +99,9 @@ fn the_runner_runs_each_stage_once_reports_it_and_links_the_results() {
         ("case 0 of 2", 1),
         ("case 1 of 2", 1),
         ("built pack", 1),
-        ("found pack", 1),
+        ("found pack", 0),
+        ("found wet", 0),
+        ("found extract", 1),
         ("built wet", 1),
         ("built extract", 1),
         ("built impact", 2),
@@ -117,8 +121,6 @@ fn the_runner_runs_each_stage_once_reports_it_and_links_the_results() {
             "start wet case 0/2",
             "start extract case 0/2",
             "start impact case 0/2",
-            "start pack case 1/2",
-            "start wet case 1/2",
             "start extract case 1/2",
             "start impact case 1/2",
             "start analyze all cases",

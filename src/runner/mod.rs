@@ -277,14 +277,9 @@ impl<'a> Runner<'a> {
     ) -> anyhow::Result<std::collections::BTreeMap<(Stage, String), Artefact>> {
         let mut needed = std::collections::BTreeSet::new();
         for case in cases {
-            // A whole run reads the deepest artefact present and builds what follows it.
-            let from = match only {
-                None => case
-                    .first_needed(|s, k| self.store.contains(s, k))
-                    .saturating_sub(1),
-                Some(_) => 0,
-            };
-            for (i, k) in case.stages.iter().enumerate().skip(from) {
+            // Every stage's artefact that is there, even one a whole run will not read (before the
+            // deepest artefact present): a damaged artefact of the pipeline stops the run.
+            for (i, k) in case.stages.iter().enumerate() {
                 let next = case.stages.get(i + 1).map(|n| n.stage);
                 if only.is_none_or(|s| s == k.stage || next == Some(s)) {
                     needed.insert((k.stage, k.key()));

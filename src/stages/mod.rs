@@ -308,9 +308,32 @@ pub fn impact(
                 )
             },
             |slot, saved, progress| -> anyhow::Result<_> {
+                std::fs::create_dir_all(&slot.dir)?;
+                // The frame log is postcard, which does not describe itself: the layout of the frames
+                // it holds is kept beside it, and a log of another layout (written by a build whose
+                // frames differ) is not resumed: the impact starts afresh.
+                let layout_path = slot.dir.join(resume::FRAME_LOG_LAYOUT);
+                let layout = crate::io::checkpoint::layout::<crate::record::Frame>()?;
+                let saved = match saved {
+                    Some(_)
+                        if recording
+                            && std::fs::read(&layout_path).ok().as_deref() != Some(&layout[..]) =>
+                    {
+                        tracing::warn!(
+                            "the frame log in {} holds frames of another layout (another build); \
+                             starting {} afresh",
+                            slot.dir.display(),
+                            slot.owner()
+                        );
+                        None
+                    }
+                    saved => saved,
+                };
+                if saved.is_none() {
+                    std::fs::write(&layout_path, layout)?;
+                }
                 let at = saved.as_ref().map(|s| s.state.steps());
                 let log_bytes = saved.as_ref().map_or(0, |s| s.log_bytes);
-                std::fs::create_dir_all(&slot.dir)?;
                 let log = std::cell::RefCell::new(crate::io::checkpoint::LogWriter::open(
                     &slot.dir.join(resume::FRAME_LOG),
                     if recording { log_bytes } else { 0 },

@@ -92,6 +92,8 @@ pub struct Slot {
 pub const CHECKPOINT: &str = "state.ckpt";
 /// File name of the impact's frame log in its slot.
 pub const FRAME_LOG: &str = "frames.log";
+/// Beside it, the layout fingerprint of its frames (`io::checkpoint::layout` of `record::Frame`).
+pub const FRAME_LOG_LAYOUT: &str = "frames.layout";
 
 impl Slot {
     /// The slot of `key` in `store`.
