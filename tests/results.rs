@@ -672,21 +672,23 @@ fn budget_runs() -> DataFrame {
     ))
 }
 
+/// The works of the budget study's tables that the block reports (background damping is 0 in impacts).
+const BUDGET_WORKS: [&str; 7] = [
+    "lubrication_j",
+    "normal_damping_j",
+    "tangential_damping_j",
+    "sliding_j",
+    "spring_rescale_j",
+    "bridge_rupture_j",
+    "bridge_formation_j",
+];
+
 /// The end of each impact of the budget study: its damage, fragments, restitution and state, and
 /// where its initial energy went (percent of it).
 fn budget_rows(runs: &DataFrame, rows: &[usize], first: &str) -> String {
     let col = |c: &str| f64s(runs, c);
     let (e0, imbalance) = (col("initial_energy_j"), col("imbalance_j"));
-    let works = [
-        "lubrication_j",
-        "normal_damping_j",
-        "tangential_damping_j",
-        "sliding_j",
-        "spring_rescale_j",
-        "bridge_rupture_j",
-        "bridge_formation_j",
-    ];
-    let w: Vec<Vec<f64>> = works.iter().map(|c| col(c)).collect();
+    let w: Vec<Vec<f64>> = BUDGET_WORKS.iter().map(|c| col(c)).collect();
     let (i_n, damage, largest, restitution) = (
         col("i_n"),
         col("damage_ratio"),
@@ -777,8 +779,9 @@ fn budget_block() -> String {
         move |k: usize| 100.0 * w[k] / e0_ref[k]
     };
     let (dlo, dhi) = span(&all, &|k| damage[k]);
-    let (largest, _) = span(&all, &|k| col("largest_fragment_mass_fraction")[k]);
-    let (rlo, rhi) = span(&all, &|k| col("restitution")[k]);
+    let (largest, restitution) = (col("largest_fragment_mass_fraction"), col("restitution"));
+    let (largest, _) = span(&all, &|k| largest[k]);
+    let (rlo, rhi) = span(&all, &|k| restitution[k]);
     writeln!(
         s,
         "\n- {} distinct impacts: damage {dlo:.3} to {dhi:.3}; the heaviest fragment holds at least \
@@ -818,19 +821,9 @@ fn budget_block() -> String {
     let (_, lub) = span(&all, &share("lubrication_j"));
     let (nlo, nhi) = span(&all, &share("normal_damping_j"));
     let (_, rup) = span(&all, &share("bridge_rupture_j"));
+    let works: Vec<Vec<f64>> = BUDGET_WORKS.iter().map(|c| col(c)).collect();
     let (wlo, whi) = span(&all, &|k| {
-        let w: f64 = [
-            "lubrication_j",
-            "normal_damping_j",
-            "tangential_damping_j",
-            "sliding_j",
-            "spring_rescale_j",
-            "bridge_rupture_j",
-            "bridge_formation_j",
-        ]
-        .iter()
-        .map(|c| col(c)[k])
-        .sum();
+        let w: f64 = works.iter().map(|c| c[k]).sum();
         100.0 * w / e0[k]
     });
     let (_, worst) = span(&all, &|k| (imbalance[k] / e0[k]).abs());

@@ -785,17 +785,7 @@ fn run_edited(base: &str, name: &str, edit: impl Fn(String) -> String) -> PathBu
     let text = edit(text.replace(&format!("name = \"{stem}\""), &format!("name = \"{name}\"")));
     let pipeline = dir.join(format!("{name}.toml"));
     std::fs::write(&pipeline, text).unwrap();
-    succeeded(
-        Command::new(env!("CARGO_BIN_EXE_agglo"))
-            .args(["--threads", "2", "run"])
-            .arg(&pipeline)
-            .arg("--store")
-            .arg(dir.join("store"))
-            .arg("--runs")
-            .arg(dir.join("runs"))
-            .output()
-            .unwrap(),
-    );
+    common::run_pipeline(&pipeline, &dir);
     dir.join("runs").join(name)
 }
 

@@ -66,10 +66,16 @@ pub fn run_micro_with(dir: &Path, name: &str, impact: &str) -> PathBuf {
         micro.display().to_string()
     );
     std::fs::write(&pipeline, text).unwrap();
+    run_pipeline(&pipeline, dir);
+    pipeline
+}
+
+/// Runs the pipeline file `pipeline` into `dir/store` and `dir/runs` on 2 threads, which must succeed.
+pub fn run_pipeline(pipeline: &Path, dir: &Path) {
     succeeded(
         Command::new(env!("CARGO_BIN_EXE_agglo"))
             .args(["-q", "--threads", "2", "run"])
-            .arg(&pipeline)
+            .arg(pipeline)
             .arg("--store")
             .arg(dir.join("store"))
             .arg("--runs")
@@ -77,7 +83,6 @@ pub fn run_micro_with(dir: &Path, name: &str, impact: &str) -> PathBuf {
             .output()
             .unwrap(),
     );
-    pipeline
 }
 
 /// Copies the folder `from` into `to`, recursively.
