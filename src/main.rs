@@ -192,12 +192,21 @@ enum Command {
     /// `agglo analyze PIPELINE --store DIR/store --runs DIR` then recomputes the analysis from the copy
     /// alone (without Fig. 2, which needs the recordings). Needs every impact and the analysis in the
     /// store (`agglo run PIPELINE` first).
+    ///
+    /// A long study is published in parts with --partial: the impacts finished so far (of the cases
+    /// --case selects, or all) and, for each impact still to run, the artefact it would start from, whole
+    /// (the packing or the agglomerate, final state included), so that the rest can run from a copy of
+    /// DIR/store on another machine. No analysis until every impact is there; `agglo status PIPELINE
+    /// --store DIR/store` lists what remains.
     Publish {
         #[command(flatten)]
         args: PipelineArgs,
         /// The results folder (for example data/results/vo2021).
         #[arg(long, value_name = "DIR")]
         to: PathBuf,
+        /// Publish what is finished, and the starting points of the rest, without the analysis.
+        #[arg(long)]
+        partial: bool,
     },
     /// Time the impact's step on an agglomerate: particle-steps per second, the time of each phase
     /// (lubrication, integration, neighbour rebuilds, pair and plane forces, gather, sampling), rebuilds,
@@ -434,7 +443,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Analyze { args, runs } => {
             execute(&args, Some(Stage::Analyze), Some(&runs), &context)
         }
-        Command::Publish { args, to } => publish(&args, &to),
+        Command::Publish { args, to, partial } => publish(&args, &to, partial),
     })
 }
 

@@ -65,7 +65,12 @@ fn every_committed_study_reanalyses_from_its_impacts_to_its_tables() {
         let published = Path::new(RESULTS).join(study);
         let _ = std::fs::remove_dir_all(&tmp);
         let store = tmp.join("store");
-        common::copy_dir(&Path::new(RESULTS).join("store"), &store);
+        // What the analysis reads: the impacts (without their recordings) and, to be removed, the
+        // analyses; not the starting points of a study published in parts.
+        for stage in ["impact", "analyze"] {
+            let objects = Path::new(RESULTS).join("store/objects").join(stage);
+            common::copy_dir(&objects, &store.join("objects").join(stage));
+        }
         // The study's own analysis goes; the impacts stay (without their recordings).
         let analysis = std::fs::canonicalize(published.join("analysis")).unwrap();
         let key = analysis.file_name().unwrap();

@@ -704,6 +704,147 @@ fn a_published_copy_is_small_verifies_and_reanalyses_to_the_same_tables() {
 }
 
 #[test]
+fn a_study_published_in_parts_goes_on_from_the_copy_to_the_same_tables() {
+    let run = analysed();
+    let base = run.parent().unwrap().parent().unwrap();
+    let agglo = || Command::new(env!("CARGO_BIN_EXE_agglo"));
+    let status = |store: &Path| -> serde_json::Value {
+        let out = agglo()
+            .args(["status", "tests/data/micro_sweep.toml", "--json", "--store"])
+            .arg(store)
+            .arg("--runs")
+            .arg(base.join("part-status-runs"))
+            .output()
+            .unwrap();
+        serde_json::from_slice(&succeeded(out).stdout).unwrap()
+    };
+    // A study half done: the impacts at 3 m/s (cases 4 and 5) not yet run, and the σ_c = 46.4 kPa liquid
+    // (case 5's) not yet wetted. Case 4 would start from its agglomerate, case 5 from the packing.
+    let part = base.join("part-source");
+    let _ = std::fs::remove_dir_all(&part);
+    common::copy_dir(&base.join("store"), &part);
+    let full = status(&part);
+    let key = |case: usize, stage: usize| {
+        full["cases"][case]["stages"][stage]["key"]
+            .as_str()
+            .unwrap()
+            .to_owned()
+    };
+    let objects = part.join("objects");
+    std::fs::remove_dir_all(objects.join("analyze")).unwrap();
+    for (stage, dir) in [(3, "impact"), (2, "extract"), (1, "wet")] {
+        std::fs::remove_dir_all(objects.join(dir).join(key(5, stage))).unwrap();
+    }
+    std::fs::remove_dir_all(objects.join("impact").join(key(4, 3))).unwrap();
+    let results = base.join("part-published");
+    let _ = std::fs::remove_dir_all(&results);
+    let publish = |store: &Path, extra: &[&str]| {
+        agglo()
+            .args(["publish", "tests/data/micro_sweep.toml", "--store"])
+            .arg(store)
+            .arg("--to")
+            .arg(&results)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    succeeded(publish(&part, &["--partial"]));
+    let dest = results.join("store");
+    // The four finished impacts without their final state; the starting points of the rest whole.
+    let copied = files(&dest.join("objects"));
+    let dirs: std::collections::BTreeSet<PathBuf> = copied
+        .keys()
+        .map(|p| p.parent().unwrap().to_path_buf())
+        .collect();
+    let expected: std::collections::BTreeSet<PathBuf> = [0, 1, 2, 3]
+        .map(|c| PathBuf::from("impact").join(key(c, 3)))
+        .into_iter()
+        .chain([
+            PathBuf::from("extract").join(key(4, 2)),
+            PathBuf::from("pack").join(key(5, 0)),
+        ])
+        .collect();
+    assert_eq!(dirs, expected);
+    for d in &dirs {
+        let state = copied.contains_key(&d.join(agglo::stages::STATE));
+        let omitted = copied.contains_key(&d.join(agglo::store::OMITTED));
+        assert_eq!(state, !d.starts_with("impact"), "{}", d.display());
+        assert_eq!(omitted, d.starts_with("impact"), "{}", d.display());
+    }
+    assert!(!results.join("micro_sweep").exists(), "no results folder");
+    succeeded(
+        agglo()
+            .arg("verify")
+            .arg("--store")
+            .arg(&dest)
+            .output()
+            .unwrap(),
+    );
+    // Exactly what remains: case 4's impact; case 5's wetting, extraction and impact; the analysis.
+    let s = status(&dest);
+    assert_eq!(s["to_compute"], 5, "{s}");
+    for (case, first) in [(0, 4), (3, 4), (4, 3), (5, 1)] {
+        let stages = s["cases"][case]["stages"].as_array().unwrap();
+        for (i, st) in stages.iter().enumerate() {
+            let to_compute =
+                st["fresh"] == false && !st["why"].as_str().unwrap().starts_with("not needed");
+            assert_eq!(to_compute, i >= first, "case {case} stage {i}: {s}");
+        }
+    }
+    // Publishing again changes nothing.
+    let before = common::snapshot(&dest.join("objects"));
+    succeeded(publish(&part, &["--partial"]));
+    assert_eq!(common::snapshot(&dest.join("objects")), before);
+    // Refused before anything is written: a part without --partial, and the published store itself.
+    for (store, extra, says) in [
+        (&part, &["--case", "4"][..], "--partial"),
+        (&dest, &["--partial"][..], "published store itself"),
+    ] {
+        let out = publish(store, extra);
+        assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(says), "{err}");
+    }
+    assert_eq!(common::snapshot(&dest.join("objects")), before);
+    // The rest runs from a copy of the published store alone (4 stages), and the study published whole
+    // from it has the tables of the study run in one go, byte for byte.
+    let work = base.join("part-work");
+    let _ = std::fs::remove_dir_all(&work);
+    common::copy_dir(&dest, &work);
+    let out = agglo()
+        .args([
+            "-q",
+            "--threads",
+            "2",
+            "run",
+            "tests/data/micro_sweep.toml",
+            "--json",
+            "--store",
+        ])
+        .arg(&work)
+        .arg("--runs")
+        .arg(base.join("part-runs"))
+        .output()
+        .unwrap();
+    let r: serde_json::Value = serde_json::from_slice(&succeeded(out).stdout).unwrap();
+    assert_eq!(r["computed"], 5, "the four stages and the analysis: {r}");
+    succeeded(publish(&work, &[]));
+    for table in [
+        "impacts.csv",
+        "runs.parquet",
+        "fit.parquet",
+        "timeseries.parquet",
+    ] {
+        assert_eq!(
+            std::fs::read(results.join("micro_sweep").join(table)).unwrap(),
+            std::fs::read(run.join(table)).unwrap(),
+            "{table}"
+        );
+    }
+    assert_eq!(status(&dest)["to_compute"], 0);
+}
+
+#[test]
 fn cases_that_share_an_impact_are_one_point_of_the_fit() {
     let runs = read(&analysed().join("runs.parquet"));
     let twice = runs.vstack(&runs).unwrap();

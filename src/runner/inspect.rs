@@ -51,23 +51,16 @@ pub fn status(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<Ex
     let store = Store::open(&root)?;
     let plan = &loaded.plan;
     // The stages a run still needs: those after each case's deepest artefact in the store (a
-    // published impact needs no agglomerate).
+    // published impact needs no agglomerate). A stage is judged in its case: an artefact that another
+    // case needs is still "not needed" in a case that starts after it.
     let present = |s: Stage, k: &str| store.contains(s, k);
-    let mut needed = std::collections::BTreeSet::new();
-    for case in selected(plan, &args.cases)? {
-        for k in &case.stages[case.first_needed(present)..] {
-            needed.insert((k.stage, k.key()));
-        }
-    }
-    needed.insert((Stage::Analyze, plan.analyze.key()));
     // Distinct stale artefacts that a run needs (cases share their pack, wet and extract).
     let mut stale = std::collections::BTreeSet::new();
     let mut manifests = std::collections::BTreeMap::new();
-    let mut of = |k: &KeyInputs, before: Option<&String>, downstream: Option<Stage>| {
+    let mut of = |k: &KeyInputs, before: Option<&String>, not_needed: Option<Stage>| {
         let mut why = describe(&store, &mut manifests, k, before.map(String::as_str));
         let fresh = why == "fresh";
-        if !fresh && !needed.contains(&(k.stage, k.key())) {
-            let deepest = downstream.expect("only a case's stages can be unneeded");
+        if let (false, Some(deepest)) = (fresh, not_needed) {
             why = format!("not needed: its case's {deepest} artefact is in the store");
         } else if !fresh {
             stale.insert((k.stage, k.key()));
@@ -86,7 +79,11 @@ pub fn status(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<Ex
         let stages: Vec<StageStatus> = case
             .stages
             .iter()
-            .map(|k| of(k, last.get(&(case.index, k.stage)), deepest))
+            .enumerate()
+            .map(|(i, k)| {
+                let not_needed = deepest.filter(|_| i < first);
+                of(k, last.get(&(case.index, k.stage)), not_needed)
+            })
             .collect();
         cases.push((case, stages));
     }

@@ -1,27 +1,45 @@
 //! The results for people: `data/runs/<name>/` ([`expose`]) and a finished study copied for git
 //! ([`publish`]).
 
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
 
-use super::{Loaded, PipelineArgs, UsageError, load_pipeline, store_root};
+use super::{Loaded, PipelineArgs, UsageError, load_pipeline, selected, store_root};
 use crate::stage::Stage;
-use crate::store::{Artefact, Store};
+use crate::store::{Artefact, Store, StoreError};
 
-/// `agglo publish`: copies a finished study into `to/store` without its recordings and final states, and writes `to/<name>/`.
-pub fn publish(args: &PipelineArgs, to: &Path) -> anyhow::Result<ExitCode> {
+/// `agglo publish`: copies a finished study into `to/store` without its recordings and final states, and
+/// writes `to/<name>/`. With `partial`, copies what is finished of it instead ([`publish_part`]).
+pub fn publish(args: &PipelineArgs, to: &Path, partial: bool) -> anyhow::Result<ExitCode> {
     let loaded = load_pipeline(&args.pipeline)?;
-    if !args.cases.is_empty() {
+    if !args.cases.is_empty() && !partial {
         return Err(UsageError(
-            "publish takes the whole study (its analysis needs every case): leave out --case"
+            "--case publishes a part of the study, which has no analysis yet: add --partial, or leave \
+             out --case to publish the whole study"
                 .into(),
         )
         .into());
     }
     let root = store_root(args.store.clone(), &loaded.file);
     let store = Store::open(&root)?;
+    let dest_root = to.join("store");
+    if std::fs::canonicalize(&root).ok() == std::fs::canonicalize(&dest_root).ok()
+        && dest_root.exists()
+    {
+        return Err(UsageError(format!(
+            "--store {} is the published store itself: run into a store of its own (copy {} first \
+             to go on from it) and publish from there",
+            root.display(),
+            dest_root.display()
+        ))
+        .into());
+    }
+    if partial {
+        return publish_part(args, to, &loaded, &store);
+    }
     let mut wanted: Vec<(Stage, String)> = loaded
         .plan
         .cases
@@ -38,7 +56,8 @@ pub fn publish(args: &PipelineArgs, to: &Path) -> anyhow::Result<ExitCode> {
             Some(a) => found.push(a),
             None => {
                 return Err(UsageError(format!(
-                    "{stage} {} of {} is not in the store {}; run `agglo run {}` first",
+                    "{stage} {} of {} is not in the store {}; run `agglo run {}` first, or publish \
+                     what is finished with --partial",
                     &key[..12],
                     loaded.file.name,
                     root.display(),
@@ -48,13 +67,8 @@ pub fn publish(args: &PipelineArgs, to: &Path) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    let dest = Store::open(to.join("store"))?;
-    // What the analysis does not read: the recordings and the final state (`agglo run` remakes them).
-    let leave_out = [
-        crate::stages::RECORDING_MCAP,
-        crate::stages::RECORDING_RRD,
-        crate::stages::STATE,
-    ];
+    let dest = Store::open(dest_root)?;
+    let leave_out = IMPACT_LEAVE_OUT;
     // The network figure's SVG draws every bridge (10 MB at 31,470 particles); its PNG stays.
     let analysis_leave_out = ["fig2_tensile_network.svg"];
     let mut bytes = 0;
@@ -77,6 +91,96 @@ pub fn publish(args: &PipelineArgs, to: &Path) -> anyhow::Result<ExitCode> {
         bytes as f64 / 1e6,
         dest.root().display(),
         dir.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// What the analysis does not read of an impact: the recordings and the final state (`agglo run` remakes
+/// them).
+const IMPACT_LEAVE_OUT: [&str; 3] = [
+    crate::stages::RECORDING_MCAP,
+    crate::stages::RECORDING_RRD,
+    crate::stages::STATE,
+];
+
+/// `agglo publish --partial`: a study published in parts, as they finish. Copies into `to/store` every
+/// impact of the selected cases that is in the store (without recordings and final state, as a whole
+/// publish does) and, for each case still to run, the artefact it would start from (the deepest of its
+/// chain in the store: the packing, a wetted packing or an agglomerate) whole, final state included, so
+/// that the rest can run from a copy of the published store on another machine. No analysis and no
+/// `to/<name>/` (they need every case): `agglo status PIPELINE --store to/store` shows what remains.
+pub fn publish_part(
+    args: &PipelineArgs,
+    to: &Path,
+    loaded: &Loaded,
+    store: &Store,
+) -> anyhow::Result<ExitCode> {
+    let cases = selected(&loaded.plan, &args.cases)?;
+    let mut finished = BTreeSet::new();
+    let mut remaining = BTreeSet::new();
+    let mut starts = BTreeSet::new();
+    for case in &cases {
+        let first = case.first_needed(|s, k| store.contains(s, k));
+        if first == case.stages.len() {
+            finished.insert(case.impact_key());
+        } else {
+            remaining.insert(case.impact_key());
+            if let Some(k) = first.checked_sub(1).map(|i| &case.stages[i]) {
+                starts.insert((k.stage, k.key()));
+            }
+        }
+    }
+    let wanted: Vec<(Stage, String, &[&str])> = finished
+        .into_iter()
+        .map(|k| (Stage::Impact, k, &IMPACT_LEAVE_OUT[..]))
+        .chain(starts.into_iter().map(|(s, k)| (s, k, &[][..])))
+        .collect();
+    // Everything checked before anything is copied.
+    for (stage, key, _) in &wanted {
+        store
+            .load(*stage, key)?
+            .ok_or_else(|| StoreError::Corrupt {
+                path: store.artefact_dir(*stage, key),
+                reason: "removed while publishing".into(),
+            })?;
+    }
+    let dest = Store::open(to.join("store"))?;
+    let (mut bytes, mut new) = (0, 0);
+    for (stage, key, leave_out) in &wanted {
+        let there = dest.contains(*stage, key);
+        bytes += store.publish(&dest, *stage, key, leave_out)?;
+        new += usize::from(!there);
+    }
+    let impacts = wanted.iter().filter(|w| w.0 == Stage::Impact).count();
+    let starts: Vec<String> = wanted
+        .iter()
+        .filter(|w| w.0 != Stage::Impact)
+        .map(|(s, k, _)| format!("{s} {}", &k[..12]))
+        .collect();
+    tracing::info!(
+        "published {impacts} finished impact(s) of {}{} and {} starting point(s) of the rest{}; \
+         {new} artefact(s) new, {:.1} MB copied to {}",
+        loaded.file.name,
+        if args.cases.is_empty() {
+            String::new()
+        } else {
+            format!(" (of {} selected case(s))", cases.len())
+        },
+        starts.len(),
+        if starts.is_empty() {
+            String::new()
+        } else {
+            format!(": {}", starts.join(", "))
+        },
+        bytes as f64 / 1e6,
+        dest.root().display(),
+    );
+    tracing::info!(
+        "{} distinct impact(s) remain: `agglo status {} --store {}` lists them; publish again as \
+         more finish, and without --partial when all have",
+        remaining.len(),
+        args.pipeline.display(),
+        dest.root().display()
     );
     Ok(ExitCode::SUCCESS)
 }

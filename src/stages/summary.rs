@@ -332,12 +332,19 @@ mod tests {
             let back = match stage {
                 Stage::Impact => ImpactSummary::of(&a).unwrap().to_manifest(),
                 Stage::Analyze => AnalyzeSummary::of(&a).unwrap().to_manifest(),
-                _ => continue,
+                // The starting points of a study published in parts (`agglo publish --partial`).
+                Stage::Pack => PackSummary::of(&a).unwrap().to_manifest(),
+                Stage::Wet => WetSummary::of(&a).unwrap().to_manifest(),
+                Stage::Extract => ExtractSummary::of(&a).unwrap().to_manifest(),
+                Stage::Import => ImportSummary::of(&a).unwrap().to_manifest(),
             };
             assert_eq!(back, a.manifest.summary, "{}", a.dir.display());
             seen.insert(stage);
         }
-        assert_eq!(seen.len(), 2, "{seen:?}");
+        assert!(
+            seen.contains(&Stage::Impact) && seen.contains(&Stage::Analyze),
+            "{seen:?}"
+        );
         // A summary of another stage's type is refused, naming both stages.
         let (_, key) = store
             .list()
