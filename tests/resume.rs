@@ -622,11 +622,27 @@ fn sigterm_writes_a_checkpoint_and_stops_and_the_rerun_resumes_from_it_bit_for_b
             && e.contains("stopped on request"),
         "{e}"
     );
-    assert!(impact_checkpoint(stopped.path()).is_some());
+    // The time spent up to the checkpoint is kept beside it (the impact ran for 200 ms before the
+    // signal), and the resumed impact's manifest counts it with the second run's.
+    let ckpt = impact_checkpoint(stopped.path()).expect("a checkpoint");
+    let spent = agglo::store::CheckpointTime::read(ckpt.parent().unwrap());
+    assert_eq!(spent.before_s, 0.0);
+    assert!(spent.to_checkpoint_s >= 0.1, "{spent:?}");
+    let resumed = Instant::now();
     let log = finish(&q, stopped.path(), 2);
+    let wall = resumed.elapsed().as_secs_f64();
     assert!(
         log.contains("resuming from the checkpoint at step"),
         "{log}"
     );
     assert_same(&results(stopped.path()), &expected);
+    let manifest = stopped
+        .path()
+        .join("runs/micro/case-000/impact/manifest.json");
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(manifest).unwrap()).unwrap();
+    let elapsed = m["elapsed_s"].as_f64().unwrap();
+    assert!(
+        (spent.to_checkpoint_s..=spent.to_checkpoint_s + wall).contains(&elapsed),
+        "elapsed_s {elapsed}: {spent:?}, the second run {wall} s"
+    );
 }

@@ -11,7 +11,7 @@ use serde::de::DeserializeOwned;
 
 use crate::io::checkpoint;
 use crate::scene::{Checkpoints, SinkError};
-use crate::store::{KeyInputs, Store};
+use crate::store::{CHECKPOINT_TIME, CheckpointTime, KeyInputs, Store};
 
 /// When long stages (pack, extract, impact) save a checkpoint: every `every_steps` steps, every
 /// `every` of wall time, whichever comes first; neither: never.
@@ -128,14 +128,19 @@ impl Slot {
         &self.owner
     }
 
-    /// Forgets the checkpoint (it did not fit the computation).
+    /// Forgets the checkpoint (it did not fit the computation), and the time spent reaching it.
     pub fn discard(&self) {
         let _ = std::fs::remove_file(self.dir.join(CHECKPOINT));
+        let _ = std::fs::remove_file(self.dir.join(CHECKPOINT_TIME));
     }
 
     /// A checkpoint writer into this slot with the run's policy and stop request; `resumed_at` is the
     /// step of the checkpoint resumed from (no checkpoint is written there again). `sync_log` is called
     /// before each save and returns the frame log's length.
+    ///
+    /// It keeps the time spent in the slot ([`CHECKPOINT_TIME`]): resumed, the earlier runs' time up to
+    /// that checkpoint becomes this run's `before_s` (written now, so that the store counts it even if
+    /// this run writes no checkpoint); afresh, whatever an earlier computation left is removed.
     pub fn writer<'a>(
         &'a self,
         run: &RunContext,
@@ -143,7 +148,26 @@ impl Slot {
         sync_log: Box<dyn FnMut() -> std::io::Result<u64> + 'a>,
     ) -> FileCheckpoints<'a> {
         run.stop.0.active.fetch_add(1, Ordering::SeqCst);
+        let before_s = if resumed_at.is_some() {
+            let before_s = CheckpointTime::read(&self.dir).to_checkpoint_s;
+            let now = CheckpointTime {
+                before_s,
+                to_checkpoint_s: before_s,
+            };
+            if let Err(e) = now.write(&self.dir) {
+                tracing::warn!(
+                    "{}: the time spent so far is not recorded ({e})",
+                    self.owner
+                );
+            }
+            before_s
+        } else {
+            let _ = std::fs::remove_file(self.dir.join(CHECKPOINT_TIME));
+            0.0
+        };
         FileCheckpoints {
+            before_s,
+            started: Instant::now(),
             slot: self,
             policy: run.checkpoints,
             stop: run.stop.clone(),
@@ -163,6 +187,10 @@ pub struct FileCheckpoints<'a> {
     last_step: Option<u64>,
     last_time: Instant,
     sync_log: Box<dyn FnMut() -> std::io::Result<u64> + 'a>,
+    /// Seconds the earlier runs spent up to the checkpoint this one resumed from.
+    before_s: f64,
+    /// When this run's writer was made.
+    started: Instant,
     /// Checkpoints written.
     pub written: u64,
 }
@@ -204,6 +232,11 @@ impl<S: Serialize + DeserializeOwned> Checkpoints<S> for FileCheckpoints<'_> {
                     Err(e) => e.into(),
                 }
             })?;
+        let time = CheckpointTime {
+            before_s: self.before_s,
+            to_checkpoint_s: self.before_s + self.started.elapsed().as_secs_f64(),
+        };
+        time.write(&self.slot.dir)?;
         self.last_time = Instant::now();
         self.written += 1;
         if self.stop.requested() {
@@ -252,5 +285,66 @@ where
             }
             other => return other,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Checkpoints;
+
+    #[test]
+    fn the_slot_keeps_the_time_spent_across_resumed_runs() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let key = KeyInputs {
+            stage: crate::stage::Stage::Pack,
+            stage_version: 1,
+            numerics_version: crate::store::NUMERICS_VERSION,
+            params: serde_json::json!({ "x": 1 }),
+            inputs: Default::default(),
+        };
+        let slot = Slot::of(&store, &key);
+        let run = RunContext::default();
+        let time = || CheckpointTime::read(&slot.dir);
+        let pause = || std::thread::sleep(Duration::from_millis(30));
+        // A first run: its time up to each checkpoint.
+        let first = {
+            let mut w = slot.writer(&run, None, Box::new(|| Ok(0)));
+            pause();
+            Checkpoints::<u64>::save(&mut w, &7).unwrap();
+            time()
+        };
+        assert_eq!(first.before_s, 0.0);
+        assert!(first.to_checkpoint_s >= 0.03, "{first:?}");
+        // Resumed: that time is this run's `before_s` at once (counted even if it saves nothing), and
+        // its own time is added at each checkpoint.
+        {
+            let mut w = slot.writer(&run, Some(7), Box::new(|| Ok(0)));
+            assert_eq!(
+                time(),
+                CheckpointTime {
+                    before_s: first.to_checkpoint_s,
+                    to_checkpoint_s: first.to_checkpoint_s,
+                }
+            );
+            pause();
+            Checkpoints::<u64>::save(&mut w, &9).unwrap();
+        }
+        let second = time();
+        assert_eq!(second.before_s, first.to_checkpoint_s);
+        assert!(second.to_checkpoint_s >= first.to_checkpoint_s + 0.03);
+        // Afresh (the checkpoint did not fit), or discarded: the earlier time goes.
+        drop(slot.writer(&run, None, Box::new(|| Ok(0))));
+        assert_eq!(time(), CheckpointTime::default());
+        assert!(!slot.dir.join(CHECKPOINT_TIME).exists());
+        {
+            let mut w = slot.writer(&run, None, Box::new(|| Ok(0)));
+            Checkpoints::<u64>::save(&mut w, &3).unwrap();
+        }
+        assert!(slot.dir.join(CHECKPOINT_TIME).exists());
+        slot.discard();
+        assert!(!slot.dir.join(CHECKPOINT_TIME).exists());
+        assert!(!slot.dir.join(CHECKPOINT).exists());
     }
 }

@@ -181,7 +181,8 @@ pub struct Manifest {
     pub software_version: String,
     /// When it was committed [s since the Unix epoch].
     pub created_unix_s: u64,
-    /// How long the computation took \[s\].
+    /// How long the computation took \[s\]: wall time, summed over the runs it was resumed across
+    /// ([`CHECKPOINT_TIME`]).
     pub elapsed_s: f64,
     /// Threads used (not part of the key: results do not depend on it).
     pub threads: usize,
@@ -189,6 +190,38 @@ pub struct Manifest {
     pub files: BTreeMap<String, FileRecord>,
     /// Stage-specific summary (for example packing fraction and coordination number).
     pub summary: serde_json::Value,
+}
+
+/// In a checkpoint folder: the time a resumable build has spent, written by its checkpoint writer
+/// ([`crate::stages::resume::Slot::writer`]). [`Store::get_or_build`] adds `before_s` to the run's own
+/// time, so that a manifest's `elapsed_s` counts every run the build was resumed across (each up to its
+/// last checkpoint: what the next one redid is counted once).
+pub const CHECKPOINT_TIME: &str = "time.json";
+
+/// What [`CHECKPOINT_TIME`] holds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointTime {
+    /// Seconds spent by the earlier runs of the build, up to the checkpoint this run resumed from.
+    pub before_s: f64,
+    /// Seconds spent up to the last checkpoint written, earlier runs included.
+    pub to_checkpoint_s: f64,
+}
+
+impl CheckpointTime {
+    /// The time recorded in the checkpoint folder `dir` (zero if there is none, or it is unreadable:
+    /// the time is a record, not a result).
+    pub fn read(dir: &Path) -> CheckpointTime {
+        fs::read(dir.join(CHECKPOINT_TIME))
+            .ok()
+            .and_then(|b| serde_json::from_slice(&b).ok())
+            .unwrap_or_default()
+    }
+
+    /// Writes it into the checkpoint folder `dir` (atomically).
+    pub fn write(&self, dir: &Path) -> std::io::Result<()> {
+        let text = serde_json::to_vec(self).expect("two numbers serialise");
+        crate::io::atomic::write(&dir.join(CHECKPOINT_TIME), &text)
+    }
 }
 
 /// A committed artefact: its folder and manifest.
@@ -451,7 +484,8 @@ impl Store {
                 return Err(StoreError::Build { stage, key, source });
             }
         };
-        let elapsed_s = start.elapsed().as_secs_f64();
+        let elapsed_s = start.elapsed().as_secs_f64()
+            + CheckpointTime::read(&self.checkpoint_dir(stage, &key)).before_s;
         let mut files = BTreeMap::new();
         for entry in fs::read_dir(&tmp).map_err(io(&tmp))? {
             let entry = entry.map_err(io(&tmp))?;

@@ -141,3 +141,40 @@ fn a_published_copy_loads_without_the_files_left_out_and_nothing_else() {
     let err = dest.load(Stage::Pack, &key).unwrap_err().to_string();
     assert!(err.contains("other"), "{err}");
 }
+
+#[test]
+fn elapsed_counts_the_time_of_the_runs_a_build_was_resumed_across() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(dir.path()).unwrap();
+    // An earlier run spent 1000 s up to the checkpoint this build resumes from.
+    let slot = store.checkpoint_dir(Stage::Pack, &inputs(1.0).key());
+    fs::create_dir_all(&slot).unwrap();
+    let time = CheckpointTime {
+        before_s: 1000.0,
+        to_checkpoint_s: 1200.0,
+    };
+    time.write(&slot).unwrap();
+    assert_eq!(CheckpointTime::read(&slot), time);
+    let start = std::time::Instant::now();
+    let (a, _) = store
+        .get_or_build(&inputs(1.0), 1, |_| {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+            Ok(serde_json::json!({}))
+        })
+        .unwrap();
+    let e = a.manifest.elapsed_s;
+    assert!(
+        (1000.02..=1000.0 + start.elapsed().as_secs_f64()).contains(&e),
+        "{e}"
+    );
+    assert!(!slot.exists(), "the checkpoints go with the build");
+    // Without a record, only the run's own time.
+    let (b, _) = store
+        .get_or_build(&inputs(2.0), 1, |_| Ok(serde_json::json!({})))
+        .unwrap();
+    assert!(b.manifest.elapsed_s < 100.0);
+    // An unreadable record counts nothing (the time is a record, not a result).
+    fs::create_dir_all(&slot).unwrap();
+    fs::write(slot.join(CHECKPOINT_TIME), "not json").unwrap();
+    assert_eq!(CheckpointTime::read(&slot), CheckpointTime::default());
+}
