@@ -853,6 +853,141 @@ fn the_budget_study_s_impacts_are_the_reduced_study_s_to_the_bit() {
     }
 }
 
+/// One impact of the paper-size study (`pipelines/vo2021.toml`, issue 20) committed so far.
+struct FullImpact {
+    /// (σ_c [Pa], η [Pa s], v0 [m/s]).
+    case: (f64, f64, f64),
+    key: String,
+    manifest: serde_json::Value,
+    /// Its time series (`timeseries.csv`), as lines.
+    lines: Vec<String>,
+}
+
+impl FullImpact {
+    fn summary(&self, name: &str) -> f64 {
+        self.manifest["summary"][name].as_f64().unwrap()
+    }
+    /// The largest σ_t [Pa] after the contact (t ≥ 0) with D_p ≤ `d_p`.
+    fn peak_within(&self, d_p: f64) -> f64 {
+        let header: Vec<&str> = self.lines[0].split(',').collect();
+        let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+        let (t, d, sigma) = (col("t_s"), col("d_p"), col("sigma_t_pa"));
+        self.lines[1..]
+            .iter()
+            .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect::<Vec<_>>())
+            .filter(|r| r[t] >= 0.0 && r[d] <= d_p)
+            .map(|r| r[sigma])
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+/// (σ_c, η, v0) of a case of a plan.
+fn case_point(c: &agglo::pipeline::Case) -> (f64, f64, f64) {
+    (
+        c.params.wet.cohesive_stress_pa,
+        c.params.wet.viscosity_pa_s,
+        c.params.impact.v0_m_s,
+    )
+}
+
+/// The distinct impacts of `pipelines/vo2021.toml` in the committed store, by (σ_c, η, v0), and how
+/// many distinct impacts the study has.
+fn full_impacts() -> (Vec<FullImpact>, usize) {
+    let plan = plan_of(Path::new("pipelines/vo2021.toml"));
+    let mut seen = std::collections::BTreeSet::new();
+    let mut out = Vec::new();
+    for c in &plan.cases {
+        let key = c.impact_key();
+        if !seen.insert(key.clone()) {
+            continue;
+        }
+        let dir = Path::new(RESULTS).join("store/objects/impact").join(&key);
+        if !dir.join("manifest.json").exists() {
+            continue;
+        }
+        let manifest =
+            serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
+        let text = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+        out.push(FullImpact {
+            case: case_point(c),
+            key,
+            manifest,
+            lines: text.lines().map(str::to_owned).collect(),
+        });
+    }
+    out.sort_by(|a, b| a.case.partial_cmp(&b.case).unwrap());
+    (out, seen.len())
+}
+
+/// The paper-size study so far: each committed impact to D_p = 3 and within D_p ≤ 1, against the
+/// 4,000-particle impact of the same case (D_p ≤ 1), with its cost.
+fn full_progress_block() -> String {
+    let reduced = by_case(&study("vo2021_reduced"));
+    let (done, total) = full_impacts();
+    let mut s = String::from(
+        "| σ_c (kPa) | η (Pa s) | v0 (m/s) | σ_t^p/σ_c, D_p ≤ 3 | D_p at the peak | σ_t^p/σ_c, D_p ≤ 1 | 4,000 particles, D_p ≤ 1 | 31,470 / 4,000, D_p ≤ 1 | steps | wall time on 2 cores (min) |\n|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut wall_s = 0.0;
+    for f in &done {
+        let (sigma_c, eta, v0) = f.case;
+        let small = reduced[&key(sigma_c, eta, v0)];
+        let d_p = v0 * f.summary("t_peak_s") / f.summary("mean_diameter_m");
+        let within_1 = f.peak_within(1.0) / sigma_c;
+        let elapsed = f.manifest["elapsed_s"].as_f64().unwrap();
+        wall_s += elapsed;
+        writeln!(
+            s,
+            "| {} | {eta} | {v0} | {:.3} | {d_p:.2} | {within_1:.3} | {:.3} | {:.2} | {} | {:.1} |",
+            sigma_c * 1e-3,
+            f.summary("sigma_t_peak_pa") / sigma_c,
+            small.strength,
+            within_1 / small.strength,
+            f.summary("steps"),
+            elapsed / 60.0
+        )
+        .unwrap();
+    }
+    let liquids: std::collections::BTreeSet<(u64, u64)> = done
+        .iter()
+        .map(|f| (f.case.0.to_bits(), f.case.1.to_bits()))
+        .collect();
+    writeln!(
+        s,
+        "\n{} of the {total} distinct impacts, of {} of the 13 agglomerates: {:.1} h of impacts.",
+        done.len(),
+        liquids.len(),
+        wall_s / 3600.0
+    )
+    .unwrap();
+    s
+}
+
+#[test]
+fn the_paper_size_study_s_first_window_is_the_full_subset_s_to_the_bit() {
+    // The paper-size impacts run to D_p = 3 from the full subset's agglomerates: up to D_p = 1 their
+    // time series are the full subset's, line for line, and so is the peak within that window.
+    let subset = plan_of(&Path::new(RESULTS).join("vo2021_full_subset/pipeline.toml"));
+    let (done, _) = full_impacts();
+    let mut compared = 0;
+    for c in &subset.cases {
+        let Some(f) = done.iter().find(|f| f.case == case_point(c)) else {
+            continue;
+        };
+        assert_ne!(f.key, c.impact_key(), "another window, another key");
+        let dir = Path::new(RESULTS).join("store/objects/impact").join(c.impact_key());
+        let short = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+        let short: Vec<&str> = short.lines().collect();
+        assert!(short.len() > 10 && f.lines.len() > 2 * short.len());
+        assert_eq!(&f.lines[..short.len()], &short[..], "{:?}", f.case);
+        let m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
+        let peak = m["summary"]["sigma_t_peak_pa"].as_f64().unwrap();
+        assert_eq!(f.peak_within(1.0), peak, "{:?}", f.case);
+        compared += 1;
+    }
+    assert!(compared >= 2, "the full subset's v0 = 3 and 5 m/s are committed at D_p = 3");
+}
+
 fn blocks() -> Vec<(&'static str, String)> {
     vec![
         // The studies that vary σ_c, η and v0 (the others hold two of them, or mix δ_max).
@@ -874,6 +1009,7 @@ fn blocks() -> Vec<(&'static str, String)> {
         ("measures_pressure", pressure_block()),
         ("measures_seeds", seeds_block()),
         ("budget", budget_block()),
+        ("full_progress", full_progress_block()),
     ]
 }
 
