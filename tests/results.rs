@@ -874,7 +874,11 @@ impl FullImpact {
         let (t, d, sigma) = (col("t_s"), col("d_p"), col("sigma_t_pa"));
         self.lines[1..]
             .iter()
-            .map(|l| l.split(',').map(|v| v.parse::<f64>().unwrap()).collect::<Vec<_>>())
+            .map(|l| {
+                l.split(',')
+                    .map(|v| v.parse::<f64>().unwrap())
+                    .collect::<Vec<_>>()
+            })
             .filter(|r| r[t] >= 0.0 && r[d] <= d_p)
             .map(|r| r[sigma])
             .fold(f64::NEG_INFINITY, f64::max)
@@ -974,7 +978,9 @@ fn the_paper_size_study_s_first_window_is_the_full_subset_s_to_the_bit() {
             continue;
         };
         assert_ne!(f.key, c.impact_key(), "another window, another key");
-        let dir = Path::new(RESULTS).join("store/objects/impact").join(c.impact_key());
+        let dir = Path::new(RESULTS)
+            .join("store/objects/impact")
+            .join(c.impact_key());
         let short = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
         let short: Vec<&str> = short.lines().collect();
         assert!(short.len() > 10 && f.lines.len() > 2 * short.len());
@@ -985,7 +991,10 @@ fn the_paper_size_study_s_first_window_is_the_full_subset_s_to_the_bit() {
         assert_eq!(f.peak_within(1.0), peak, "{:?}", f.case);
         compared += 1;
     }
-    assert!(compared >= 2, "the full subset's v0 = 3 and 5 m/s are committed at D_p = 3");
+    assert!(
+        compared >= 2,
+        "the full subset's v0 = 3 and 5 m/s are committed at D_p = 3"
+    );
 }
 
 fn blocks() -> Vec<(&'static str, String)> {

@@ -783,6 +783,10 @@ fn a_study_published_in_parts_goes_on_from_the_copy_to_the_same_tables() {
     // Exactly what remains: case 4's impact; case 5's wetting, extraction and impact; the analysis.
     let s = status(&dest);
     assert_eq!(s["to_compute"], 5, "{s}");
+    assert_eq!(
+        s["to_compute_by_stage"],
+        serde_json::json!({ "wet": 1, "extract": 1, "impact": 2, "analyze": 1 })
+    );
     for (case, first) in [(0, 4), (3, 4), (4, 3), (5, 1)] {
         let stages = s["cases"][case]["stages"].as_array().unwrap();
         for (i, st) in stages.iter().enumerate() {

@@ -88,6 +88,11 @@ pub fn status(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<Ex
         cases.push((case, stages));
     }
     let analysis = of(&plan.analyze, None, None);
+    // The distinct artefacts to compute, by stage (in stage order).
+    let mut by_stage: std::collections::BTreeMap<Stage, usize> = Default::default();
+    for (stage, _) in &stale {
+        *by_stage.entry(*stage).or_default() += 1;
+    }
     if json {
         let cases: Vec<serde_json::Value> = cases
             .iter()
@@ -99,6 +104,10 @@ pub fn status(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<Ex
             "cases": cases,
             "analysis": analysis,
             "to_compute": stale.len(),
+            "to_compute_by_stage": by_stage
+                .iter()
+                .map(|(s, n)| (s.name().to_owned(), serde_json::Value::from(*n)))
+                .collect::<serde_json::Map<_, _>>(),
         });
         super::print_json(&doc)?;
         return Ok(ExitCode::SUCCESS);
@@ -124,7 +133,17 @@ pub fn status(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<Ex
         &analysis.key[..12],
         analysis.why
     )?;
-    writeln!(out, "{} stage(s) to compute", stale.len())?;
+    let by_stage: Vec<String> = by_stage.iter().map(|(s, n)| format!("{n} {s}")).collect();
+    if by_stage.is_empty() {
+        writeln!(out, "0 stage(s) to compute")?;
+    } else {
+        writeln!(
+            out,
+            "{} stage(s) to compute: {}",
+            stale.len(),
+            by_stage.join(", ")
+        )?;
+    }
     executor::status(&mut out, &store, &args.pipeline)?;
     Ok(ExitCode::SUCCESS)
 }
