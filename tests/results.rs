@@ -929,7 +929,7 @@ fn full_progress_block() -> String {
     let reduced = by_case(&study("vo2021_reduced"));
     let (done, total) = full_impacts();
     let mut s = String::from(
-        "| σ_c (kPa) | η (Pa s) | v0 (m/s) | σ_t^p/σ_c, D_p ≤ 3 | D_p at the peak | σ_t^p/σ_c, D_p ≤ 1 | 4,000 particles, D_p ≤ 1 | 31,470 / 4,000, D_p ≤ 1 | steps | wall time on 2 cores (min) |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| σ_c (kPa) | η (Pa s) | v0 (m/s) | σ_t^p/σ_c, D_p ≤ 3 | D_p at the peak | peak within D_p ≤ 2 / within 3 | σ_t^p/σ_c, D_p ≤ 1 | 4,000 particles, D_p ≤ 1 | 31,470 / 4,000, D_p ≤ 1 | steps | wall time on 2 cores (min) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut wall_s = 0.0;
     for f in &done {
@@ -941,9 +941,10 @@ fn full_progress_block() -> String {
         wall_s += elapsed;
         writeln!(
             s,
-            "| {} | {eta} | {v0} | {:.3} | {d_p:.2} | {within_1:.3} | {:.3} | {:.2} | {} | {:.1} |",
+            "| {} | {eta} | {v0} | {:.3} | {d_p:.2} | {:.3} | {within_1:.3} | {:.3} | {:.2} | {} | {:.1} |",
             sigma_c * 1e-3,
             f.summary("sigma_t_peak_pa") / sigma_c,
+            f.peak_within(2.0) / f.summary("sigma_t_peak_pa"),
             small.strength,
             within_1 / small.strength,
             f.summary("steps"),
