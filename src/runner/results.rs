@@ -12,7 +12,7 @@ use crate::stage::Stage;
 use crate::store::{Artefact, Store, StoreError};
 
 /// `agglo publish`: copies a finished study into `to/store` without its recordings and final states, and
-/// writes `to/<name>/`. With `partial`, copies what is finished of it instead ([`publish_part`]).
+/// writes `to/<name>/`. With `partial`, copies what is finished of it instead (`publish_part`).
 pub fn publish(args: &PipelineArgs, to: &Path, partial: bool) -> anyhow::Result<ExitCode> {
     let loaded = load_pipeline(&args.pipeline)?;
     if !args.cases.is_empty() && !partial {
