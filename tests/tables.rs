@@ -634,15 +634,12 @@ fn a_published_copy_is_small_verifies_and_reanalyses_to_the_same_tables() {
     }
     // The copy counts as done: a run over it computes nothing (the impacts need no agglomerate, so no
     // packing, wetting or extraction runs), and `status` says so.
-    let status = |store: &Path| -> serde_json::Value {
-        let out = agglo()
-            .args(["status", "tests/data/micro_sweep.toml", "--json", "--store"])
-            .arg(store)
-            .arg("--runs")
-            .arg(base.join("status-runs"))
-            .output()
-            .unwrap();
-        serde_json::from_slice(&succeeded(out).stdout).unwrap()
+    let status = |store: &Path| {
+        common::status_json(
+            "tests/data/micro_sweep.toml",
+            store,
+            &base.join("status-runs"),
+        )
     };
     let s = status(&store);
     assert_eq!(s["to_compute"], 0, "{s}");
@@ -708,15 +705,12 @@ fn a_study_published_in_parts_goes_on_from_the_copy_to_the_same_tables() {
     let run = analysed();
     let base = run.parent().unwrap().parent().unwrap();
     let agglo = || Command::new(env!("CARGO_BIN_EXE_agglo"));
-    let status = |store: &Path| -> serde_json::Value {
-        let out = agglo()
-            .args(["status", "tests/data/micro_sweep.toml", "--json", "--store"])
-            .arg(store)
-            .arg("--runs")
-            .arg(base.join("part-status-runs"))
-            .output()
-            .unwrap();
-        serde_json::from_slice(&succeeded(out).stdout).unwrap()
+    let status = |store: &Path| {
+        common::status_json(
+            "tests/data/micro_sweep.toml",
+            store,
+            &base.join("part-status-runs"),
+        )
     };
     // A study half done: the impacts at 3 m/s (cases 4 and 5) not yet run, and the σ_c = 46.4 kPa liquid
     // (case 5's) not yet wetted. Case 4 would start from its agglomerate, case 5 from the packing.

@@ -56,6 +56,18 @@ pub fn succeeded(out: std::process::Output) -> std::process::Output {
     out
 }
 
+/// `agglo status PIPELINE --json` on `store`, with the runs folder `runs`, parsed (the command must succeed).
+pub fn status_json(pipeline: &str, store: &Path, runs: &Path) -> serde_json::Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_agglo"))
+        .args(["status", pipeline, "--json", "--store"])
+        .arg(store)
+        .arg("--runs")
+        .arg(runs)
+        .output()
+        .unwrap();
+    serde_json::from_slice(&succeeded(out).stdout).unwrap()
+}
+
 /// Runs tests/data/micro.toml with `impact` (TOML lines) added to its `[impact]` table, as the pipeline
 /// `name`, into `dir/store` and `dir/runs` on 2 threads; returns the pipeline file it wrote.
 pub fn run_micro_with(dir: &Path, name: &str, impact: &str) -> PathBuf {
