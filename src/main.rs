@@ -196,8 +196,10 @@ enum Command {
     /// A long study is published in parts with --partial: the impacts finished so far (of the cases
     /// --case selects, or all) and, for each impact still to run, the artefact it would start from, whole
     /// (the packing or the agglomerate, final state included), so that the rest can run from a copy of
-    /// DIR/store on another machine. No analysis until every impact is there; `agglo status PIPELINE
-    /// --store DIR/store` lists what remains.
+    /// DIR/store on another machine. A starting point that took less than --min-start-cost-s to compute
+    /// (the wetting: a second, and as large as the packing) is not copied; the one it was made from is,
+    /// and the part recomputes it, to the same bits. No analysis until every impact is there; `agglo
+    /// status PIPELINE --store DIR/store` lists what remains.
     Publish {
         #[command(flatten)]
         args: PipelineArgs,
@@ -207,6 +209,15 @@ enum Command {
         /// Publish what is finished, and the starting points of the rest, without the analysis.
         #[arg(long)]
         partial: bool,
+        /// With --partial: copy a starting point only if it took at least this long to compute
+        /// (wall time, from its manifest); a quicker one is replaced by the artefact it was made from.
+        #[arg(
+            long,
+            value_name = "SECONDS",
+            default_value_t = 60.0,
+            requires = "partial"
+        )]
+        min_start_cost_s: f64,
     },
     /// Time the impact's step on an agglomerate: particle-steps per second, the time of each phase
     /// (lubrication, integration, neighbour rebuilds, pair and plane forces, gather, sampling), rebuilds,
@@ -443,7 +454,12 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Analyze { args, runs } => {
             execute(&args, Some(Stage::Analyze), Some(&runs), &context)
         }
-        Command::Publish { args, to, partial } => publish(&args, &to, partial),
+        Command::Publish {
+            args,
+            to,
+            partial,
+            min_start_cost_s,
+        } => publish(&args, &to, partial.then_some(min_start_cost_s)),
     })
 }
 

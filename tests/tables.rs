@@ -742,7 +742,7 @@ fn a_study_published_in_parts_goes_on_from_the_copy_to_the_same_tables() {
             .output()
             .unwrap()
     };
-    succeeded(publish(&part, &["--partial"]));
+    succeeded(publish(&part, &["--partial", "--min-start-cost-s", "0"]));
     let dest = results.join("store");
     // The four finished impacts without their final state; the starting points of the rest whole.
     let copied = files(&dest.join("objects"));
@@ -789,7 +789,8 @@ fn a_study_published_in_parts_goes_on_from_the_copy_to_the_same_tables() {
             assert_eq!(to_compute, i >= first, "case {case} stage {i}: {s}");
         }
     }
-    // Publishing again changes nothing.
+    // Publishing again changes nothing, with the default --min-start-cost-s as well: these quick starting
+    // points are already there.
     let before = common::snapshot(&dest.join("objects"));
     succeeded(publish(&part, &["--partial"]));
     assert_eq!(common::snapshot(&dest.join("objects")), before);
@@ -797,6 +798,17 @@ fn a_study_published_in_parts_goes_on_from_the_copy_to_the_same_tables() {
     for (store, extra, says) in [
         (&part, &["--case", "4"][..], "--partial"),
         (&dest, &["--partial"][..], "published store itself"),
+        (&part, &["--min-start-cost-s", "5"][..], "--partial"),
+        (
+            &part,
+            &["--partial", "--min-start-cost-s=-1"][..],
+            "--min-start-cost-s -1",
+        ),
+        (
+            &part,
+            &["--partial", "--min-start-cost-s", "nan"][..],
+            "--min-start-cost-s NaN",
+        ),
     ] {
         let out = publish(store, extra);
         assert_eq!(out.status.code(), Some(2));
@@ -804,6 +816,58 @@ fn a_study_published_in_parts_goes_on_from_the_copy_to_the_same_tables() {
         assert!(err.contains(says), "{err}");
     }
     assert_eq!(common::snapshot(&dest.join("objects")), before);
+    // A starting point quicker to compute than --min-start-cost-s (60 s by default) is not copied, but
+    // the one it was made from. Here case 4's agglomerate and its wetting took a second and the packing
+    // 1000 s (as their manifests now say), so both cases start from the packing; with the packing quick
+    // as well, only the finished impacts are copied.
+    let timed = base.join("part-timed");
+    let _ = std::fs::remove_dir_all(&timed);
+    common::copy_dir(&part, &timed);
+    let set_elapsed = |stage: &str, key: &str, s: f64| {
+        let path = timed
+            .join("objects")
+            .join(stage)
+            .join(key)
+            .join("manifest.json");
+        let mut m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+        m["elapsed_s"] = s.into();
+        std::fs::write(&path, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
+    };
+    set_elapsed("extract", &key(4, 2), 1.0);
+    set_elapsed("wet", &key(4, 1), 1.0);
+    assert_eq!(key(4, 0), key(5, 0), "one packing");
+    for (pack_s, starts) in [
+        (1000.0, vec![PathBuf::from("pack").join(key(5, 0))]),
+        (1.0, vec![]),
+    ] {
+        set_elapsed("pack", &key(5, 0), pack_s);
+        let to = base.join("part-timed-published");
+        let _ = std::fs::remove_dir_all(&to);
+        let out = agglo()
+            .args([
+                "publish",
+                "tests/data/micro_sweep.toml",
+                "--partial",
+                "--store",
+            ])
+            .arg(&timed)
+            .arg("--to")
+            .arg(&to)
+            .output()
+            .unwrap();
+        succeeded(out);
+        let dirs: std::collections::BTreeSet<PathBuf> = files(&to.join("store/objects"))
+            .keys()
+            .map(|p| p.parent().unwrap().to_path_buf())
+            .collect();
+        let expected: std::collections::BTreeSet<PathBuf> = [0, 1, 2, 3]
+            .map(|c| PathBuf::from("impact").join(key(c, 3)))
+            .into_iter()
+            .chain(starts)
+            .collect();
+        assert_eq!(dirs, expected, "the packing took {pack_s} s");
+    }
     // The rest runs from a copy of the published store alone (4 stages), and the study published whole
     // from it has the tables of the study run in one go, byte for byte.
     let work = base.join("part-work");

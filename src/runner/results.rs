@@ -8,14 +8,23 @@ use std::process::ExitCode;
 use anyhow::Context;
 
 use super::{Loaded, PipelineArgs, UsageError, load_pipeline, selected, store_root};
+use crate::pipeline::Case;
 use crate::stage::Stage;
 use crate::store::{Artefact, Store, StoreError};
 
 /// `agglo publish`: copies a finished study into `to/store` without its recordings and final states, and
-/// writes `to/<name>/`. With `partial`, copies what is finished of it instead (`publish_part`).
-pub fn publish(args: &PipelineArgs, to: &Path, partial: bool) -> anyhow::Result<ExitCode> {
+/// writes `to/<name>/`. With `partial` (the least compute time of a starting point worth copying, in
+/// seconds), copies what is finished of it instead (`publish_part`).
+pub fn publish(args: &PipelineArgs, to: &Path, partial: Option<f64>) -> anyhow::Result<ExitCode> {
     let loaded = load_pipeline(&args.pipeline)?;
-    if !args.cases.is_empty() && !partial {
+    if let Some(s) = partial.filter(|s| !(*s >= 0.0 && s.is_finite())) {
+        return Err(UsageError(format!(
+            "--min-start-cost-s {s}: a compute time in seconds must be finite and 0 or more (0 copies \
+             every starting point)"
+        ))
+        .into());
+    }
+    if !args.cases.is_empty() && partial.is_none() {
         return Err(UsageError(
             "--case publishes a part of the study, which has no analysis yet: add --partial, or leave \
              out --case to publish the whole study"
@@ -37,8 +46,8 @@ pub fn publish(args: &PipelineArgs, to: &Path, partial: bool) -> anyhow::Result<
         ))
         .into());
     }
-    if partial {
-        return publish_part(args, to, &loaded, &store);
+    if let Some(min_start_cost_s) = partial {
+        return publish_part(args, to, &loaded, &store, min_start_cost_s);
     }
     let mut wanted: Vec<(Stage, String)> = loaded
         .plan
@@ -114,8 +123,10 @@ pub fn publish_part(
     to: &Path,
     loaded: &Loaded,
     store: &Store,
+    min_start_cost_s: f64,
 ) -> anyhow::Result<ExitCode> {
     let cases = selected(&loaded.plan, &args.cases)?;
+    let dest = Store::open(to.join("store"))?;
     let mut finished = BTreeSet::new();
     let mut remaining = BTreeSet::new();
     let mut starts = BTreeSet::new();
@@ -125,9 +136,7 @@ pub fn publish_part(
             finished.insert(case.impact_key());
         } else {
             remaining.insert(case.impact_key());
-            if let Some(k) = first.checked_sub(1).map(|i| &case.stages[i]) {
-                starts.insert((k.stage, k.key()));
-            }
+            starts.extend(start_point(store, &dest, case, first, min_start_cost_s)?);
         }
     }
     let wanted: Vec<(Stage, String, &[&str])> = finished
@@ -144,7 +153,6 @@ pub fn publish_part(
                 reason: "removed while publishing".into(),
             })?;
     }
-    let dest = Store::open(to.join("store"))?;
     let (mut bytes, mut new) = (0, 0);
     for (stage, key, leave_out) in &wanted {
         let there = dest.contains(*stage, key);
@@ -183,6 +191,36 @@ pub fn publish_part(
         dest.root().display()
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The artefact that the remaining impact of `case` starts from, to publish with it: the deepest of its
+/// chain in `store` (stage `first - 1`), unless it took less than `min_cost_s` to compute and is not in
+/// `dest` yet, in which case the one it was made from, by the same rule. `None` if even the first stage
+/// is that quick: the part recomputes the chain (to the same bits, as the store's keys are its inputs).
+fn start_point(
+    store: &Store,
+    dest: &Store,
+    case: &Case,
+    first: usize,
+    min_cost_s: f64,
+) -> Result<Option<(Stage, String)>, StoreError> {
+    let mut i = first.checked_sub(1);
+    while let Some(at) = i {
+        let k = &case.stages[at];
+        let key = k.key();
+        let quick = match store.load(k.stage, &key)? {
+            Some(a) => a.manifest.elapsed_s < min_cost_s,
+            None => false,
+        };
+        let before_present = at
+            .checked_sub(1)
+            .is_none_or(|b| store.contains(case.stages[b].stage, &case.stages[b].key()));
+        if !quick || dest.contains(k.stage, &key) || !before_present {
+            return Ok(Some((k.stage, key)));
+        }
+        i = at.checked_sub(1);
+    }
+    Ok(None)
 }
 
 /// Writes `runs/<name>/` for people: the pipeline file as run, `cases.csv` (case, label, stage keys),
