@@ -732,33 +732,43 @@ fn a_study_published_in_parts_goes_on_from_the_copy_to_the_same_tables() {
     std::fs::remove_dir_all(objects.join("impact").join(key(4, 3))).unwrap();
     let results = base.join("part-published");
     let _ = std::fs::remove_dir_all(&results);
-    let publish = |store: &Path, extra: &[&str]| {
+    let publish_to = |store: &Path, to: &Path, extra: &[&str]| {
         agglo()
             .args(["publish", "tests/data/micro_sweep.toml", "--store"])
             .arg(store)
             .arg("--to")
-            .arg(&results)
+            .arg(to)
             .args(extra)
             .output()
             .unwrap()
+    };
+    let publish = |store: &Path, extra: &[&str]| publish_to(store, &results, extra);
+    // The artefact folders under `objects`, and those expected: the four finished impacts and `starts`.
+    let artefacts = |objects: &Path| -> std::collections::BTreeSet<PathBuf> {
+        files(objects)
+            .keys()
+            .map(|p| p.parent().unwrap().to_path_buf())
+            .collect()
+    };
+    let finished_and = |starts: Vec<PathBuf>| -> std::collections::BTreeSet<PathBuf> {
+        [0, 1, 2, 3]
+            .map(|c| PathBuf::from("impact").join(key(c, 3)))
+            .into_iter()
+            .chain(starts)
+            .collect()
     };
     succeeded(publish(&part, &["--partial", "--min-start-cost-s", "0"]));
     let dest = results.join("store");
     // The four finished impacts without their final state; the starting points of the rest whole.
     let copied = files(&dest.join("objects"));
-    let dirs: std::collections::BTreeSet<PathBuf> = copied
-        .keys()
-        .map(|p| p.parent().unwrap().to_path_buf())
-        .collect();
-    let expected: std::collections::BTreeSet<PathBuf> = [0, 1, 2, 3]
-        .map(|c| PathBuf::from("impact").join(key(c, 3)))
-        .into_iter()
-        .chain([
+    let dirs = artefacts(&dest.join("objects"));
+    assert_eq!(
+        dirs,
+        finished_and(vec![
             PathBuf::from("extract").join(key(4, 2)),
             PathBuf::from("pack").join(key(5, 0)),
         ])
-        .collect();
-    assert_eq!(dirs, expected);
+    );
     for d in &dirs {
         let state = copied.contains_key(&d.join(agglo::stages::STATE));
         let omitted = copied.contains_key(&d.join(agglo::store::OMITTED));
@@ -844,29 +854,12 @@ fn a_study_published_in_parts_goes_on_from_the_copy_to_the_same_tables() {
         set_elapsed("pack", &key(5, 0), pack_s);
         let to = base.join("part-timed-published");
         let _ = std::fs::remove_dir_all(&to);
-        let out = agglo()
-            .args([
-                "publish",
-                "tests/data/micro_sweep.toml",
-                "--partial",
-                "--store",
-            ])
-            .arg(&timed)
-            .arg("--to")
-            .arg(&to)
-            .output()
-            .unwrap();
-        succeeded(out);
-        let dirs: std::collections::BTreeSet<PathBuf> = files(&to.join("store/objects"))
-            .keys()
-            .map(|p| p.parent().unwrap().to_path_buf())
-            .collect();
-        let expected: std::collections::BTreeSet<PathBuf> = [0, 1, 2, 3]
-            .map(|c| PathBuf::from("impact").join(key(c, 3)))
-            .into_iter()
-            .chain(starts)
-            .collect();
-        assert_eq!(dirs, expected, "the packing took {pack_s} s");
+        succeeded(publish_to(&timed, &to, &["--partial"]));
+        assert_eq!(
+            artefacts(&to.join("store/objects")),
+            finished_and(starts),
+            "the packing took {pack_s} s"
+        );
     }
     // The rest runs from a copy of the published store alone (4 stages), and the study published whole
     // from it has the tables of the study run in one go, byte for byte.
