@@ -197,6 +197,7 @@ pub fn publish_part(
 /// chain in `store` (stage `first - 1`), unless it took less than `min_cost_s` to compute and is not in
 /// `dest` yet, in which case the one it was made from, by the same rule. `None` if even the first stage
 /// is that quick: the part recomputes the chain (to the same bits, as the store's keys are its inputs).
+/// Reads manifests only: the artefacts chosen are checked whole before anything is copied.
 fn start_point(
     store: &Store,
     dest: &Store,
@@ -208,14 +209,16 @@ fn start_point(
     while let Some(at) = i {
         let k = &case.stages[at];
         let key = k.key();
-        let quick = match store.load(k.stage, &key)? {
-            Some(a) => a.manifest.elapsed_s < min_cost_s,
-            None => false,
+        let quick = || -> Result<bool, StoreError> {
+            Ok(store
+                .manifest(k.stage, &key)?
+                .is_some_and(|m| m.elapsed_s < min_cost_s))
         };
-        let before_present = at
-            .checked_sub(1)
-            .is_none_or(|b| store.contains(case.stages[b].stage, &case.stages[b].key()));
-        if !quick || dest.contains(k.stage, &key) || !before_present {
+        let before_present = || {
+            at.checked_sub(1)
+                .is_none_or(|b| store.contains(case.stages[b].stage, &case.stages[b].key()))
+        };
+        if dest.contains(k.stage, &key) || !quick()? || !before_present() {
             return Ok(Some((k.stage, key)));
         }
         i = at.checked_sub(1);

@@ -568,6 +568,15 @@ impl Store {
         Ok(out)
     }
 
+    /// The manifest of `stage`/`key`, read but not checked against the files (`load` checks them);
+    /// `Ok(None)` if it is not committed.
+    pub fn manifest(&self, stage: Stage, key: &str) -> Result<Option<Manifest>, StoreError> {
+        if !self.contains(stage, key) {
+            return Ok(None);
+        }
+        read_manifest(&self.artefact_dir(stage, key)).map(Some)
+    }
+
     /// The manifests of every committed artefact of `stage` (read, not checked; unreadable ones are
     /// skipped), newest first.
     pub fn manifests(&self, stage: Stage) -> Vec<Manifest> {
