@@ -255,6 +255,38 @@ fn an_agglomerate_from_csv_is_wetted_and_impacted_and_its_contents_are_its_ident
 }
 
 #[test]
+fn an_impact_that_ends_with_sigma_t_still_rising_says_so_with_the_fix() {
+    // The 27-particle lattice: within D_p = 0.002 of the contact σ_t is still rising (the warning, at
+    // each velocity); by D_p = 2 it has peaked and fallen (no warning).
+    let s = Scratch::new();
+    lattice_csv(&s.dir.path().join("cluster.csv"));
+    let window = |d_p: &str| {
+        s.pipeline(&format!("window_{d_p}.toml"), |t| {
+            t.replace(
+                "description",
+                "agglomerate_csv = \"cluster.csv\"\ndescription",
+            )
+            .replace("duration_d_p = 0.1", &format!("duration_d_p = {d_p}"))
+        })
+    };
+    let short = ok(&s.run("run", &window("0.002")));
+    let warnings: Vec<&str> = short
+        .lines()
+        .filter(|l| l.contains("at the end of the window"))
+        .collect();
+    assert_eq!(warnings.len(), 2, "{short}");
+    for w in warnings {
+        assert!(
+            w.contains("(impact.duration_d_p = 0.002)") && w.contains("raise impact.duration_d_p"),
+            "{w}"
+        );
+    }
+    let long = ok(&s.run("run", &window("2.0")));
+    assert_eq!(computed(&long), ["impact", "impact", "analyze"], "{long}");
+    assert!(!long.contains("at the end of the window"), "{long}");
+}
+
+#[test]
 fn bad_values_are_refused_before_any_work_and_name_the_value() {
     let s = Scratch::new();
     for (edit, names) in [

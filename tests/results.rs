@@ -131,14 +131,6 @@ fn the_pipelines_of_the_repository_plan_to_the_committed_keys() {
         };
         assert_eq!(impacts(&now), impacts(&then), "{study}: the impacts");
     }
-    // The paper-size study has the reduced study's 49 cases, in the same order.
-    let labels = |p: &agglo::pipeline::Plan| -> Vec<String> {
-        p.cases.iter().map(|c| c.label.clone()).collect()
-    };
-    let full = plan_of(Path::new("pipelines/vo2021.toml"));
-    let reduced = plan_of(&Path::new(RESULTS).join("vo2021_reduced/pipeline.toml"));
-    assert_eq!(full.cases.len(), 49);
-    assert_eq!(labels(&full), labels(&reduced));
 }
 
 /// The numbers of one study: its runs table and the cases' labels.
@@ -858,6 +850,8 @@ struct FullImpact {
     /// (σ_c [Pa], η [Pa s], v0 [m/s]).
     case: (f64, f64, f64),
     key: String,
+    /// The window it ran to (`impact.duration_d_p`).
+    window_d_p: f64,
     manifest: serde_json::Value,
     /// Its time series (`timeseries.csv`), as lines.
     lines: Vec<String>,
@@ -882,6 +876,26 @@ impl FullImpact {
             .filter(|r| r[t] >= 0.0 && r[d] <= d_p)
             .map(|r| r[sigma])
             .fold(f64::NEG_INFINITY, f64::max)
+    }
+    /// The D_p of its peak when it came at the end of the window (σ_t still rising), as the impact
+    /// stage flags it (`scene::impact::peak_at_window_end`).
+    fn peak_at_end(&self) -> Option<f64> {
+        let header: Vec<&str> = self.lines[0].split(',').collect();
+        let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+        let (t, d, sigma) = (col("t_s"), col("d_p"), col("sigma_t_pa"));
+        let samples: Vec<agglo::measure::Sample> = self.lines[1..]
+            .iter()
+            .map(|l| {
+                let r: Vec<f64> = l.split(',').map(|v| v.parse().unwrap()).collect();
+                agglo::measure::Sample {
+                    t_s: r[t],
+                    d_p: r[d],
+                    sigma_t_pa: r[sigma],
+                    ..Default::default()
+                }
+            })
+            .collect();
+        agglo::scene::impact::peak_at_window_end(&samples, self.window_d_p)
     }
 }
 
@@ -915,6 +929,7 @@ fn full_impacts() -> (Vec<FullImpact>, usize) {
         out.push(FullImpact {
             case: case_point(c),
             key,
+            window_d_p: c.params.impact.duration_d_p,
             manifest,
             lines: text.lines().map(str::to_owned).collect(),
         });
@@ -923,13 +938,13 @@ fn full_impacts() -> (Vec<FullImpact>, usize) {
     (out, seen.len())
 }
 
-/// The paper-size study so far: each committed impact to D_p = 3 and within D_p ≤ 1, against the
+/// The paper-size study so far: each committed impact over its window and within D_p ≤ 1, against the
 /// 4,000-particle impact of the same case (D_p ≤ 1), with its cost.
 fn full_progress_block() -> String {
     let reduced = by_case(&study("vo2021_reduced"));
     let (done, total) = full_impacts();
     let mut s = String::from(
-        "| σ_c (kPa) | η (Pa s) | v0 (m/s) | σ_t^p/σ_c, D_p ≤ 3 | D_p at the peak | peak within D_p ≤ 2 / within 3 | σ_t^p/σ_c, D_p ≤ 1 | 4,000 particles, D_p ≤ 1 | 31,470 / 4,000, D_p ≤ 1 | steps | wall time on 2 cores (min) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| σ_c (kPa) | η (Pa s) | v0 (m/s) | window (D_p) | σ_t^p/σ_c | D_p at the peak | peak within D_p ≤ 2 / within the window | σ_t^p/σ_c, D_p ≤ 1 | 4,000 particles, D_p ≤ 1 | 31,470 / 4,000, D_p ≤ 1 | steps | wall time on 2 cores (min) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut wall_s = 0.0;
     for f in &done {
@@ -941,8 +956,9 @@ fn full_progress_block() -> String {
         wall_s += elapsed;
         writeln!(
             s,
-            "| {} | {eta} | {v0} | {:.3} | {d_p:.2} | {:.3} | {within_1:.3} | {:.3} | {:.2} | {} | {:.1} |",
+            "| {} | {eta} | {v0} | {} | {:.3} | {d_p:.2} | {:.3} | {within_1:.3} | {:.3} | {:.2} | {} | {:.1} |",
             sigma_c * 1e-3,
+            f.window_d_p,
             f.summary("sigma_t_peak_pa") / sigma_c,
             f.peak_within(2.0) / f.summary("sigma_t_peak_pa"),
             small.strength,
@@ -965,6 +981,84 @@ fn full_progress_block() -> String {
     )
     .unwrap();
     s
+}
+
+#[test]
+fn the_reduced_study_has_the_paper_size_study_s_cases() {
+    // vo2021_reduced.toml writes vo2021.toml's cases again (without the paper size's longer windows):
+    // the same (σ_c, η, v0) in the same order, and so does the committed copy it was run from.
+    let points = |p: &agglo::pipeline::Plan| p.cases.iter().map(case_point).collect::<Vec<_>>();
+    let full = plan_of(Path::new("pipelines/vo2021.toml"));
+    let reduced = plan_of(Path::new("pipelines/vo2021_reduced.toml"));
+    assert_eq!(full.cases.len(), 49);
+    assert_eq!(points(&reduced), points(&full));
+    let committed = plan_of(&Path::new(RESULTS).join("vo2021_reduced/pipeline.toml"));
+    assert_eq!(points(&committed), points(&full));
+    assert!(
+        reduced
+            .cases
+            .iter()
+            .all(|c| c.params.impact.duration_d_p == 1.0)
+    );
+}
+
+#[test]
+fn every_committed_paper_size_impact_holds_its_peak() {
+    // Each case's window (`impact.duration_d_p` of pipelines/vo2021.toml) is long enough that σ_t has
+    // stopped rising before it ends: its peak is the agglomerate's, not a lower bound.
+    let (done, _) = full_impacts();
+    assert!(!done.is_empty());
+    for f in &done {
+        assert_eq!(
+            f.peak_at_end(),
+            None,
+            "{:?}: σ_t peaks at the end of its window D_p = {}; lengthen it in pipelines/vo2021.toml",
+            f.case,
+            f.window_d_p
+        );
+    }
+}
+
+#[test]
+fn the_longer_windows_of_the_paper_size_study_continue_its_first_to_the_bit() {
+    // The impacts given D_p = 6 (the weaker liquids at 3 and 5 m/s) that were first run to D_p = 3, where
+    // σ_t was still rising (those runs are kept in the committed store): up to D_p = 3 the longer run's
+    // time series is the shorter's, line for line.
+    let mut first = std::fs::read_to_string("pipelines/vo2021.toml").unwrap();
+    for zip in ["[3.0, 6.0, 6.0]", "[3.0, 3.0, 6.0]"] {
+        let zip = format!(r#""impact.duration_d_p" = {zip}"#);
+        assert!(first.contains(&zip), "vo2021.toml's windows {zip}");
+        first = first.replace(&zip, r#""impact.duration_d_p" = [3.0, 3.0, 3.0]"#);
+    }
+    let first = agglo::pipeline::plan(
+        &agglo::pipeline::parse(&first, "vo2021.toml at D_p = 3").unwrap(),
+        Path::new("pipelines"),
+    )
+    .unwrap();
+    let (done, _) = full_impacts();
+    let mut compared = 0;
+    for c in &first.cases {
+        let Some(f) = done
+            .iter()
+            .find(|f| f.case == case_point(c) && f.window_d_p > 3.0)
+        else {
+            continue;
+        };
+        let dir = Path::new(RESULTS)
+            .join("store/objects/impact")
+            .join(c.impact_key());
+        let Ok(short) = std::fs::read_to_string(dir.join("timeseries.csv")) else {
+            continue;
+        };
+        let short: Vec<&str> = short.lines().collect();
+        assert!(short.len() > 10 && f.lines.len() > short.len() * 3 / 2);
+        assert_eq!(&f.lines[..short.len()], &short[..], "{:?}", f.case);
+        compared += 1;
+    }
+    assert!(
+        compared >= 1,
+        "σ_c = 4 kPa at 5 m/s is committed to D_p = 3 and to D_p = 6"
+    );
 }
 
 #[test]

@@ -60,7 +60,9 @@ pub struct ImpactParams {
     pub v0_m_s: f64,
     /// Ballistic approach or full drop.
     pub approach: Approach,
-    /// Run until `D_p = v0 t/<d>` reaches this after the first contact.
+    /// Run until `D_p = v0 t/<d>` reaches this after the first contact. A window too short to hold the
+    /// peak of σ_t (the peak within [`PEAK_AT_END_FRACTION`] of its end: still rising) is warned of as
+    /// the impact ends.
     pub duration_d_p: f64,
     /// Steps between samples of the time series.
     pub sample_every_steps: u64,
@@ -302,6 +304,28 @@ impl ImpactParams {
         }
         Ok(())
     }
+}
+
+/// The last fraction of an impact's window in which a peak of σ_t means that σ_t was still rising when
+/// the run ended: the peak is then a lower bound of the agglomerate's, and `impact.duration_d_p` too
+/// short. 2 %: at D_p = 3 the last 0.06 (a few samples at the default sampling).
+pub const PEAK_AT_END_FRACTION: f64 = 0.02;
+
+/// `Some(D_p of the peak)` when the peak of σ_t after first contact (`samples` as
+/// [`ImpactRun::samples`], `t = 0` at contact; the first sample at the maximum, as
+/// [`ImpactRun::sigma_t_peak_pa`]) is within [`PEAK_AT_END_FRACTION`] of the window `duration_d_p`
+/// of the last sample (the peak is the last sample when the sampling is coarser than that); `None`
+/// when the window holds the peak (or no sample follows contact).
+pub fn peak_at_window_end(samples: &[Sample], duration_d_p: f64) -> Option<f64> {
+    let after: Vec<&Sample> = samples.iter().filter(|s| s.t_s >= 0.0).collect();
+    let last = after.last()?;
+    let peak = after.iter().fold(
+        after[0],
+        |a, s| {
+            if s.sigma_t_pa > a.sigma_t_pa { s } else { a }
+        },
+    );
+    (last.d_p - peak.d_p <= PEAK_AT_END_FRACTION * duration_d_p).then_some(peak.d_p)
 }
 
 /// Runs the impact (see the module doc). `mean_d_m` is the sample's `<d>`; `frames` receives the frames.
@@ -642,4 +666,54 @@ pub fn impact_metered(
                 .collect::<Vec<_>>(),
         ),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Samples every 0.01 of D_p from −0.1 to 3 with σ_t = `f(D_p)`.
+    fn series(f: impl Fn(f64) -> f64) -> Vec<Sample> {
+        (-10..=300)
+            .map(|k| {
+                let d_p = f64::from(k) * 0.01;
+                Sample {
+                    t_s: d_p * 1e-4,
+                    d_p,
+                    sigma_t_pa: f(d_p),
+                    ..Sample::default()
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_peak_at_the_end_of_the_window_is_flagged_and_a_held_one_is_not() {
+        // Still rising at the end (the σ_c = 4 kPa impacts at 3 and 5 m/s).
+        let rising = series(|d| 1e3 * d);
+        assert_eq!(peak_at_window_end(&rising, 3.0), Some(3.0));
+        // A peak at D_p = 1, then a fall: held.
+        assert_eq!(
+            peak_at_window_end(&series(|d| -(d - 1.0).powi(2)), 3.0),
+            None
+        );
+        // A plateau: its first sample is the peak, held however long the plateau lasts.
+        assert_eq!(peak_at_window_end(&series(|d| d.min(1.5)), 3.0), None);
+        // Just inside the last 2 % (D_p ≥ 2.94), and just outside it.
+        assert_eq!(
+            peak_at_window_end(&series(|d| -(d - 2.95).abs()), 3.0),
+            Some(2.95)
+        );
+        assert_eq!(peak_at_window_end(&series(|d| -(d - 2.9).abs()), 3.0), None);
+        // The highest σ_t before contact does not count; a window with no sample after contact holds
+        // nothing to flag.
+        let before = series(|d| if d < 0.0 { 1e9 } else { 1e3 * d });
+        assert_eq!(peak_at_window_end(&before, 3.0), Some(3.0));
+        assert_eq!(peak_at_window_end(&rising[..5], 3.0), None);
+        // Sampled more coarsely than the last 2 % (a window of D_p = 0.1, the last sample at 0.09):
+        // a peak at the last sample is flagged, one before it is not.
+        let coarse: Vec<Sample> = series(|d| 1e3 * d.min(0.05))[..20].to_vec();
+        assert_eq!(peak_at_window_end(&coarse[..16], 0.1), Some(0.05));
+        assert_eq!(peak_at_window_end(&coarse, 0.1), None);
+    }
 }

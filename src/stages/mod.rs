@@ -367,6 +367,14 @@ pub fn impact(
                 Ok(r)
             },
         )?;
+        if let Some(d_p) = scene::impact::peak_at_window_end(&r.samples, params.duration_d_p) {
+            tracing::warn!(
+                "{}: σ_t peaked at D_p = {d_p:.3}, at the end of the window (impact.duration_d_p = \
+                 {}): it was still rising, so this peak is a lower bound; raise impact.duration_d_p",
+                slot.owner(),
+                params.duration_d_p
+            );
+        }
         let (recording_mcap, recording_rrd) = if recording {
             let name = if label.is_empty() { "impact" } else { label };
             write_recordings(
