@@ -20,7 +20,7 @@ use polars::prelude::*;
 const RESULTS: &str = "data/results/vo2021";
 const DOC: &str = "REPRODUCTION.md";
 /// The committed studies: the results folder's name is the pipeline's.
-const STUDIES: [&str; 16] = [
+const STUDIES: [&str; 17] = [
     "vo2021_reduced",
     "vo2021_reduced_budget",
     "vo2021_reduced_measures",
@@ -37,6 +37,7 @@ const STUDIES: [&str; 16] = [
     "vo2021_reduced_delta_max",
     "vo2021_full_subset",
     "vo2021_small_subset",
+    "vo2021_v0",
 ];
 const TABLES: [&str; 5] = [
     "impacts.csv",
@@ -142,6 +143,8 @@ struct Study {
     before: BTreeMap<u32, f64>,
     /// Largest σ_t [Pa] of each case for 0 ≤ D_p ≤ 0.3 (the first maximum, after the contact).
     early: BTreeMap<u32, f64>,
+    /// Largest σ_t [Pa] of each case for 0 ≤ D_p ≤ 1 (the reduced study's window).
+    within_1: BTreeMap<u32, f64>,
 }
 
 /// The rows of the default reading of σ_t.
@@ -164,10 +167,13 @@ fn study(name: &str) -> Study {
     let (d_p, sigma) = (f64s(&ts, "d_p"), f64s(&ts, "sigma_t_pa"));
     let mut sums: BTreeMap<u32, (f64, f64)> = BTreeMap::new();
     let mut early: BTreeMap<u32, f64> = BTreeMap::new();
+    let mut within_1: BTreeMap<u32, f64> = BTreeMap::new();
     for k in 0..ts.height() {
-        if (0.0..=0.3).contains(&d_p[k]) {
-            let e = early.entry(case.get(k).unwrap()).or_insert(f64::MIN);
-            *e = e.max(sigma[k]);
+        for (upto, max) in [(0.3, &mut early), (1.0, &mut within_1)] {
+            if (0.0..=upto).contains(&d_p[k]) {
+                let e = max.entry(case.get(k).unwrap()).or_insert(f64::MIN);
+                *e = e.max(sigma[k]);
+            }
         }
         if d_p[k] < 0.0 {
             let e = sums.entry(case.get(k).unwrap()).or_default();
@@ -180,6 +186,7 @@ fn study(name: &str) -> Study {
         labels,
         before: sums.into_iter().map(|(c, (s, n))| (c, s / n)).collect(),
         early,
+        within_1,
     }
 }
 
@@ -190,10 +197,14 @@ struct Run {
     before: f64,
     /// Largest σ_t for D_p ≤ 0.3 [kPa].
     early_kpa: f64,
+    /// Largest σ_t for D_p ≤ 1 [kPa].
+    within_1_kpa: f64,
     peak_kpa: f64,
     strength: f64,
     t_peak_us: f64,
     i_n: f64,
+    /// `<d>` [m].
+    mean_d_m: f64,
 }
 
 fn by_case(s: &Study) -> BTreeMap<(u64, u64, u64), Run> {
@@ -208,6 +219,7 @@ fn by_case(s: &Study) -> BTreeMap<(u64, u64, u64), Run> {
         f64s(&s.runs, "t_peak_s"),
         f64s(&s.runs, "i_n"),
     );
+    let mean_d = f64s(&s.runs, "mean_d_m");
     let case = s.runs.column("case_id").unwrap().u32().unwrap().clone();
     (0..sc.len())
         .map(|k| {
@@ -217,10 +229,12 @@ fn by_case(s: &Study) -> BTreeMap<(u64, u64, u64), Run> {
                 Run {
                     before: s.before[&case.get(k).unwrap()] / sc[k],
                     early_kpa: s.early[&case.get(k).unwrap()] * 1e-3,
+                    within_1_kpa: s.within_1[&case.get(k).unwrap()] * 1e-3,
                     peak_kpa: peak[k] * 1e-3,
                     strength: strength[k],
                     t_peak_us: t[k] * 1e6,
                     i_n: i_n[k],
+                    mean_d_m: mean_d[k],
                 },
             )
         })
@@ -286,29 +300,30 @@ fn key(sigma_c: f64, eta: f64, v0: f64) -> (u64, u64, u64) {
     (sigma_c.round() as u64, eta.to_bits(), v0.to_bits())
 }
 
-/// Fig. 3 (v0 at σ_c = 46.4 kPa, η = 1 Pa s): reduced and full size side by side.
+/// Fig. 3 (v0 at σ_c = 46.4 kPa, η = 1 Pa s): the reduced study (its window D_p ≤ 1) and the
+/// paper-size one (`vo2021_v0`: its window D_p ≤ 3, and within D_p ≤ 1) side by side.
 fn fig3_block() -> String {
     let reduced = by_case(&study("vo2021_reduced"));
-    let full = by_case(&study("vo2021_full_subset"));
+    let full = by_case(&study("vo2021_v0"));
     let mut s = String::from(
-        "| v0 (m/s) | first maximum, D_p ≤ 0.3 (kPa), 4,000 | 31,470 | σ_t^p, D_p ≤ 1 (kPa), 4,000 | 31,470 | σ_t^p/σ_c, 4,000 | 31,470 | t_peak (µs), 4,000 | 31,470 |\n|---|---|---|---|---|---|---|---|---|\n",
+        "| v0 (m/s) | first maximum, D_p ≤ 0.3 (kPa), 4,000 | 31,470 | σ_t^p, D_p ≤ 1 (kPa), 4,000 | 31,470 | σ_t^p, D_p ≤ 3 (kPa), 31,470 | σ_t^p/σ_c, 4,000 (D_p ≤ 1) | 31,470 (D_p ≤ 3) | t_peak (µs), 4,000 | 31,470 | D_p at the peak, 31,470 |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for v0 in V0S {
         let k = key(46.4e3, 1.0, v0);
-        let Some(r) = reduced.get(&k) else { continue };
-        let f = full.get(&k);
-        let or = |x: Option<f64>, p: usize| x.map_or("not run".to_owned(), |v| format!("{v:.p$}"));
+        let (r, f) = (reduced[&k], full[&k]);
         writeln!(
             s,
-            "| {v0} | {:.1} | {} | {:.1} | {} | {:.3} | {} | {:.0} | {} |",
+            "| {v0} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.3} | {:.3} | {:.0} | {:.0} | {:.2} |",
             r.early_kpa,
-            or(f.map(|f| f.early_kpa), 1),
+            f.early_kpa,
             r.peak_kpa,
-            or(f.map(|f| f.peak_kpa), 1),
+            f.within_1_kpa,
+            f.peak_kpa,
             r.strength,
-            or(f.map(|f| f.strength), 3),
+            f.strength,
             r.t_peak_us,
-            or(f.map(|f| f.t_peak_us), 0),
+            f.t_peak_us,
+            v0 * f.t_peak_us * 1e-6 / f.mean_d_m,
         )
         .unwrap();
     }
