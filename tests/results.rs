@@ -333,26 +333,38 @@ fn fig3_block() -> String {
 /// Figs. 4 and 5: σ_t^p/σ_c per σ_c (η = 1 Pa s) or per η (σ_c = 46.4 kPa), at v0 = 1, 3, 5 m/s.
 fn sweep_block(by_sigma_c: bool) -> String {
     let reduced = by_case(&study("vo2021_reduced"));
+    // The paper-size study's strengths so far (each over its window), "…" where still to come.
+    let full: BTreeMap<(u64, u64, u64), f64> = full_impacts()
+        .0
+        .iter()
+        .map(|f| {
+            let (sigma_c, eta, v0) = f.case;
+            (
+                key(sigma_c, eta, v0),
+                f.summary("sigma_t_peak_pa") / sigma_c,
+            )
+        })
+        .collect();
     let (head, values) = if by_sigma_c {
         ("σ_c (kPa)", SIGMA_CS_KPA)
     } else {
         ("η (Pa s)", ETAS)
     };
     let mut s = format!(
-        "| {head} | σ_t/σ_c before the impact | σ_t^p (kPa), v0 = 1 | 3 | 5 | σ_t^p/σ_c, v0 = 1 | 3 | 5 | I_n, v0 = 1 | 3 | 5 |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "| {head} | σ_t/σ_c before the impact | σ_t^p (kPa), v0 = 1 | 3 | 5 | σ_t^p/σ_c, v0 = 1 | 3 | 5 | I_n, v0 = 1 | 3 | 5 | σ_t^p/σ_c at 31,470, v0 = 1 | 3 | 5 |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for x in values {
-        let runs: Vec<Run> = [1.0, 3.0, 5.0]
+        let keys: Vec<_> = [1.0, 3.0, 5.0]
             .iter()
             .map(|&v0| {
-                let k = if by_sigma_c {
+                if by_sigma_c {
                     key(x * 1e3, 1.0, v0)
                 } else {
                     key(46.4e3, x, v0)
-                };
-                reduced[&k]
+                }
             })
             .collect();
+        let runs: Vec<Run> = keys.iter().map(|k| reduced[k]).collect();
         write!(s, "| {x} | {:.3} |", runs[0].before).unwrap();
         for r in &runs {
             write!(s, " {:.1} |", r.peak_kpa).unwrap();
@@ -362,6 +374,12 @@ fn sweep_block(by_sigma_c: bool) -> String {
         }
         for r in &runs {
             write!(s, " {:.3} |", r.i_n).unwrap();
+        }
+        for k in &keys {
+            match full.get(k) {
+                Some(strength) => write!(s, " {strength:.3} |").unwrap(),
+                None => s.push_str(" … |"),
+            }
         }
         s.push('\n');
     }
