@@ -894,29 +894,12 @@ impl FullImpact {
     fn summary(&self, name: &str) -> f64 {
         self.manifest["summary"][name].as_f64().unwrap()
     }
-    /// The largest σ_t [Pa] after the contact (t ≥ 0) with D_p ≤ `d_p`.
-    fn peak_within(&self, d_p: f64) -> f64 {
+    /// Its time series: the time, D_p and σ_t of each sample.
+    fn samples(&self) -> Vec<agglo::measure::Sample> {
         let header: Vec<&str> = self.lines[0].split(',').collect();
         let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
         let (t, d, sigma) = (col("t_s"), col("d_p"), col("sigma_t_pa"));
         self.lines[1..]
-            .iter()
-            .map(|l| {
-                l.split(',')
-                    .map(|v| v.parse::<f64>().unwrap())
-                    .collect::<Vec<_>>()
-            })
-            .filter(|r| r[t] >= 0.0 && r[d] <= d_p)
-            .map(|r| r[sigma])
-            .fold(f64::NEG_INFINITY, f64::max)
-    }
-    /// The D_p of its peak when it came at the end of the window (σ_t still rising), as the impact
-    /// stage flags it (`scene::impact::peak_at_window_end`).
-    fn peak_at_end(&self) -> Option<f64> {
-        let header: Vec<&str> = self.lines[0].split(',').collect();
-        let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
-        let (t, d, sigma) = (col("t_s"), col("d_p"), col("sigma_t_pa"));
-        let samples: Vec<agglo::measure::Sample> = self.lines[1..]
             .iter()
             .map(|l| {
                 let r: Vec<f64> = l.split(',').map(|v| v.parse().unwrap()).collect();
@@ -927,8 +910,20 @@ impl FullImpact {
                     ..Default::default()
                 }
             })
-            .collect();
-        agglo::scene::impact::peak_at_window_end(&samples, self.window_d_p)
+            .collect()
+    }
+    /// The largest σ_t [Pa] after the contact (t ≥ 0) with D_p ≤ `d_p`.
+    fn peak_within(&self, d_p: f64) -> f64 {
+        self.samples()
+            .iter()
+            .filter(|s| s.t_s >= 0.0 && s.d_p <= d_p)
+            .map(|s| s.sigma_t_pa)
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+    /// The D_p of its peak when it came at the end of the window (σ_t still rising), as the impact
+    /// stage flags it (`scene::impact::peak_at_window_end`).
+    fn peak_at_end(&self) -> Option<f64> {
+        agglo::scene::impact::peak_at_window_end(&self.samples(), self.window_d_p)
     }
 }
 
