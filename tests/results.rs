@@ -985,7 +985,7 @@ fn full_progress_block() -> String {
         writeln!(
             s,
             "| {} | {eta} | {v0} | {} | {:.3} | {d_p:.2} | {:.3} | {within_1:.3} | {:.3} | {:.2} | {} | {:.1} |",
-            sigma_c * 1e-3,
+            sigma_c / 1e3, // prints 34.8 where `* 1e-3` prints 34.800000000000004
             f.window_d_p,
             f.summary("sigma_t_peak_pa") / sigma_c,
             f.peak_within(2.0) / f.summary("sigma_t_peak_pa"),
