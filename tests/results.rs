@@ -20,7 +20,7 @@ use polars::prelude::*;
 const RESULTS: &str = "data/results/vo2021";
 const DOC: &str = "REPRODUCTION.md";
 /// The committed studies: the results folder's name is the pipeline's.
-const STUDIES: [&str; 17] = [
+const STUDIES: [&str; 18] = [
     "vo2021_reduced",
     "vo2021_reduced_budget",
     "vo2021_reduced_measures",
@@ -38,6 +38,7 @@ const STUDIES: [&str; 17] = [
     "vo2021_full_subset",
     "vo2021_small_subset",
     "vo2021_v0",
+    "vo2021_sigma_c",
 ];
 const TABLES: [&str; 5] = [
     "impacts.csv",
@@ -629,6 +630,29 @@ fn pressure_block() -> String {
     s
 }
 
+/// Eq. 7 on one family of the paper's study at 4,000 and at 31,470 particles (`studies`: the label of
+/// each and its committed study), for the readings the preparation tables follow.
+fn family_fits_block(studies: &[(&str, &str)]) -> String {
+    let mut s = String::from(
+        "| reading of σ_t | particles | A | β | B | R² (α = 0.113) | best α | its R² |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    s.push_str(
+        "| the paper (all its impacts) | 31,470 | 3.1 | 1.05 | 0.115 | 0.9756 | 0.113 | |\n",
+    );
+    for m in PREP_READINGS {
+        for (label, name) in studies {
+            let ([a, beta, b, r2], [alpha, r2_best]) = fit_of(name, m);
+            writeln!(
+                s,
+                "| `{}` | {label} | {a:.2} | {beta:.2} | {b:.3} | {r2:.4} | {alpha:.3} | {r2_best:.4} |",
+                short(m)
+            )
+            .unwrap();
+        }
+    }
+    s
+}
+
 /// Fig. 3's velocities on three packings (pack.seed 1, 2, 3): eq. 7 per packing and reading with the
 /// mean and sample standard deviation over them, and the strength per v0 (replicates.parquet).
 fn seeds_block() -> String {
@@ -1129,6 +1153,13 @@ fn blocks() -> Vec<(&'static str, String)> {
         ),
         ("fig3", fig3_block()),
         ("fig4", sweep_block(true)),
+        (
+            "fits_sigma_c",
+            family_fits_block(&[
+                ("4,000 (D_p ≤ 1)", "vo2021_reduced_measures_fig4"),
+                ("31,470 (D_p ≤ 3 or 6)", "vo2021_sigma_c"),
+            ]),
+        ),
         ("fig5", sweep_block(false)),
         ("size", size_block()),
         ("window", window_block()),
