@@ -20,12 +20,13 @@ use polars::prelude::*;
 const RESULTS: &str = "data/results/vo2021";
 const DOC: &str = "REPRODUCTION.md";
 /// The committed studies: the results folder's name is the pipeline's.
-const STUDIES: [&str; 18] = [
+const STUDIES: [&str; 19] = [
     "vo2021_reduced",
     "vo2021_reduced_budget",
     "vo2021_reduced_measures",
     "vo2021_reduced_measures_v0",
     "vo2021_reduced_measures_fig4",
+    "vo2021_reduced_measures_eta",
     "vo2021_reduced_measures_p50",
     "vo2021_reduced_measures_p25",
     "vo2021_reduced_measures_seeds",
@@ -1161,6 +1162,10 @@ fn blocks() -> Vec<(&'static str, String)> {
             ]),
         ),
         ("fig5", sweep_block(false)),
+        (
+            "fits_eta",
+            family_fits_block(&[("4,000 (D_p ≤ 1)", "vo2021_reduced_measures_eta")]),
+        ),
         ("size", size_block()),
         ("window", window_block()),
         ("delta_max", delta_max_block()),
