@@ -550,7 +550,9 @@ fn measures_block(name: &str, slabs: usize) -> String {
 
 /// Eq. 7 at the paper's α of reading `measure` in the committed `fit.parquet` of `name`: (A, β, B, R²),
 /// and the best α with its R².
-fn fit_of(name: &str, measure: &str) -> ([f64; 4], [f64; 2]) {
+/// The fit of eq. 7 of one reading in a committed study: (A, β, B, R²) at the paper's α, (α, R²) of
+/// the best collapse, and whether that α is at the edge of the scan (not identified).
+fn fit_of(name: &str, measure: &str) -> ([f64; 4], [f64; 2], bool) {
     let f = read(&Path::new(RESULTS).join(name).join("fit.parquet"));
     let rows = f
         .lazy()
@@ -565,10 +567,26 @@ fn fit_of(name: &str, measure: &str) -> ([f64; 4], [f64; 2]) {
     };
     let (p, b) = (at("paper"), at("best_collapse"));
     let v = |c: &str, k: usize| f64s(&rows, c)[k];
+    let edge = rows
+        .column("alpha_on_scan_edge")
+        .unwrap()
+        .bool()
+        .unwrap()
+        .get(b);
     (
         [v("a", p), v("beta", p), v("b", p), v("r2", p)],
         [v("alpha", b), v("r2", b)],
+        edge.unwrap(),
     )
+}
+
+/// A best α as the tables write it: at the edge of the scan it is a bound, not an estimate.
+fn best_alpha(alpha: f64, on_edge: bool) -> String {
+    if on_edge {
+        format!("{alpha:.3} (scan edge)")
+    } else {
+        format!("{alpha:.3}")
+    }
 }
 
 /// The readings the preparation tables follow: the default, and the two that came closest to the
@@ -618,11 +636,12 @@ fn pressure_block() -> String {
         .collect();
     for m in PREP_READINGS {
         for (k, (label, name)) in preps.iter().enumerate() {
-            let ([a, beta, b, r2], [alpha, r2_best]) = fit_of(name, m);
+            let ([a, beta, b, r2], [alpha, r2_best], edge) = fit_of(name, m);
+            let alpha = best_alpha(alpha, edge);
             let at_rest = if m == PREP_READINGS[0] { &rest[k] } else { "" };
             writeln!(
                 s,
-                "| `{}` | {label} | {at_rest} | {a:.2} | {beta:.2} | {b:.3} | {r2:.4} | {alpha:.3} | {r2_best:.4} |",
+                "| `{}` | {label} | {at_rest} | {a:.2} | {beta:.2} | {b:.3} | {r2:.4} | {alpha} | {r2_best:.4} |",
                 short(m)
             )
             .unwrap();
@@ -642,10 +661,11 @@ fn family_fits_block(studies: &[(&str, &str)]) -> String {
     );
     for m in PREP_READINGS {
         for (label, name) in studies {
-            let ([a, beta, b, r2], [alpha, r2_best]) = fit_of(name, m);
+            let ([a, beta, b, r2], [alpha, r2_best], edge) = fit_of(name, m);
+            let alpha = best_alpha(alpha, edge);
             writeln!(
                 s,
-                "| `{}` | {label} | {a:.2} | {beta:.2} | {b:.3} | {r2:.4} | {alpha:.3} | {r2_best:.4} |",
+                "| `{}` | {label} | {a:.2} | {beta:.2} | {b:.3} | {r2:.4} | {alpha} | {r2_best:.4} |",
                 short(m)
             )
             .unwrap();
