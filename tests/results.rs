@@ -332,19 +332,17 @@ fn fig3_block() -> String {
     s
 }
 
-/// Figs. 4 and 5: σ_t^p/σ_c per σ_c (η = 1 Pa s) or per η (σ_c = 46.4 kPa), at v0 = 1, 3, 5 m/s.
+/// Figs. 4 and 5: σ_t^p/σ_c per σ_c (η = 1 Pa s) or per η (σ_c = 46.4 kPa), at v0 = 1, 3, 5 m/s: the
+/// paper-size study's (each impact over its window; "…" where still to come) with the 4,000-particle
+/// study's beside it (D_p ≤ 1).
 fn sweep_block(by_sigma_c: bool) -> String {
     let reduced = by_case(&study("vo2021_reduced"));
-    // The paper-size study's strengths so far (each over its window), "…" where still to come.
-    let full: BTreeMap<(u64, u64, u64), f64> = full_impacts()
-        .0
+    let done = full_impacts().0;
+    let full: BTreeMap<(u64, u64, u64), &FullImpact> = done
         .iter()
         .map(|f| {
             let (sigma_c, eta, v0) = f.case;
-            (
-                key(sigma_c, eta, v0),
-                f.summary("sigma_t_peak_pa") / sigma_c,
-            )
+            (key(sigma_c, eta, v0), f)
         })
         .collect();
     let (head, values) = if by_sigma_c {
@@ -353,35 +351,40 @@ fn sweep_block(by_sigma_c: bool) -> String {
         ("η (Pa s)", ETAS)
     };
     let mut s = format!(
-        "| {head} | σ_t/σ_c before the impact | σ_t^p (kPa), v0 = 1 | 3 | 5 | σ_t^p/σ_c, v0 = 1 | 3 | 5 | I_n, v0 = 1 | 3 | 5 | σ_t^p/σ_c at 31,470, v0 = 1 | 3 | 5 |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "| {head} | σ_t/σ_c before the impact, 31,470 | 4,000 | σ_t^p (kPa) at 31,470, v0 = 1 | 3 | 5 | σ_t^p/σ_c at 31,470, v0 = 1 | 3 | 5 | σ_t^p/σ_c at 4,000, v0 = 1 | 3 | 5 | I_n at 4,000, v0 = 1 | 3 | 5 |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     );
     for x in values {
-        let keys: Vec<_> = [1.0, 3.0, 5.0]
+        let (sigma_c, keys): (f64, Vec<_>) = if by_sigma_c {
+            (
+                x * 1e3,
+                [1.0, 3.0, 5.0].map(|v0| key(x * 1e3, 1.0, v0)).into(),
+            )
+        } else {
+            (46.4e3, [1.0, 3.0, 5.0].map(|v0| key(46.4e3, x, v0)).into())
+        };
+        let cell = |v: Option<f64>, digits: usize| match v {
+            Some(v) => format!(" {v:.digits$} |"),
+            None => " … |".to_owned(),
+        };
+        let fulls: Vec<Option<&&FullImpact>> = keys.iter().map(|k| full.get(k)).collect();
+        let before = fulls
             .iter()
-            .map(|&v0| {
-                if by_sigma_c {
-                    key(x * 1e3, 1.0, v0)
-                } else {
-                    key(46.4e3, x, v0)
-                }
-            })
-            .collect();
-        let runs: Vec<Run> = keys.iter().map(|k| reduced[k]).collect();
-        write!(s, "| {x} | {:.3} |", runs[0].before).unwrap();
-        for r in &runs {
-            write!(s, " {:.1} |", r.peak_kpa).unwrap();
+            .flatten()
+            .next()
+            .map(|f| f.before_pa() / sigma_c);
+        write!(s, "| {x} |{}", cell(before, 3)).unwrap();
+        write!(s, " {:.3} |", reduced[&keys[0]].before).unwrap();
+        for f in &fulls {
+            s.push_str(&cell(f.map(|f| f.summary("sigma_t_peak_pa") * 1e-3), 1));
         }
-        for r in &runs {
-            write!(s, " {:.3} |", r.strength).unwrap();
-        }
-        for r in &runs {
-            write!(s, " {:.3} |", r.i_n).unwrap();
+        for f in &fulls {
+            s.push_str(&cell(f.map(|f| f.summary("sigma_t_peak_pa") / sigma_c), 3));
         }
         for k in &keys {
-            match full.get(k) {
-                Some(strength) => write!(s, " {strength:.3} |").unwrap(),
-                None => s.push_str(" … |"),
-            }
+            write!(s, " {:.3} |", reduced[k].strength).unwrap();
+        }
+        for k in &keys {
+            write!(s, " {:.3} |", reduced[k].i_n).unwrap();
         }
         s.push('\n');
     }
@@ -956,6 +959,16 @@ impl FullImpact {
                 }
             })
             .collect()
+    }
+    /// σ_t [Pa] before the impact: its mean over the fall (D_p < 0), as the analysis reads it.
+    fn before_pa(&self) -> f64 {
+        let fall: Vec<f64> = self
+            .samples()
+            .iter()
+            .filter(|s| s.d_p < 0.0)
+            .map(|s| s.sigma_t_pa)
+            .collect();
+        fall.iter().sum::<f64>() / fall.len() as f64
     }
     /// The largest σ_t [Pa] after the contact (t ≥ 0) with D_p ≤ `d_p`.
     fn peak_within(&self, d_p: f64) -> f64 {
