@@ -334,7 +334,8 @@ fn fig3_block() -> String {
 
 /// Figs. 4 and 5: σ_t^p/σ_c per σ_c (η = 1 Pa s) or per η (σ_c = 46.4 kPa), at v0 = 1, 3, 5 m/s: the
 /// paper-size study's (each impact over its window; "…" where still to come) with the 4,000-particle
-/// study's beside it (D_p ≤ 1).
+/// study's beside it (D_p ≤ 1). A row's rest value is that of any of its impacts done: they share the
+/// agglomerate.
 fn sweep_block(by_sigma_c: bool) -> String {
     let reduced = by_case(&study("vo2021_reduced"));
     let done = full_impacts().0;
@@ -551,8 +552,6 @@ fn measures_block(name: &str, slabs: usize) -> String {
     s
 }
 
-/// Eq. 7 at the paper's α of reading `measure` in the committed `fit.parquet` of `name`: (A, β, B, R²),
-/// and the best α with its R².
 /// The fit of eq. 7 of one reading in a committed study: (A, β, B, R²) at the paper's α, (α, R²) of
 /// the best collapse, and whether that α is at the edge of the scan (not identified).
 fn fit_of(name: &str, measure: &str) -> ([f64; 4], [f64; 2], bool) {
