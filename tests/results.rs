@@ -367,7 +367,7 @@ fn sweep_block(by_sigma_c: bool) -> String {
             Some(v) => format!(" {v:.digits$} |"),
             None => " … |".to_owned(),
         };
-        let fulls: Vec<Option<&&FullImpact>> = keys.iter().map(|k| full.get(k)).collect();
+        let fulls: Vec<Option<&FullImpact>> = keys.iter().map(|k| full.get(k).copied()).collect();
         let before = fulls
             .iter()
             .flatten()
