@@ -1106,9 +1106,9 @@ fn every_committed_paper_size_impact_holds_its_peak() {
 
 #[test]
 fn the_longer_windows_of_the_paper_size_study_continue_its_first_to_the_bit() {
-    // The impacts given D_p = 6 (the weaker liquids at 3 and 5 m/s) that were first run to D_p = 3, where
-    // σ_t was still rising (those runs are kept in the committed store): up to D_p = 3 the longer run's
-    // time series is the shorter's, line for line.
+    // The impacts given D_p = 6 (the weaker liquids at 3 and 5 m/s, η = 2 Pa s at 5 m/s) that were first
+    // run to D_p = 3, where σ_t was still rising (those runs are kept in the committed store): up to
+    // D_p = 3 the longer run's time series is the shorter's, line for line.
     let mut first = std::fs::read_to_string("pipelines/vo2021.toml").unwrap();
     for zip in ["[3.0, 6.0, 6.0]", "[3.0, 3.0, 6.0]"] {
         let zip = format!(r#""impact.duration_d_p" = {zip}"#);
