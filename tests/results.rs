@@ -20,7 +20,7 @@ use polars::prelude::*;
 const RESULTS: &str = "data/results/vo2021";
 const DOC: &str = "REPRODUCTION.md";
 /// The committed studies: the results folder's name is the pipeline's.
-const STUDIES: [&str; 19] = [
+const STUDIES: [&str; 21] = [
     "vo2021_reduced",
     "vo2021_reduced_budget",
     "vo2021_reduced_measures",
@@ -40,6 +40,8 @@ const STUDIES: [&str; 19] = [
     "vo2021_small_subset",
     "vo2021_v0",
     "vo2021_sigma_c",
+    "vo2021_eta",
+    "vo2021",
 ];
 const TABLES: [&str; 5] = [
     "impacts.csv",
@@ -1182,7 +1184,7 @@ fn blocks() -> Vec<(&'static str, String)> {
         // The studies that vary σ_c, η and v0 (the others hold two of them, or mix δ_max).
         (
             "fits",
-            fits_block(&["vo2021_reduced", "vo2021_reduced_rate_v0"]),
+            fits_block(&["vo2021", "vo2021_reduced", "vo2021_reduced_rate_v0"]),
         ),
         ("fig3", fig3_block()),
         ("fig4", sweep_block(true)),
@@ -1196,7 +1198,10 @@ fn blocks() -> Vec<(&'static str, String)> {
         ("fig5", sweep_block(false)),
         (
             "fits_eta",
-            family_fits_block(&[("4,000 (D_p ≤ 1)", "vo2021_reduced_measures_eta")]),
+            family_fits_block(&[
+                ("4,000 (D_p ≤ 1)", "vo2021_reduced_measures_eta"),
+                ("31,470 (D_p ≤ 3 or 6)", "vo2021_eta"),
+            ]),
         ),
         ("size", size_block()),
         ("window", window_block()),
