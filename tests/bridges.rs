@@ -197,3 +197,65 @@ fn the_plane_is_dry_by_default_and_wet_on_request() {
         "{f:e} vs {expected:e}"
     );
 }
+
+#[test]
+fn the_cohesive_friction_cap_adds_the_capillary_pull_to_the_contact_force() {
+    use agglo::engine::ParticleSpec;
+    use agglo::physics::FrictionCap;
+    use nalgebra::Vector3;
+    // Two spheres of 0.6 mm overlapping by 0.1 µm, one sliding past the other at 1 m/s: the trial
+    // tangential force (its dashpot alone 0.5 N) is far above either cap, so the contact slides on it.
+    let d = 0.6e-3;
+    let slide = |cap: FrictionCap| {
+        let mut params = wet_params(37.12, 0.0);
+        params.bridges.as_mut().unwrap().friction_cap = cap;
+        let mut b = ParticleSpec::at_rest(Vector3::new(d - 1e-7, 0.0, 0.0), d);
+        b.vel_m_s = Vector3::new(0.0, 1.0, 0.0);
+        let specs = [ParticleSpec::at_rest(Vector3::zeros(), d), b];
+        let mut w = World::new(&params, &specs, &[]).unwrap();
+        w.wet();
+        assert_eq!(w.bridge_count(), 1);
+        w.step();
+        let pair = w.pairs()[0];
+        assert!(pair.in_contact && pair.has_bridge());
+        let f = w.pair_force_on_i_n(&pair);
+        let tangential = f - pair.normal * pair.total_normal_force_n();
+        (
+            tangential.norm(),
+            pair.normal_force_n,
+            pair.cohesion_force_n,
+        )
+    };
+    let (by_contact, f_n, f_c) = slide(FrictionCap::Contact);
+    // In contact, the capillary force is −κR (eq. A2): 2π γ_s R with R = √(R_i R_j).
+    let kappa_r = 2.0 * std::f64::consts::PI * 37.12 * 0.5 * d;
+    assert!(
+        (f_c + kappa_r).abs() < 1e-12 * kappa_r,
+        "{f_c} vs {kappa_r}"
+    );
+    assert!(f_n > 0.0);
+    assert!(
+        (by_contact - 0.5 * f_n).abs() < 1e-12,
+        "{by_contact} vs μ f_n"
+    );
+    // (Its own normal force: the first steps' tangential forces differ, and so the dashpot's rate.)
+    let (with_cohesion, f_n, _) = slide(FrictionCap::ContactAndCohesion);
+    let expected = 0.5 * (f_n + kappa_r);
+    assert!(
+        with_cohesion > 1.5 * by_contact,
+        "the capillary pull κR is most of the cap"
+    );
+    assert!(
+        (with_cohesion - expected).abs() < 1e-12,
+        "{with_cohesion} vs μ (f_n + |f_c|) = {expected}"
+    );
+    // The default is left out of the serialised parameters (and so of every key).
+    let json = serde_json::to_value(BridgeParams::default()).unwrap();
+    assert!(json.get("friction_cap").is_none(), "{json}");
+    let cohesive = BridgeParams {
+        friction_cap: FrictionCap::ContactAndCohesion,
+        ..BridgeParams::default()
+    };
+    let json = serde_json::to_value(cohesive).unwrap();
+    assert_eq!(json["friction_cap"], "contact_and_cohesion");
+}

@@ -17,6 +17,14 @@ pub struct AnalyzeParams {
     pub alpha: f64,
     /// The velocity of the impact rate `γ̇` (the paper names `γ̇` without defining it).
     pub impact_rate: ImpactRate,
+    /// Also read the impact pressure as a σ_t (issue 42): the plane's normal force over `π R²`, `R` the
+    /// radius of the sphere of the agglomerate's volume at rest (the hull of the centres of the time
+    /// series' first sample, `V_a = 4/3 π R³`), fitted like every reading (`measure` =
+    /// `impact_pressure_pa` in the tables; its strength is `F/(π R² σ_c)`). It needs nothing but the
+    /// time series, so committed impacts get it without a run. Off by default; left out of the
+    /// parameters (and so of the key) when off.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub impact_pressure: bool,
 }
 
 impl AnalyzeParams {
@@ -39,6 +47,7 @@ impl Default for AnalyzeParams {
         Self {
             alpha: 0.113,
             impact_rate: ImpactRate::default(),
+            impact_pressure: false,
         }
     }
 }
@@ -226,6 +235,7 @@ mod tests {
             &AnalyzeParams {
                 alpha,
                 impact_rate: ImpactRate::InitialVelocity,
+                ..Default::default()
             },
         );
         assert!((by_v0.impact_rate_per_s - 1900.0).abs() < 1e-9);
@@ -235,6 +245,7 @@ mod tests {
             &AnalyzeParams {
                 alpha: alpha / c,
                 impact_rate: ImpactRate::ArrivalVelocity,
+                ..Default::default()
             },
         );
         let expected = c * by_vi.inertial_number;

@@ -55,6 +55,12 @@ pub struct StressParams {
     /// that the impacts made before it existed keep their keys.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub measures: bool,
+    /// Also write the compressive readings of [`crate::measure::variants`] (the forces that push, the
+    /// signed and gross sums, the lubrication's gross part, `σ^c_zz`; issue 42) at each sample, after
+    /// every reading of `measures` (which this implies). Off by default; left out of the parameters (and
+    /// so of the keys) when off.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub compressive: bool,
 }
 
 /// One stress sample.

@@ -20,6 +20,20 @@
 //! | `sigma_t_net_pull_v_<volume>_pa` | the default set, under another `V`: `hull_surfaces`, `sphere`, `solid_over_phi` | below |
 //! | `sigma_t_slab_<k>_pa` | the default set, pairs whose midpoint lies in the horizontal slab `k ⟨d⟩ ≤ z < (k+1) ⟨d⟩` over the plane | `V_s(slab)/φ` |
 //!
+//! With `impact.stress.compressive` (issue 42), the readings that would make σ_t out of the forces that
+//! push, after the slabs, each over two sets of pairs: `bridged` (the pairs that hold a bridge) and
+//! `all` (every interacting pair, contacts without a bridge too). These are positive in compression
+//! (`σ^c = +(1/V) Σ f ⊗ ℓ`), so that a sign slip in eq. 1, or a sum of every force, shows as a positive
+//! peak to fit:
+//!
+//! | column | pairs and forces | `V` |
+//! |---|---|---|
+//! | `sigma_t_compressive_<set>_pa` | `(σ^c_xx + σ^c_yy)/2` of the pairs of the set that are not tensile (as [`crate::measure::StressSample::compressive_pa`]: the bridged pairs that push, or every pair but the bridged ones that pull) | hull of centres |
+//! | `sigma_t_total_<set>_pa` | `(xx + yy)/2` of the signed full tensor `(1/V) Σ f ⊗ ℓ` of the set ([`crate::measure::StressSample::total_pa`] for `all`) | hull of centres |
+//! | `sigma_t_gross_<set>_pa` | the gross sum `Σ (|f_x ℓ_x| + |f_y ℓ_y|)/2V` of the set | hull of centres |
+//! | `sigma_t_compressive_zz_<set>_pa` | `σ^c_zz`, the compressive part along the impact | hull of centres |
+//! | `sigma_t_lubrication_gross_pa` | every bridge, its lubrication force alone in absolute value: `Σ |f_v| (|n_x ℓ_x| + |n_y ℓ_y|)/2V` (lubrication acts only through a bridge, so one set) | hull of centres |
+//!
 //! The volumes (also columns, `v_<volume>_m3`): `hull_centres`, the convex hull of the centres (the
 //! default); `hull_surfaces`, the hull of the particles' surfaces (the hull of [`SURFACE_POINTS`] points
 //! on each sphere whose centre is a vertex of the centres' hull); `sphere`, `4/3 π R³` with `R` the largest
@@ -55,12 +69,27 @@ pub struct MeasureContext {
     pub slabs: usize,
     /// `V_s/V_hull_surfaces` as the impact starts.
     pub phi_rest: f64,
+    /// Also the compressive readings ([`COMPRESSIVE`], after the slabs).
+    pub compressive: bool,
 }
 
+/// The compressive readings (`impact.stress.compressive`), in their order after the slabs.
+pub const COMPRESSIVE: [&str; 9] = [
+    "sigma_t_compressive_bridged_pa",
+    "sigma_t_compressive_all_pa",
+    "sigma_t_total_bridged_pa",
+    "sigma_t_total_all_pa",
+    "sigma_t_gross_bridged_pa",
+    "sigma_t_gross_all_pa",
+    "sigma_t_compressive_zz_bridged_pa",
+    "sigma_t_compressive_zz_all_pa",
+    "sigma_t_lubrication_gross_pa",
+];
+
 impl MeasureContext {
-    /// The context of `world` as the impact starts (the agglomerate over the plane `z = 0`); `None` if
-    /// its centres span no volume.
-    pub fn at_start(world: &World, mean_d_m: f64) -> Option<MeasureContext> {
+    /// The context of `world` as the impact starts (the agglomerate over the plane `z = 0`), with the
+    /// compressive readings if `compressive`; `None` if its centres span no volume.
+    pub fn at_start(world: &World, mean_d_m: f64, compressive: bool) -> Option<MeasureContext> {
         let p = &world.particles;
         let top = (0..p.len())
             .map(|k| p.pos_m[k].z + p.radius_m[k])
@@ -70,6 +99,7 @@ impl MeasureContext {
             mean_d_m,
             slabs: (top / mean_d_m).ceil().max(1.0) as usize,
             phi_rest: solid / hull_of_surfaces_m3(&p.pos_m, &p.radius_m)?,
+            compressive,
         })
     }
 
@@ -77,6 +107,9 @@ impl MeasureContext {
     pub fn names(&self) -> Vec<String> {
         let mut out: Vec<String> = FIXED.iter().map(|s| (*s).to_owned()).collect();
         out.extend((0..self.slabs).map(|k| format!("sigma_t_slab_{k:02}_pa")));
+        if self.compressive {
+            out.extend(COMPRESSIVE.iter().map(|s| (*s).to_owned()));
+        }
         out
     }
 }
@@ -116,6 +149,31 @@ fn solid_volume_m3(radii: &[f64]) -> f64 {
 /// `(xx + yy)/2` of `−Σ f ⊗ ℓ` for one pair: its contribution to a σ_t before dividing by `V`.
 fn pull(f: Vector3<f64>, l: Vector3<f64>) -> f64 {
     -0.5 * (f.x * l.x + f.y * l.y)
+}
+
+/// The sums of the compressive readings over one set of pairs, before dividing by `V`.
+#[derive(Clone, Copy, Debug, Default)]
+struct PushSums {
+    /// `(xx + yy)/2` of `Σ f ⊗ ℓ` over the set's pairs that are not tensile.
+    compressive: f64,
+    /// Its `zz`.
+    compressive_zz: f64,
+    /// `(xx + yy)/2` of `Σ f ⊗ ℓ` over the whole set.
+    total: f64,
+    /// `Σ (|f_x ℓ_x| + |f_y ℓ_y|)/2` over the whole set.
+    gross: f64,
+}
+
+impl PushSums {
+    fn add(&mut self, f: Vector3<f64>, l: Vector3<f64>, tensile: bool) {
+        let push = -pull(f, l);
+        if !tensile {
+            self.compressive += push;
+            self.compressive_zz += f.z * l.z;
+        }
+        self.total += push;
+        self.gross += 0.5 * ((f.x * l.x).abs() + (f.y * l.y).abs());
+    }
 }
 
 /// The directions of [`SURFACE_POINTS`], made once.
@@ -206,6 +264,8 @@ pub fn measure(world: &World, ctx: &MeasureContext) -> Option<Vec<f64>> {
     let (mut part_contact, mut part_cap, mut part_lub, mut part_tan) = (0.0, 0.0, 0.0, 0.0);
     let mut tensor = Matrix3::zeros();
     let mut slab = vec![0.0; ctx.slabs];
+    let (mut push_bridged, mut push_all, mut lub_gross) =
+        (PushSums::default(), PushSums::default(), 0.0);
     for pair in world.pairs() {
         if !(pair.in_contact || pair.has_bridge()) {
             continue;
@@ -216,6 +276,16 @@ pub fn measure(world: &World, ctx: &MeasureContext) -> Option<Vec<f64>> {
         let n = pair.normal;
         let normal_total = pair.total_normal_force_n();
         let bridge = pair.has_bridge();
+        if ctx.compressive {
+            // Tensile as eq. 1's default has it: a bridged pair that pulls.
+            let tensile = bridge && normal_total < 0.0;
+            push_all.add(f, l, tensile);
+            if bridge {
+                push_bridged.add(f, l, tensile);
+                let fv = pair.lubrication_force_n.abs();
+                lub_gross += 0.5 * fv * ((n.x * l.x).abs() + (n.y * l.y).abs());
+            }
+        }
         if normal_total < 0.0 {
             all += pull(f, l);
         }
@@ -298,6 +368,23 @@ pub fn measure(world: &World, ctx: &MeasureContext) -> Option<Vec<f64>> {
             if s > 0.0 { c * phi / s } else { 0.0 }
         },
     ));
+    if ctx.compressive {
+        let (b, a) = (push_bridged, push_all);
+        out.extend(
+            [
+                b.compressive,
+                a.compressive,
+                b.total,
+                a.total,
+                b.gross,
+                a.gross,
+                b.compressive_zz,
+                a.compressive_zz,
+                lub_gross,
+            ]
+            .map(|x| x / v_centres),
+        );
+    }
     Some(out)
 }
 
@@ -355,7 +442,7 @@ mod tests {
         // A moving, wet, partly compressed cube: every force type acts.
         let mut w = cube(10e-6, 2e-6, 1.0, 0.5);
         w.run(200);
-        let ctx = MeasureContext::at_start(&w, 1e-3).unwrap();
+        let ctx = MeasureContext::at_start(&w, 1e-3, false).unwrap();
         let m = by_name(&w, &ctx);
         let eq1 = sample(&w, &StressParams::default()).unwrap();
         let net = m["sigma_t_net_pull_pa"];
@@ -410,7 +497,7 @@ mod tests {
         // At rest, open gaps only: every bridge pulls with its capillary force alone.
         let mut w = cube(10e-6, -5e-6, 0.0, 0.0);
         w.step();
-        let ctx = MeasureContext::at_start(&w, 1e-3).unwrap();
+        let ctx = MeasureContext::at_start(&w, 1e-3, false).unwrap();
         let m = by_name(&w, &ctx);
         let net = m["sigma_t_net_pull_pa"];
         assert!(net > 0.0);
@@ -440,9 +527,72 @@ mod tests {
     }
 
     #[test]
+    fn the_compressive_readings_are_the_other_side_of_eq_1() {
+        // A moving, wet, partly compressed cube, early (the pushed pair still pushes): pairs pull and
+        // push, the dashpots and lubrication act.
+        let mut w = cube(10e-6, 2e-6, 1.0, 0.5);
+        w.run(20);
+        let ctx = MeasureContext::at_start(&w, 1e-3, true).unwrap();
+        let m = by_name(&w, &ctx);
+        let eq1 = sample(&w, &StressParams::default()).unwrap();
+        let xy = |t: &Matrix3<f64>| 0.5 * (t[(0, 0)] + t[(1, 1)]);
+        let net = m["sigma_t_net_pull_pa"];
+        // Every interacting pair: the compressive part and the full tensor of `stress::sample`.
+        let comp = m["sigma_t_compressive_all_pa"];
+        assert!(comp > 0.0, "a pair is pushed in");
+        assert!(close(comp, xy(&eq1.compressive_pa), 1e-12));
+        assert!(close(
+            m["sigma_t_compressive_zz_all_pa"],
+            eq1.compressive_pa[(2, 2)],
+            1e-12
+        ));
+        assert!(close(m["sigma_t_total_all_pa"], xy(&eq1.total_pa()), 1e-12));
+        // The signed sum is the compressive side less the tensile one, set by set.
+        for set in ["bridged", "all"] {
+            let (c, t, g) = (
+                m[&format!("sigma_t_compressive_{set}_pa")],
+                m[&format!("sigma_t_total_{set}_pa")],
+                m[&format!("sigma_t_gross_{set}_pa")],
+            );
+            assert!(close(t, c - net, 1e-9), "{set}: {t} vs {c} − {net}");
+            // The gross sum bounds both sides.
+            assert!(g >= c + net - 1e-9 * g, "{set}: {g} vs {c} + {net}");
+        }
+        // The lubrication's gross part bounds its signed part within the default set.
+        assert!(m["sigma_t_lubrication_gross_pa"] >= m["sigma_t_part_lubrication_pa"].abs());
+        assert!(m["sigma_t_lubrication_gross_pa"] > 0.0);
+        // Off, none of them is written.
+        let off = MeasureContext::at_start(&w, 1e-3, false).unwrap();
+        assert!(
+            !off.names()
+                .iter()
+                .any(|n| COMPRESSIVE.contains(&n.as_str()))
+        );
+        assert_eq!(ctx.names().len(), off.names().len() + COMPRESSIVE.len());
+    }
+
+    #[test]
+    fn at_rest_with_open_gaps_nothing_pushes_and_every_sum_is_the_capillary_pull() {
+        // Every bridge pulls with its capillary force alone, along an edge of the cube.
+        let mut w = cube(10e-6, -5e-6, 0.0, 0.0);
+        w.step();
+        let ctx = MeasureContext::at_start(&w, 1e-3, true).unwrap();
+        let m = by_name(&w, &ctx);
+        let net = m["sigma_t_net_pull_pa"];
+        assert!(net > 0.0);
+        for set in ["bridged", "all"] {
+            assert_eq!(m[&format!("sigma_t_compressive_{set}_pa")], 0.0);
+            assert_eq!(m[&format!("sigma_t_compressive_zz_{set}_pa")], 0.0);
+            assert!(close(m[&format!("sigma_t_total_{set}_pa")], -net, 1e-12));
+            assert!(close(m[&format!("sigma_t_gross_{set}_pa")], net, 1e-12));
+        }
+        assert_eq!(m["sigma_t_lubrication_gross_pa"], 0.0, "η = 0");
+    }
+
+    #[test]
     fn the_volumes_of_a_cube_of_spheres_have_their_closed_forms() {
         let w = cube(10e-6, -10e-6, 0.0, 0.0);
-        let ctx = MeasureContext::at_start(&w, 1e-3).unwrap();
+        let ctx = MeasureContext::at_start(&w, 1e-3, false).unwrap();
         let m = by_name(&w, &ctx);
         let (a, r) = (1.01e-3, 0.5e-3);
         assert!(close(m["v_hull_centres_m3"], a * a * a, 1e-12));

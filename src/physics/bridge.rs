@@ -40,6 +40,30 @@ pub enum LubricationScheme {
     Explicit,
 }
 
+/// What the Coulomb cap of a bridged contact is taken on. The paper writes the cap `μ f_nc` (its
+/// Appendix, after eq. A1), which can be read as the contact force `f_n` alone or as the normal force
+/// with cohesion; cohesion exists only with a bridge, so this is a choice of the wet material.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum FrictionCap {
+    /// `|f_t| ≤ μ max(f_n, 0)`, the normal contact force (spring and dashpot) alone, as dry contacts
+    /// and LAMMPS `gran/hooke/history` have it (docs/MODEL.md default).
+    #[default]
+    Contact,
+    /// `|f_t| ≤ μ max(f_n + |f_c|, 0)`: the bridge's capillary pull `|f_c|` presses the contact as a
+    /// load would (the cohesive reading of the paper's `μ f_nc`; Richefeu, El Youssoufi and Radjaï,
+    /// Phys. Rev. E 73, 051304 (2006) cap the friction of wet contacts the same way).
+    ContactAndCohesion,
+}
+
+impl FrictionCap {
+    /// True for the default, which the serialised parameters leave out (the keys made before the
+    /// choice existed stay).
+    pub fn is_contact(&self) -> bool {
+        *self == FrictionCap::Contact
+    }
+}
+
 /// The validated bridge law.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LiquidBridge {
@@ -55,6 +79,8 @@ pub struct LiquidBridge {
     pub scheme: LubricationScheme,
     /// Whether particles form bridges with the planes.
     pub plane_wet: bool,
+    /// What the Coulomb cap of a bridged contact is taken on.
+    pub friction_cap: FrictionCap,
 }
 
 /// One bridge's constants plus its lubrication prefactor.
@@ -129,6 +155,17 @@ impl LiquidBridge {
         }
         if !state.exists() && gap_m < 0.0 && self.formation == BridgeFormation::OnContact {
             *state = make();
+        }
+    }
+
+    /// What the Coulomb cap adds to the normal contact force of a contact whose capillary force is
+    /// `cohesion_n` \[N\] (negative: attraction): `|f_c|` with [`FrictionCap::ContactAndCohesion`],
+    /// else 0.
+    #[inline]
+    pub fn cap_extra_n(&self, cohesion_n: f64) -> f64 {
+        match self.friction_cap {
+            FrictionCap::Contact => 0.0,
+            FrictionCap::ContactAndCohesion => cohesion_n.abs(),
         }
     }
 

@@ -53,14 +53,23 @@ pub struct DryContact {
 impl DryContact {
     /// Evaluates the contact for kinematics `kin`, updating the tangential history in place. Out of
     /// contact (`gap ≥ 0`) the force is zero and the history is reset (the contact has opened).
+    /// `cap_extra_n` \[N\] is added to the normal contact force under the Coulomb cap: 0 for the cap of
+    /// the contact force alone, `|f_c|` for [`crate::physics::FrictionCap::ContactAndCohesion`].
     #[inline]
-    pub fn evaluate(&self, kin: &PairKinematics, history: &mut Vector3<f64>) -> ContactForce {
+    pub fn evaluate(
+        &self,
+        kin: &PairKinematics,
+        history: &mut Vector3<f64>,
+        cap_extra_n: f64,
+    ) -> ContactForce {
         if kin.gap_m >= 0.0 {
             *history = Vector3::zeros();
             return ContactForce::default();
         }
         let normal_n = self.normal.force_n(kin);
-        let tangential_n = self.tangential.force_n(kin, history, normal_n);
+        let tangential_n = self
+            .tangential
+            .force_n(kin, history, capped_on(normal_n, cap_extra_n));
         ContactForce {
             normal_n,
             tangential_n,
@@ -76,6 +85,7 @@ impl DryContact {
         &self,
         kin: &PairKinematics,
         history: &mut Vector3<f64>,
+        cap_extra_n: f64,
         dt_s: f64,
     ) -> (ContactForce, ContactWork) {
         if kin.gap_m >= 0.0 {
@@ -89,9 +99,11 @@ impl DryContact {
             return (ContactForce::default(), work);
         }
         let normal_n = self.normal.force_n(kin);
-        let (tangential_n, turned, slid) = self
-            .tangential
-            .force_and_turned_history(kin, history, normal_n);
+        let (tangential_n, turned, slid) = self.tangential.force_and_turned_history(
+            kin,
+            history,
+            capped_on(normal_n, cap_extra_n),
+        );
         let (tangential_damping_j, sliding_j, rescale_j) =
             self.tangential
                 .work_j(kin, &tangential_n, &turned, history, slid);
@@ -115,6 +127,17 @@ impl DryContact {
             return 0.0;
         }
         self.normal.elastic_energy_j(kin) + self.tangential.elastic_energy_j(history)
+    }
+}
+
+/// The normal force the Coulomb cap is taken on: the contact force, plus `cap_extra_n` when it is not
+/// zero (the branch keeps the contact-only cap's bits exactly, a `−0` force included).
+#[inline(always)]
+fn capped_on(normal_n: f64, cap_extra_n: f64) -> f64 {
+    if cap_extra_n == 0.0 {
+        normal_n
+    } else {
+        normal_n + cap_extra_n
     }
 }
 

@@ -30,7 +30,7 @@ pub mod params;
 pub mod stability;
 pub mod tangential_spring_coulomb;
 
-pub use bridge::{BridgeFormation, BridgeState, LiquidBridge, LubricationScheme};
+pub use bridge::{BridgeFormation, BridgeState, FrictionCap, LiquidBridge, LubricationScheme};
 pub use capillary_richefeu2006::{BridgeConstants, CapillaryRichefeu2006};
 pub use contact::{ContactForce, ContactLaw, ContactWork, DryContact};
 pub use kinematics::{BodyMotion, PairKinematics};

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use super::bridge::{BridgeFormation, LiquidBridge, LubricationScheme};
+use super::bridge::{BridgeFormation, FrictionCap, LiquidBridge, LubricationScheme};
 use super::capillary_richefeu2006::CapillaryRichefeu2006;
 use super::contact::DryContact;
 use super::lubrication_lefebvre_jop2013::LubricationLefebvreJop2013;
@@ -171,6 +171,12 @@ pub struct BridgeParams {
     pub lubrication_scheme: LubricationScheme,
     /// Whether particles form bridges with the plane. Default (docs/MODEL.md): no, the plane is dry.
     pub plane_wet: bool,
+    /// What the Coulomb cap of a bridged contact is taken on: `contact` (docs/MODEL.md default, the
+    /// contact force alone) or `contact_and_cohesion` (`μ (f_n + |f_c|)`). Applies wherever the wet
+    /// material is used: the extract stage's relaxation and the impact. Left out of the parameters (and
+    /// so of the keys) when it holds its default.
+    #[serde(skip_serializing_if = "FrictionCap::is_contact")]
+    pub friction_cap: FrictionCap,
 }
 
 impl Default for BridgeParams {
@@ -187,6 +193,7 @@ impl Default for BridgeParams {
             formation: BridgeFormation::OnContact,
             lubrication_scheme: LubricationScheme::Implicit,
             plane_wet: false,
+            friction_cap: FrictionCap::Contact,
         }
     }
 }
@@ -247,6 +254,7 @@ impl BridgeParams {
             formation: self.formation,
             scheme: self.lubrication_scheme,
             plane_wet: self.plane_wet,
+            friction_cap: self.friction_cap,
         })
     }
 }

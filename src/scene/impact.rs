@@ -21,8 +21,8 @@ use crate::measure::Sample;
 use crate::measure::budget::{self, BudgetRow, Fragments};
 use crate::measure::stress::{StressParams, sample};
 use crate::measure::variants::{self, MeasureContext};
-use crate::physics::ParamError;
 use crate::physics::params::require_positive;
+use crate::physics::{LubricationScheme, ParamError};
 
 /// How the agglomerate reaches the plane.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -92,6 +92,12 @@ pub struct ImpactParams {
     /// their keys.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub budget: bool,
+    /// The lubrication scheme of the impact alone, over the wet material's `wet.lubrication_scheme`
+    /// (which the extract stage's relaxation uses too): `implicit` or `explicit`, so that one relaxed
+    /// agglomerate can be impacted with either. Unset (the default): the wet material's. Left out of
+    /// the parameters (and so of the keys) when unset.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lubrication_scheme: Option<LubricationScheme>,
 }
 
 impl Default for ImpactParams {
@@ -110,6 +116,7 @@ impl Default for ImpactParams {
             max_steps: 20_000_000,
             stress: StressParams::default(),
             budget: false,
+            lubrication_scheme: None,
         }
     }
 }
@@ -406,11 +413,14 @@ pub fn place(
         s.pos_m.z += height - lowest;
         s.vel_m_s.z -= v_start;
     }
-    let wp = WorldParams {
+    let mut wp = WorldParams {
         time_step_s: params.time_step_s,
         gravity_m_s2: [0.0, 0.0, -g],
         ..world.clone()
     };
+    if let (Some(scheme), Some(b)) = (params.lubrication_scheme, wp.bridges.as_mut()) {
+        b.lubrication_scheme = scheme;
+    }
     let v_i = (v0 * v0 + 2.0 * g * drop).sqrt();
     let mut w = World::new(&wp, &specs, &[Plane::floor(0.0)])?;
     w.restore_pairs(&agglomerate.pairs);
@@ -534,8 +544,9 @@ pub fn impact_metered(
     let mut t_contact: Option<(f64, u64)> = None;
     let mut last_report = 0;
     // The measures' context is the placed agglomerate's, resumed or not.
-    let measures = if params.stress.measures {
-        Some(MeasureContext::at_start(&w, mean_d_m).ok_or(ImpactError::Flat)?)
+    let measures = if params.stress.measures || params.stress.compressive {
+        let compressive = params.stress.compressive;
+        Some(MeasureContext::at_start(&w, mean_d_m, compressive).ok_or(ImpactError::Flat)?)
     } else {
         None
     };

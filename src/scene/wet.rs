@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::engine::{EngineError, Snapshot, World, WorldParams};
-use crate::physics::{BridgeFormation, BridgeParams, LubricationScheme, ParamError};
+use crate::physics::{BridgeFormation, BridgeParams, FrictionCap, LubricationScheme, ParamError};
 
 /// Parameters of the wet stage: the liquid and the bridge model.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -31,6 +31,11 @@ pub struct WetParams {
     pub lubrication_scheme: LubricationScheme,
     /// Bridges with the plane. docs/MODEL.md: no.
     pub plane_wet: bool,
+    /// What the Coulomb cap of a bridged contact is taken on: `contact` (docs/MODEL.md, the contact
+    /// force alone) or `contact_and_cohesion` (`μ (f_n + |f_c|)`, the cohesive reading of the paper's
+    /// `μ f_nc`), in the relaxation and the impact alike. Left out of the keys when `contact`.
+    #[serde(skip_serializing_if = "FrictionCap::is_contact")]
+    pub friction_cap: FrictionCap,
 }
 
 impl Default for WetParams {
@@ -47,6 +52,7 @@ impl Default for WetParams {
             formation: b.formation,
             lubrication_scheme: b.lubrication_scheme,
             plane_wet: b.plane_wet,
+            friction_cap: b.friction_cap,
         }
     }
 }
@@ -75,6 +81,7 @@ impl WetParams {
             formation: self.formation,
             lubrication_scheme: self.lubrication_scheme,
             plane_wet: self.plane_wet,
+            friction_cap: self.friction_cap,
         };
         p.validate()?;
         Ok(p)

@@ -6,6 +6,11 @@
 //! `sigma_t_peak_pa`, `t_peak_s` and `strength` (and so the fits) from that reading.
 //! `fig_measures_collapse.{svg,png}` shows each reading's fit at the paper's α beside the paper's curve
 //! (the slabs and the force types' parts aside: they are parts of the default, not readings of it).
+//!
+//! With `analyze.impact_pressure`, one more reading comes from the time series alone, for every
+//! impact, with or without `measures.csv`: [`IMPACT_PRESSURE`], the plane's normal force over `π R²`,
+//! `R` the radius of the sphere of the agglomerate's volume at rest (`V_a` of the first sample, the
+//! hull of the centres as the impact starts).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -20,6 +25,25 @@ use crate::analysis::fit;
 /// `fig_measures_collapse` shows: the net normal force of the bridged pairs that pull, over the hull of
 /// the centres (eq. 1-2).
 pub const DEFAULT_MEASURE: &str = "sigma_t_net_pull_pa";
+
+/// The reading made from the time series with `analyze.impact_pressure`: `F_plane/(π R²)` \[Pa\].
+pub const IMPACT_PRESSURE: &str = "impact_pressure_pa";
+
+/// The impact pressure of one impact at each of its samples ([`IMPACT_PRESSURE`]), as a reading.
+pub fn impact_pressure(samples: &[crate::measure::Sample]) -> Readings {
+    // The sphere of the agglomerate's volume at rest: V_a = 4/3 π R³, so π R² = π (3 V_a/4π)^(2/3).
+    let area_m2 = samples.first().map_or(f64::NAN, |s| {
+        std::f64::consts::PI * (3.0 * s.v_a_m3 / (4.0 * std::f64::consts::PI)).powf(2.0 / 3.0)
+    });
+    Readings {
+        names: vec![IMPACT_PRESSURE.to_owned()],
+        t_s: samples.iter().map(|s| s.t_s).collect(),
+        rows: samples
+            .iter()
+            .map(|s| vec![s.plane_force_n / area_m2])
+            .collect(),
+    }
+}
 
 /// `df` with a first column `measure` holding `name`.
 pub fn tagged(df: &DataFrame, name: &str) -> PolarsResult<DataFrame> {
@@ -81,24 +105,49 @@ fn common(cases: &[CaseData]) -> Option<Vec<String>> {
     Some(names)
 }
 
-/// When every case has its readings: the rows of every reading but the default (whose rows `runs`,
-/// `fit` and `fits` are), and `fig_measures_collapse` written into `dir`.
+/// The rows of every reading but the default (whose rows `runs`, `fit` and `fits` are), and
+/// `fig_measures_collapse` written into `dir`: the readings of `measures.csv` when every case has
+/// them, then [`IMPACT_PRESSURE`] when `impact_pressure`; `None` if there is none of either.
 pub fn extra(
     dir: &Path,
     runs: &DataFrame,
     fitted: &Result<super::Tables, fit::FitError>,
     cases: &[CaseData],
+    impact_pressure: bool,
 ) -> anyhow::Result<Option<Extra>> {
-    if cases.iter().any(|c| c.readings.is_none()) {
+    let from_files = if cases.iter().any(|c| c.readings.is_none()) {
+        None
+    } else {
+        common(cases)
+    };
+    let pressures: Vec<Readings> = if impact_pressure {
+        cases
+            .iter()
+            .map(|c| self::impact_pressure(c.samples))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    // Each reading, and whether it is the impact pressure (else a column of `measures.csv`).
+    let mut names: Vec<(String, bool)> = from_files
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|n| n != DEFAULT_MEASURE)
+        .map(|n| (n, false))
+        .collect();
+    if impact_pressure {
+        names.push((IMPACT_PRESSURE.to_owned(), true));
+    }
+    if names.is_empty() {
         return Ok(None);
     }
-    let Some(names) = common(cases) else {
-        return Ok(None);
-    };
     let case_ids = case_id_column(runs)?;
     let sigma_c = f64_column(runs, "sigma_c_pa")?;
-    let by_case: BTreeMap<u32, &CaseData> =
-        cases.iter().map(|c| (c.input.case as u32, c)).collect();
+    let by_case: BTreeMap<u32, (&CaseData, Option<&Readings>)> = cases
+        .iter()
+        .enumerate()
+        .map(|(k, c)| (c.input.case as u32, (c, pressures.get(k))))
+        .collect();
     let mut out = Extra {
         runs: Vec::new(),
         fit: Vec::new(),
@@ -108,10 +157,15 @@ pub fn extra(
     if let Ok(t) = fitted {
         curves.push((DEFAULT_MEASURE.to_owned(), t.fit_paper_alpha));
     }
-    for name in names.iter().filter(|n| *n != DEFAULT_MEASURE) {
+    for (name, is_pressure) in &names {
         let (mut peak, mut t_peak) = (Vec::new(), Vec::new());
         for id in &case_ids {
-            let r = by_case[id].readings.expect("checked");
+            let (case, pressure) = by_case[id];
+            let r = if *is_pressure {
+                pressure.expect("made for every case")
+            } else {
+                case.readings.expect("checked")
+            };
             let k = r.names.iter().position(|n| n == name).expect("common");
             let (p, t) = r.peak(k).unwrap_or((f64::NAN, f64::NAN));
             peak.push(p);

@@ -703,7 +703,7 @@ pub fn write(
     let (fit_df, collapse, tables) = fits(&runs)?;
     write_parquet(&mut ts, &dir.join(TIMESERIES_PARQUET), analysis_key)?;
     // The default reading's rows, then every other reading's (`measures`).
-    let extra = measures::extra(dir, &runs, &tables, cases)?;
+    let extra = measures::extra(dir, &runs, &tables, cases, params.impact_pressure)?;
     for (default, others, file) in [
         (&runs, extra.as_ref().map(|e| &e.runs), RUNS_PARQUET),
         (&fit_df, extra.as_ref().map(|e| &e.fit), FIT_PARQUET),

@@ -403,10 +403,17 @@ fn interaction<const BOOK: bool>(
     work: Option<&mut StepWork>,
 ) -> Interaction {
     let mut work = work.filter(|_| BOOK);
+    // The capillary force depends on the gap alone; the Coulomb cap may take it on
+    // (`FrictionCap::ContactAndCohesion`).
+    let wet = law.bridge.as_ref().filter(|_| bridge.exists());
+    let cohesion_n = wet.map_or(0.0, |_| bridge.capillary.force_n(kin.gap_m));
+    let cap_extra_n = wet.map_or(0.0, |b| b.cap_extra_n(cohesion_n));
     let contact = match work.as_deref_mut() {
-        None => law.dry.evaluate(kin, tangential_history),
+        None => law.dry.evaluate(kin, tangential_history, cap_extra_n),
         Some(w) => {
-            let (contact, c) = law.dry.evaluate_tracked(kin, tangential_history, dt_s);
+            let (contact, c) = law
+                .dry
+                .evaluate_tracked(kin, tangential_history, cap_extra_n, dt_s);
             w.normal_damping_j += c.normal_damping_j;
             w.tangential_damping_j += c.tangential_damping_j;
             w.sliding_j += c.sliding_j;
@@ -420,8 +427,8 @@ fn interaction<const BOOK: bool>(
         lubrication_n: 0.0,
         coefficient_n_s_per_m: 0.0,
     };
-    if let Some(b) = law.bridge.as_ref().filter(|_| bridge.exists()) {
-        out.cohesion_n = bridge.capillary.force_n(kin.gap_m);
+    if let Some(b) = wet {
+        out.cohesion_n = cohesion_n;
         out.coefficient_n_s_per_m = b.lubrication_coefficient(bridge, kin.gap_m);
         if b.scheme == LubricationScheme::Explicit {
             out.lubrication_n = -out.coefficient_n_s_per_m * kin.gap_rate_m_s;
