@@ -20,7 +20,7 @@ use polars::prelude::*;
 const RESULTS: &str = "data/results/vo2021";
 const DOC: &str = "REPRODUCTION.md";
 /// The committed studies: the results folder's name is the pipeline's.
-const STUDIES: [&str; 21] = [
+const STUDIES: [&str; 29] = [
     "vo2021_reduced",
     "vo2021_reduced_budget",
     "vo2021_reduced_measures",
@@ -42,6 +42,14 @@ const STUDIES: [&str; 21] = [
     "vo2021_sigma_c",
     "vo2021_eta",
     "vo2021",
+    "vo2021_pressure",
+    "vo2021_reduced_pressure",
+    "vo2021_reduced_pressure_v0",
+    "vo2021_reduced_compressive",
+    "vo2021_reduced_viscous",
+    "vo2021_reduced_scheme_implicit",
+    "vo2021_reduced_scheme_explicit",
+    "vo2021_reduced_cohesive_cap",
 ];
 const TABLES: [&str; 5] = [
     "impacts.csv",
@@ -1179,6 +1187,320 @@ fn the_paper_size_study_s_first_window_is_the_full_subset_s_to_the_bit() {
     );
 }
 
+/// One reading's impacts in a committed study, by (σ_c, η, v0): its strength σ_t^p/σ_c and the D_p of
+/// its peak.
+fn reading_runs(name: &str, measure: &str) -> BTreeMap<(u64, u64, u64), (f64, f64)> {
+    let runs = read(&Path::new(RESULTS).join(name).join("runs.parquet"))
+        .lazy()
+        .filter(col("measure").eq(lit(measure)))
+        .collect()
+        .unwrap();
+    let (sc, eta, v0) = (
+        f64s(&runs, "sigma_c_pa"),
+        f64s(&runs, "viscosity_pa_s"),
+        f64s(&runs, "v0_m_s"),
+    );
+    let (strength, t, d) = (
+        f64s(&runs, "strength"),
+        f64s(&runs, "t_peak_s"),
+        f64s(&runs, "mean_d_m"),
+    );
+    (0..runs.height())
+        .map(|k| {
+            (
+                key(sc[k], eta[k], v0[k]),
+                (strength[k], v0[k] * t[k] / d[k]),
+            )
+        })
+        .collect()
+}
+
+/// Issue 42's rule for a reading, on its fit at the paper's α (A, β, B, R²), its growth from 0.3 to
+/// 5 m/s at σ_c = 46.4 kPa, η = 1 Pa s, and its best-collapse α: which of the three checks hold.
+fn rule_42(fit: [f64; 4], growth: f64, best_alpha: f64) -> [bool; 3] {
+    let [a, beta, b, r2] = fit;
+    [
+        (0.8..=1.3).contains(&beta) && (2.2..=4.0).contains(&a) && b <= 0.3 && r2 >= 0.9,
+        growth >= 4.0,
+        best_alpha <= 1.0,
+    ]
+}
+
+/// The verdict of [`rule_42`]'s checks, named `names`: all hold, two (which failed), or fewer.
+fn verdict(checks: &[bool], names: &[&str]) -> String {
+    let failed: Vec<&str> = checks
+        .iter()
+        .zip(names)
+        .filter(|(ok, _)| !**ok)
+        .map(|(_, n)| *n)
+        .collect();
+    match failed.len() {
+        0 => "**passes**".into(),
+        1 if checks.len() > 2 => format!("partial (fails: {})", failed[0]),
+        _ => format!("fails ({})", failed.join(", ")),
+    }
+}
+
+/// The readings of part 1 of issue 42: the default and the gap-only reading for reference, then the
+/// compressive ones (each `_bridged` one with its `_all` twin) and the impact pressure.
+const READINGS_42: [&str; 8] = [
+    "sigma_t_net_pull_pa",
+    "sigma_t_gap_bridges_pa",
+    "sigma_t_compressive_bridged_pa",
+    "sigma_t_total_bridged_pa",
+    "sigma_t_gross_bridged_pa",
+    "sigma_t_compressive_zz_bridged_pa",
+    "sigma_t_lubrication_gross_pa",
+    "impact_pressure_pa",
+];
+
+/// Part 1 of issue 42: eq. 7 on each reading of the compressive study (19 impacts at 4,000
+/// particles), its growth and best α, and the rule; then the impact pressure over the whole reduced
+/// and paper-size studies (43 impacts each), under the same rule.
+fn compressive_block() -> String {
+    let mut s = String::from(
+        "| reading | impacts | A | β | B | R² (α = 0.113) | growth 0.3 → 5 m/s | best α | its R² | the rule |\n|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    s.push_str("| the paper | | 3.1 | 1.05 | 0.115 | 0.9756 | ×8.3 | 0.113 | | |\n");
+    let studies = [
+        (
+            "vo2021_reduced_compressive",
+            "19 at 4,000",
+            &READINGS_42[..],
+        ),
+        (
+            "vo2021_reduced_pressure",
+            "43 at 4,000",
+            &["impact_pressure_pa"][..],
+        ),
+        (
+            "vo2021_pressure",
+            "43 at 31,470",
+            &["impact_pressure_pa"][..],
+        ),
+    ];
+    for (name, impacts, readings) in studies {
+        let mut rows: Vec<(String, String)> = Vec::new();
+        for m in readings {
+            rows.push((m.to_string(), format!("`{}`", short(m))));
+            let Some(all) = m.strip_suffix("_bridged_pa").map(|b| format!("{b}_all_pa")) else {
+                continue;
+            };
+            // With bridges forming on contact every contact holds one, and the two sets are one:
+            // then a row says so, else the twin has its own.
+            if reading_runs(name, m) == reading_runs(name, &all)
+                && fit_of(name, m) == fit_of(name, &all)
+            {
+                rows.last_mut().unwrap().1 = format!("`{}` (= `{}`)", short(m), short(&all));
+            } else {
+                rows.push((all.clone(), format!("`{}`", short(&all))));
+            }
+        }
+        for (m, label) in &rows {
+            let (fit, [alpha, r2_best], edge) = fit_of(name, m);
+            let runs = reading_runs(name, m);
+            let growth = runs[&key(46.4e3, 1.0, 5.0)].0 / runs[&key(46.4e3, 1.0, 0.3)].0;
+            let checks = rule_42(fit, growth, alpha);
+            let [a, beta, b, r2] = fit;
+            writeln!(
+                s,
+                "| {label} | {impacts} | {a:.2} | {beta:.2} | {b:.3} | {r2:.4} | ×{growth:.2} | {} | {r2_best:.4} | {} |",
+                best_alpha(alpha, edge),
+                verdict(&checks, &["fit", "growth", "α"])
+            )
+            .unwrap();
+        }
+    }
+    s
+}
+
+/// The impact pressure per v0 of Fig. 3 (σ_c = 46.4 kPa, η = 1 Pa s) at both sizes, beside the
+/// default σ_t and the paper's curve at the impact's I_n.
+fn pressure_v0_block() -> String {
+    let paper = |i_n: f64| 3.1 * i_n.powf(1.05) + 0.115;
+    let mut s = String::from("| v0 (m/s) |");
+    for v0 in V0S {
+        write!(s, " {v0} |").unwrap();
+    }
+    s.push('\n');
+    s.push_str(&"|---".repeat(1 + V0S.len()));
+    s.push_str("|\n");
+    for (label, name) in [
+        ("4,000", "vo2021_reduced_pressure"),
+        ("31,470", "vo2021_pressure"),
+    ] {
+        let pressure = reading_runs(name, "impact_pressure_pa");
+        let default = by_case(&study(name));
+        let k = |v0: f64| key(46.4e3, 1.0, v0);
+        let rows: [(&str, Vec<f64>); 3] = [
+            (
+                "impact pressure F/(π R² σ_c)",
+                V0S.map(|v0| pressure[&k(v0)].0).to_vec(),
+            ),
+            (
+                "σ_t^p/σ_c (eq. 1)",
+                V0S.map(|v0| default[&k(v0)].strength).to_vec(),
+            ),
+            (
+                "the paper's curve at its I_n",
+                V0S.map(|v0| paper(default[&k(v0)].i_n)).to_vec(),
+            ),
+        ];
+        for (what, values) in rows {
+            write!(s, "| {what}, {label} |").unwrap();
+            for v in values {
+                write!(s, " {v:.2} |").unwrap();
+            }
+            s.push('\n');
+        }
+    }
+    s
+}
+
+/// Part 2 of issue 42: the strength at η = 10 and 100 Pa s beside η = 1 Pa s (the reduced study), the
+/// agglomerates' rest value, the growth, and the rule.
+fn viscous_block() -> String {
+    let reduced = by_case(&study("vo2021_reduced"));
+    let viscous = by_case(&study("vo2021_reduced_viscous"));
+    let peaks = reading_runs("vo2021_reduced_viscous", DEFAULT_MEASURE);
+    let v0s = [0.3, 1.0, 3.0, 5.0];
+    let mut s = String::from(
+        "| σ_c (kPa) | η (Pa s) | σ_t/σ_c at rest | σ_t^p/σ_c, v0 = 0.3 | 1 | 3 | 5 m/s | growth 0.3 → 5 m/s | D_p of the peak at 5 m/s (window) |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for (sc, eta) in [
+        (46.4e3, 1.0),
+        (46.4e3, 10.0),
+        (46.4e3, 100.0),
+        (4e3, 1.0),
+        (4e3, 10.0),
+    ] {
+        let runs = if eta == 1.0 { &reduced } else { &viscous };
+        let cell = |v0: f64| {
+            runs.get(&key(sc, eta, v0))
+                .map_or("".to_owned(), |r| format!("{:.3}", r.strength))
+        };
+        let rest = v0s
+            .iter()
+            .find_map(|&v0| runs.get(&key(sc, eta, v0)))
+            .unwrap()
+            .before;
+        let growth = match (runs.get(&key(sc, eta, 0.3)), runs.get(&key(sc, eta, 5.0))) {
+            (Some(a), Some(b)) => format!("×{:.2}", b.strength / a.strength),
+            _ => String::new(),
+        };
+        let at_peak = if eta == 1.0 {
+            let r = reduced[&key(sc, eta, 5.0)];
+            format!("{:.2} (1)", 5.0 * r.t_peak_us * 1e-6 / r.mean_d_m)
+        } else {
+            format!("{:.2} (2)", peaks[&key(sc, eta, 5.0)].1)
+        };
+        writeln!(
+            s,
+            "| {} | {eta} | {rest:.3} | {} | {} | {} | {} | {growth} | {at_peak} |",
+            sc * 1e-3,
+            cell(0.3),
+            cell(1.0),
+            cell(3.0),
+            cell(5.0)
+        )
+        .unwrap();
+    }
+    // The rule, at σ_c = 46.4 kPa.
+    let at = |eta: f64, v0: f64| viscous[&key(46.4e3, eta, v0)].strength;
+    let (s10, s100) = (at(10.0, 5.0), at(100.0, 5.0));
+    let strongest = s10.max(s100);
+    let growth = (at(10.0, 5.0) / at(10.0, 0.3)).max(at(100.0, 5.0) / at(100.0, 0.3));
+    let apart = (s10 - s100).abs() / strongest;
+    let alive = [strongest >= 3.0, growth >= 4.0, apart <= 0.2];
+    let outcome = if alive.iter().all(|x| *x) {
+        "**alive**"
+    } else if strongest < 1.5 {
+        "**dead**"
+    } else {
+        "**partial**"
+    };
+    writeln!(
+        s,
+        "\nThe rule at σ_c = 46.4 kPa: strongest at 5 m/s {strongest:.3} σ_c (alive needs ≥ 3, dead is < 1.5); \
+         largest growth 0.3 → 5 m/s ×{growth:.2} (≥ 4); the 10 and 100 Pa s peaks at 5 m/s {:.0} % apart \
+         (≤ 20 %): {outcome}.",
+        100.0 * apart
+    )
+    .unwrap();
+    s
+}
+
+/// Part 3 of issue 42, the scheme: the strength with lubrication integrated implicitly and explicitly
+/// in the impact, both sampled every 10 steps, and their ratio; a case the explicit study lacks
+/// diverged (REPRODUCTION.md gives where and how).
+fn scheme_block() -> String {
+    let implicit = reading_runs("vo2021_reduced_scheme_implicit", DEFAULT_MEASURE);
+    let explicit = reading_runs("vo2021_reduced_scheme_explicit", DEFAULT_MEASURE);
+    let mut s = String::from(
+        "| η (Pa s) | v0 (m/s) | σ_t^p/σ_c, implicit | explicit | explicit/implicit |\n|---|---|---|---|---|\n",
+    );
+    for (eta, v0) in [
+        (1.0, 0.3),
+        (1.0, 1.0),
+        (1.0, 3.0),
+        (1.0, 5.0),
+        (2.0, 5.0),
+        (3.0, 5.0),
+    ] {
+        let k = key(46.4e3, eta, v0);
+        let a = implicit[&k].0;
+        match explicit.get(&k) {
+            Some(&(b, _)) => {
+                writeln!(s, "| {eta} | {v0} | {a:.3} | {b:.3} | {:.3} |", b / a).unwrap()
+            }
+            None => writeln!(s, "| {eta} | {v0} | {a:.3} | diverged | |").unwrap(),
+        }
+    }
+    s
+}
+
+/// Part 3 of issue 42, the friction cap: Fig. 3's seven v0 with the cap on the contact force (the
+/// reduced study) and on the contact force with cohesion, the growth and β, and the rule.
+fn cohesive_cap_block() -> String {
+    let reduced = by_case(&study("vo2021_reduced"));
+    let cap = by_case(&study("vo2021_reduced_cohesive_cap"));
+    let mut s = String::from(
+        "| v0 (m/s) | σ_t^p/σ_c, cap μ f_n | cap μ (f_n + \\|f_c\\|) | ratio |\n|---|---|---|---|\n",
+    );
+    for v0 in V0S {
+        let (a, b) = (reduced[&key(46.4e3, 1.0, v0)], cap[&key(46.4e3, 1.0, v0)]);
+        writeln!(
+            s,
+            "| {v0} | {:.3} | {:.3} | {:.3} |",
+            a.strength,
+            b.strength,
+            b.strength / a.strength
+        )
+        .unwrap();
+    }
+    s.push_str("\n| reading | cap | A | β | B | R² (α = 0.113) | growth 0.3 → 5 m/s | the rule (β, growth) |\n|---|---|---|---|---|---|---|---|\n");
+    for m in [DEFAULT_MEASURE, "impact_pressure_pa"] {
+        // The same seven impacts' family fit with the cap on the contact force alone, for reference.
+        for (cap, name) in [
+            ("μ (f_n + \\|f_c\\|)", "vo2021_reduced_cohesive_cap"),
+            ("μ f_n", "vo2021_reduced_pressure_v0"),
+        ] {
+            let ([a, beta, b, r2], _, _) = fit_of(name, m);
+            let runs = reading_runs(name, m);
+            let growth = runs[&key(46.4e3, 1.0, 5.0)].0 / runs[&key(46.4e3, 1.0, 0.3)].0;
+            let checks = [(0.8..=1.3).contains(&beta), growth >= 4.0];
+            writeln!(
+                s,
+                "| `{}` | {cap} | {a:.2} | {beta:.2} | {b:.3} | {r2:.4} | ×{growth:.2} | {} |",
+                short(m),
+                verdict(&checks, &["β", "growth"])
+            )
+            .unwrap();
+        }
+    }
+    s
+}
+
 fn blocks() -> Vec<(&'static str, String)> {
     vec![
         // The studies that vary σ_c, η and v0 (the others hold two of them, or mix δ_max).
@@ -1215,6 +1537,11 @@ fn blocks() -> Vec<(&'static str, String)> {
         ("measures_seeds", seeds_block()),
         ("budget", budget_block()),
         ("full_progress", full_progress_block()),
+        ("compressive", compressive_block()),
+        ("pressure_v0", pressure_v0_block()),
+        ("viscous", viscous_block()),
+        ("scheme", scheme_block()),
+        ("cohesive_cap", cohesive_cap_block()),
     ]
 }
 

@@ -516,6 +516,21 @@ pub struct Unmetered;
 
 impl LoopMeter for Unmetered {}
 
+/// The context of the readings of `measures.csv` for the placed world `w`, if `stress` asks for them
+/// (`measures`, or `compressive`, which adds its readings to them).
+fn measure_context(
+    w: &World,
+    mean_d_m: f64,
+    stress: &StressParams,
+) -> Result<Option<MeasureContext>, ImpactError> {
+    if !(stress.measures || stress.compressive) {
+        return Ok(None);
+    }
+    MeasureContext::at_start(w, mean_d_m, stress.compressive)
+        .map(Some)
+        .ok_or(ImpactError::Flat)
+}
+
 /// [`impact_resumable`] with `meter` stepping the world and told of the loop's chores.
 #[allow(clippy::too_many_arguments)]
 pub fn impact_metered(
@@ -544,12 +559,7 @@ pub fn impact_metered(
     let mut t_contact: Option<(f64, u64)> = None;
     let mut last_report = 0;
     // The measures' context is the placed agglomerate's, resumed or not.
-    let measures = if params.stress.measures || params.stress.compressive {
-        let compressive = params.stress.compressive;
-        Some(MeasureContext::at_start(&w, mean_d_m, compressive).ok_or(ImpactError::Flat)?)
-    } else {
-        None
-    };
+    let measures = measure_context(&w, mean_d_m, &params.stress)?;
     let mut rows: Vec<Vec<f64>> = Vec::new();
     // The budget's ledger opens at the placement (a resumed world brings its own).
     let mut budget_rows: Vec<BudgetRow> = Vec::new();

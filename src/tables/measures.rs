@@ -20,6 +20,7 @@ use polars::prelude::*;
 use super::figures::{self, Figure, Legend, Series};
 use super::{CaseData, case_id_column, eq7_curve, f64_column, fits};
 use crate::analysis::fit;
+use crate::measure::variants::COMPRESSIVE;
 
 /// The reading of σ_t that the time series carries (`sigma_t_pa`) and every figure but
 /// `fig_measures_collapse` shows: the net normal force of the bridged pairs that pull, over the hull of
@@ -155,7 +156,7 @@ pub fn extra(
     };
     let mut curves = Vec::new();
     if let Ok(t) = fitted {
-        curves.push((DEFAULT_MEASURE.to_owned(), t.fit_paper_alpha));
+        curves.push((short_name(DEFAULT_MEASURE), t.fit_paper_alpha));
     }
     for (name, is_pressure) in &names {
         let (mut peak, mut t_peak) = (Vec::new(), Vec::new());
@@ -178,10 +179,17 @@ pub fn extra(
         m_runs.with_column(Column::new("strength".into(), strength))?;
         let (fit_df, collapse, fitted) = fits(&m_runs)?;
         if let Ok(t) = &fitted
-            && !name.contains("_slab_")
-            && !name.contains("_part_")
+            && drawn(name, &names)
         {
-            curves.push((name.clone(), t.fit_paper_alpha));
+            // A reading equal to one drawn already (the bridged and all-pairs sets when every contact
+            // holds a bridge) shares its curve and its legend line.
+            match curves
+                .iter_mut()
+                .find(|(_, f)| f.params == t.fit_paper_alpha.params)
+            {
+                Some((label, _)) => *label = merged(label, &short_name(name)),
+                None => curves.push((short_name(name), t.fit_paper_alpha)),
+            }
         }
         out.runs.push(tagged(&m_runs, name)?);
         out.fit.push(tagged(&fit_df, name)?);
@@ -191,7 +199,37 @@ pub fn extra(
     Ok(Some(out))
 }
 
-/// Each reading's fit at the paper's α against `I_n`, and the paper's curve.
+/// Whether `fig_measures_collapse` draws reading `name` of `names`: not the slabs nor the force types'
+/// parts (parts of the default, not readings of it); and when the study has issue 42's readings (the
+/// compressive ones, the impact pressure), those alone beside the default, which keeps the legend
+/// readable (issue 19's readings are drawn by the studies that have only them).
+fn drawn(name: &str, names: &[(String, bool)]) -> bool {
+    let new = |n: &str| n == IMPACT_PRESSURE || COMPRESSIVE.contains(&n);
+    if names.iter().any(|(n, _)| new(n)) {
+        new(name)
+    } else {
+        !name.contains("_slab_") && !name.contains("_part_")
+    }
+}
+
+/// The legend's name of two readings with one curve: `x (both sets)` for the two sets of one
+/// reading, else `a = b`.
+fn merged(drawn: &str, same: &str) -> String {
+    match (drawn.strip_suffix("_bridged"), same.strip_suffix("_all")) {
+        (Some(a), Some(b)) if a == b => format!("{a} (both sets)"),
+        _ => format!("{drawn} = {same}"),
+    }
+}
+
+/// A reading's name without its `sigma_t_` and `_pa`.
+fn short_name(name: &str) -> String {
+    name.trim_start_matches("sigma_t_")
+        .trim_end_matches("_pa")
+        .to_owned()
+}
+
+/// Each reading's fit at the paper's α against `I_n` (labelled by its short name), and the paper's
+/// curve.
 fn collapse_figure(runs: &DataFrame, curves: &[(String, fit::Fit)]) -> PolarsResult<Figure> {
     let i_n = f64_column(runs, "i_n")?;
     let (lo, hi) = i_n
@@ -204,13 +242,9 @@ fn collapse_figure(runs: &DataFrame, curves: &[(String, fit::Fit)]) -> PolarsRes
     let mut series: Vec<Series> = curves
         .iter()
         .map(|(name, f)| {
-            let short = name
-                .trim_start_matches("sigma_t_")
-                .trim_end_matches("_pa")
-                .to_owned();
             law(
                 format!(
-                    "{short}: {:.2} I^{:.2} + {:.2}, R² {:.2}",
+                    "{name}: {:.2} I^{:.2} + {:.2}, R² {:.2}",
                     f.params.a, f.params.beta, f.params.b, f.r2
                 ),
                 f.params,
@@ -228,7 +262,47 @@ fn collapse_figure(runs: &DataFrame, curves: &[(String, fit::Fit)]) -> PolarsRes
         x_label: "I_n".into(),
         y_label: "σ_t^p/σ_c".into(),
         log: false,
-        legend: Legend::Inside,
+        // A dozen curves: their legend beside the plot, not over it.
+        legend: Legend::Right,
         series,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::measure::Sample;
+
+    #[test]
+    fn the_impact_pressure_is_the_plane_force_over_the_rest_sphere_s_section() {
+        // A rest volume of a sphere of 2 cm; the hull shrinks as the impact goes (the rest one counts).
+        let r = 0.02;
+        let v = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+        let samples = [(-1e-5, 0.0, v), (0.0, 3.0, 0.9 * v), (1e-5, 6.0, 0.8 * v)].map(
+            |(t_s, plane_force_n, v_a_m3)| Sample {
+                t_s,
+                plane_force_n,
+                v_a_m3,
+                ..Sample::default()
+            },
+        );
+        let p = impact_pressure(&samples);
+        assert_eq!(p.names, [IMPACT_PRESSURE]);
+        let area = std::f64::consts::PI * r * r;
+        assert_eq!(p.rows[0][0], 0.0);
+        assert!((p.rows[2][0] - 6.0 / area).abs() < 1e-12 * 6.0 / area);
+        let (peak, t) = p.peak(0).unwrap();
+        assert_eq!((peak, t), (p.rows[2][0], 1e-5));
+    }
+
+    #[test]
+    fn two_readings_with_one_curve_share_a_legend_line() {
+        assert_eq!(
+            merged("compressive_zz_bridged", "compressive_zz_all"),
+            "compressive_zz (both sets)"
+        );
+        assert_eq!(merged("net_pull", "all_pulling"), "net_pull = all_pulling");
+        assert_eq!(short_name("sigma_t_gross_all_pa"), "gross_all");
+        assert_eq!(short_name(IMPACT_PRESSURE), "impact_pressure");
+    }
 }
