@@ -1436,27 +1436,64 @@ fn viscous_block() -> String {
 fn scheme_block() -> String {
     let implicit = reading_runs("vo2021_reduced_scheme_implicit", DEFAULT_MEASURE);
     let explicit = reading_runs("vo2021_reduced_scheme_explicit", DEFAULT_MEASURE);
-    let mut s = String::from(
-        "| η (Pa s) | v0 (m/s) | σ_t^p/σ_c, implicit | explicit | explicit/implicit |\n|---|---|---|---|---|\n",
+    let (jitter_i, jitter_e) = (
+        jitter("vo2021_reduced_scheme_implicit"),
+        jitter("vo2021_reduced_scheme_explicit"),
     );
-    for (eta, v0) in [
+    let mut s = String::from(
+        "| η (Pa s) | v0 (m/s) | σ_t^p/σ_c, implicit | explicit | explicit/implicit | mean change of σ_t/σ_c between samples, implicit | explicit |\n|---|---|---|---|---|---|---|\n",
+    );
+    let cases = [
         (1.0, 0.3),
         (1.0, 1.0),
         (1.0, 3.0),
         (1.0, 5.0),
         (2.0, 5.0),
         (3.0, 5.0),
-    ] {
+    ];
+    for (eta, v0) in cases {
         let k = key(46.4e3, eta, v0);
-        let a = implicit[&k].0;
+        let (a, ja) = (implicit[&k].0, jitter_i[&k]);
         match explicit.get(&k) {
-            Some(&(b, _)) => {
-                writeln!(s, "| {eta} | {v0} | {a:.3} | {b:.3} | {:.3} |", b / a).unwrap()
-            }
-            None => writeln!(s, "| {eta} | {v0} | {a:.3} | diverged | |").unwrap(),
+            Some(&(b, _)) => writeln!(
+                s,
+                "| {eta} | {v0} | {a:.3} | {b:.3} | {:.3} | {ja:.1e} | {:.1e} |",
+                b / a,
+                jitter_e[&k]
+            )
+            .unwrap(),
+            None => writeln!(s, "| {eta} | {v0} | {a:.3} | diverged | | {ja:.1e} | |").unwrap(),
         }
     }
     s
+}
+
+/// Per impact of a committed study, by (σ_c, η, v0): the mean change of σ_t/σ_c from one sample to the
+/// next after the first contact (a numerical instability shows as noise from sample to sample).
+fn jitter(name: &str) -> BTreeMap<(u64, u64, u64), f64> {
+    let st = study(name);
+    let ts = read(&Path::new(RESULTS).join(name).join("timeseries.parquet"));
+    let case = ts.column("case_id").unwrap().u32().unwrap().clone();
+    let (t, sigma) = (f64s(&ts, "t_s"), f64s(&ts, "sigma_t_pa"));
+    let mut sums: BTreeMap<u32, (f64, f64)> = BTreeMap::new();
+    for k in 1..ts.height() {
+        if case.get(k) == case.get(k - 1) && t[k - 1] >= 0.0 {
+            let e = sums.entry(case.get(k).unwrap()).or_default();
+            *e = (e.0 + (sigma[k] - sigma[k - 1]).abs(), e.1 + 1.0);
+        }
+    }
+    let ids = st.runs.column("case_id").unwrap().u32().unwrap().clone();
+    let (sc, eta, v0) = (
+        f64s(&st.runs, "sigma_c_pa"),
+        f64s(&st.runs, "viscosity_pa_s"),
+        f64s(&st.runs, "v0_m_s"),
+    );
+    (0..st.runs.height())
+        .map(|k| {
+            let (sum, n) = sums[&ids.get(k).unwrap()];
+            (key(sc[k], eta[k], v0[k]), sum / n / sc[k])
+        })
+        .collect()
 }
 
 /// Part 3 of issue 42, the friction cap: Fig. 3's seven v0 with the cap on the contact force (the

@@ -78,8 +78,8 @@ impl World {
             .filter(|&eta| eta > 0.0);
         if let Some(eta) = explicit_viscosity {
             format!(
-                "the lubrication is integrated explicitly (wet.lubrication_scheme = \"explicit\") with \
-                 η = {eta:e} Pa s, whose dashpot grows without bound as bridges thin: use the implicit \
+                "the lubrication is integrated explicitly (wet.lubrication_scheme, or for the impact \
+                 alone impact.lubrication_scheme, = \"explicit\") with η = {eta:e} Pa s, whose dashpot grows without bound as bridges thin: use the implicit \
                  scheme (the default) or a smaller time_step_s than {:e} s",
                 self.dt_s
             )
