@@ -388,3 +388,80 @@ fn bench_runs_the_impact_step_and_reports_what_a_peer_needs() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--agglomerate-csv FILE"));
 }
+
+#[test]
+fn slurm_resources_are_checked_for_every_command_and_executor() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string("tests/data/micro.toml").unwrap();
+    let file = tmp.path().join("bad_time.toml");
+    std::fs::write(
+        &file,
+        format!("{text}\n[slurm.impact]\ntime = \"banana\"\n"),
+    )
+    .unwrap();
+    let store = tmp.path().join("store");
+    // The file is bad for every command that reads it, with or without --executor slurm.
+    for args in [
+        &["plan"][..],
+        &["status"][..],
+        &["run", "--dry-run"][..],
+        &["run", "--executor", "slurm"][..],
+    ] {
+        let out = agglo()
+            .args(args)
+            .arg(&file)
+            .arg("--store")
+            .arg(&store)
+            .env("PATH", "/nonexistent")
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {e}");
+        assert!(
+            e.contains("[slurm.impact] time = \"banana\" is no Slurm time limit")
+                && e.contains("D-HH:MM:SS"),
+            "{args:?}: {e}"
+        );
+    }
+    assert!(!store.exists(), "nothing written");
+    // The command line's resources get the same checks, as they are parsed.
+    for (flags, expect) in [
+        (
+            &["--time", "banana"][..],
+            "--time \"banana\" is no Slurm time limit",
+        ),
+        (&["--time", "1:2:3:4"][..], "is no Slurm time limit"),
+        (&["--mem", "lots"][..], "--mem \"lots\" is no Slurm memory"),
+        (&["--partition", "big nodes"][..], "without spaces"),
+        (
+            &["--cpus-per-task", "0"][..],
+            "--cpus-per-task 0: give a number of cores ≥ 1",
+        ),
+        (
+            &["--stage-resources", "impact:mem=lots"][..],
+            "--stage-resources impact: mem = \"lots\" is no Slurm memory",
+        ),
+        (
+            &["--stage-resources", "pack:time=banana"][..],
+            "--stage-resources pack: time = \"banana\" is no Slurm time limit",
+        ),
+    ] {
+        let out = agglo()
+            .args([
+                "run",
+                "tests/data/micro.toml",
+                "--executor",
+                "slurm",
+                "--store",
+            ])
+            .arg(&store)
+            .args(flags)
+            .env("PATH", "/nonexistent")
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flags:?}: {e}");
+        assert!(e.contains(expect), "{flags:?}: {e}");
+    }
+    assert!(!store.exists(), "nothing written");
+}

@@ -442,7 +442,10 @@ fn slurm_options_without_the_slurm_executor_and_bad_values_are_refused_before_an
     );
     let (code, e) = run(&["--executor", "slurm", "--cpus-per-task", "0"]);
     assert_eq!(code, Some(2));
-    assert!(e.contains("--cpus-per-task 0: give at least 1 core"), "{e}");
+    assert!(
+        e.contains("--cpus-per-task 0: give a number of cores ≥ 1"),
+        "{e}"
+    );
     let (code, e) = run(&["--executor", "slurm", "--stage-resources", "impact:gpus=1"]);
     assert_eq!(code, Some(2));
     assert!(e.contains("unknown key `gpus`"), "{e}");
@@ -468,7 +471,7 @@ fn slurm_options_without_the_slurm_executor_and_bad_values_are_refused_before_an
     let e = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{e}");
     assert!(
-        e.contains("[slurm.impact] time = \"1 h\": give one word"),
+        e.contains("[slurm.impact] time = \"1 h\" is no Slurm time limit: give MM, MM:SS"),
         "{e}"
     );
     // No Slurm on PATH: said so, nothing written.

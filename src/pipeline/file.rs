@@ -125,6 +125,10 @@ pub fn parse(text: &str, path: &str) -> Result<PipelineFile, PipelineError> {
         sweep: raw.sweep,
         slurm: raw.slurm,
     };
+    // A bad Slurm value makes a bad file, whatever the executor: refused here, for every command.
+    for (stage, r) in &file.slurm {
+        r.check(&format!("[slurm.{stage}]")).map_err(error)?;
+    }
     // TOML has nan and inf; no parameter takes them (and JSON, the keys' form, has neither).
     let table = toml::Value::Table(toml::from_str(text).map_err(|e| error(e.to_string()))?);
     if let Some((key, v)) = non_finite(&table, "") {

@@ -119,7 +119,88 @@ pub struct SlurmResources {
     pub partition: Option<String>,
 }
 
+/// The time limits Slurm accepts: `MM`, `MM:SS`, `HH:MM:SS`, `D-HH`, `D-HH:MM`, `D-HH:MM:SS`, or
+/// `UNLIMITED` (`INFINITE`).
+pub const SLURM_TIME_FORMATS: &str =
+    "MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS, or UNLIMITED (e.g. 90, 12:00:00, 2-00)";
+
+/// Checks a Slurm time limit (`what` names it in the error): see [`SLURM_TIME_FORMATS`].
+pub fn check_slurm_time(what: &str, v: &str) -> Result<(), String> {
+    let number = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    let ok = ["unlimited", "infinite"]
+        .iter()
+        .any(|w| v.eq_ignore_ascii_case(w))
+        || {
+            let (days, clock) = match v.split_once('-') {
+                Some((d, rest)) => (number(d), rest),
+                None => (true, v),
+            };
+            let fields: Vec<&str> = clock.split(':').collect();
+            days && fields.len() <= 3 && fields.iter().all(|f| number(f))
+        };
+    if ok {
+        Ok(())
+    } else {
+        Err(format!(
+            "{what} {v:?} is no Slurm time limit: give {SLURM_TIME_FORMATS}"
+        ))
+    }
+}
+
+/// Checks a Slurm memory request: a whole number with an optional unit K, M, G or T (`16G`).
+pub fn check_slurm_mem(what: &str, v: &str) -> Result<(), String> {
+    let digits = v
+        .strip_suffix(['K', 'M', 'G', 'T', 'k', 'm', 'g', 't'])
+        .unwrap_or(v);
+    if !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()) {
+        Ok(())
+    } else {
+        Err(format!(
+            "{what} {v:?} is no Slurm memory: give a whole number with an optional unit K, M, G or T \
+             (e.g. 4G, 16000M)"
+        ))
+    }
+}
+
+/// Checks a Slurm partition name: one word, no spaces (a comma-separated list is one word).
+pub fn check_slurm_partition(what: &str, v: &str) -> Result<(), String> {
+    if v.is_empty() || v.chars().any(char::is_whitespace) {
+        Err(format!(
+            "{what} {v:?} is no partition name: give one word without spaces (e.g. compute)"
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// Checks a Slurm core count: at least 1.
+pub fn check_slurm_cpus(what: &str, n: usize) -> Result<(), String> {
+    if n == 0 {
+        Err(format!("{what} 0: give a number of cores ≥ 1"))
+    } else {
+        Ok(())
+    }
+}
+
 impl SlurmResources {
+    /// Checks every value given against the formats Slurm accepts; `at` names the table or flag in
+    /// the error (`[slurm.impact]`).
+    pub fn check(&self, at: &str) -> Result<(), String> {
+        if let Some(n) = self.cpus_per_task {
+            check_slurm_cpus(&format!("{at} cpus_per_task ="), n)?;
+        }
+        if let Some(v) = &self.time {
+            check_slurm_time(&format!("{at} time ="), v)?;
+        }
+        if let Some(v) = &self.mem {
+            check_slurm_mem(&format!("{at} mem ="), v)?;
+        }
+        if let Some(v) = &self.partition {
+            check_slurm_partition(&format!("{at} partition ="), v)?;
+        }
+        Ok(())
+    }
+
     /// `over`'s values where it has them, else these.
     pub fn overridden_by(&self, over: &SlurmResources) -> SlurmResources {
         SlurmResources {
@@ -160,6 +241,7 @@ impl SlurmResources {
                 other => return Err(format!("{text:?}: unknown key `{other}`; {usage}")),
             }
         }
+        r.check(&format!("--stage-resources {stage}:"))?;
         Ok((stage, r))
     }
 }

@@ -261,3 +261,42 @@ fn slurm_resources_per_stage_are_read_checked_and_in_no_key() {
         (Some(8), Some("12:00:00"))
     );
 }
+
+#[test]
+fn slurm_values_are_checked_against_the_formats_sbatch_takes() {
+    use super::{check_slurm_mem, check_slurm_partition, check_slurm_time};
+    for ok in [
+        "90",
+        "90:30",
+        "12:00:00",
+        "2-00",
+        "2-12:30",
+        "2-12:30:00",
+        "UNLIMITED",
+        "infinite",
+    ] {
+        assert_eq!(check_slurm_time("time =", ok), Ok(()), "{ok}");
+    }
+    for bad in [
+        "",
+        "banana",
+        "1 h",
+        "1:2:3:4",
+        "2-",
+        "-2",
+        "1.5",
+        "2-1:2:3:4",
+        "12:00:",
+    ] {
+        assert!(check_slurm_time("time =", bad).is_err(), "{bad}");
+    }
+    for ok in ["4G", "16000M", "1T", "512k", "4096"] {
+        assert_eq!(check_slurm_mem("mem =", ok), Ok(()), "{ok}");
+    }
+    for bad in ["", "lots", "G", "4GB", "1.5G", "-4G"] {
+        assert!(check_slurm_mem("mem =", bad).is_err(), "{bad}");
+    }
+    assert_eq!(check_slurm_partition("partition =", "compute,long"), Ok(()));
+    assert!(check_slurm_partition("partition =", "big nodes").is_err());
+    assert!(check_slurm_partition("partition =", "").is_err());
+}

@@ -31,17 +31,17 @@ pub enum Executor {
 #[command(next_help_heading = "Slurm executor (with --executor slurm)")]
 pub struct SlurmArgs {
     /// Partition of every task (sbatch --partition).
-    #[arg(long, value_name = "P")]
+    #[arg(long, value_name = "P", value_parser = slurm_partition)]
     partition: Option<String>,
     /// Cores of each task, which it uses as worker threads (sbatch --cpus-per-task; default 2).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = slurm_cpus)]
     cpus_per_task: Option<usize>,
     /// Time limit of each task, in Slurm's formats (`90`, `12:00:00`, `2-00`). A task that reaches it
     /// writes a checkpoint on Slurm's SIGTERM and stops; submitted again, it resumes from there.
-    #[arg(long, value_name = "T")]
+    #[arg(long, value_name = "T", value_parser = slurm_time)]
     time: Option<String>,
     /// Memory of each task (sbatch --mem, e.g. `4G`).
-    #[arg(long, value_name = "M")]
+    #[arg(long, value_name = "M", value_parser = slurm_mem)]
     mem: Option<String>,
     /// Account charged (sbatch --account).
     #[arg(long, value_name = "A")]
@@ -69,6 +69,29 @@ pub struct SlurmArgs {
 
 fn parse_stage_resources(text: &str) -> Result<(Stage, crate::pipeline::SlurmResources), String> {
     crate::pipeline::SlurmResources::parse_flag(text)
+}
+
+/// `--time`, checked against Slurm's formats as it is parsed (exit 2 before anything runs).
+fn slurm_time(v: &str) -> Result<String, String> {
+    crate::pipeline::check_slurm_time("--time", v).map(|()| v.to_owned())
+}
+
+/// `--mem`, checked as it is parsed.
+fn slurm_mem(v: &str) -> Result<String, String> {
+    crate::pipeline::check_slurm_mem("--mem", v).map(|()| v.to_owned())
+}
+
+/// `--partition`, checked as it is parsed.
+fn slurm_partition(v: &str) -> Result<String, String> {
+    crate::pipeline::check_slurm_partition("--partition", v).map(|()| v.to_owned())
+}
+
+/// `--cpus-per-task`, checked as it is parsed.
+fn slurm_cpus(v: &str) -> Result<usize, String> {
+    let n = v
+        .parse()
+        .map_err(|_| format!("--cpus-per-task {v:?}: give a number of cores ≥ 1"))?;
+    crate::pipeline::check_slurm_cpus("--cpus-per-task", n).map(|()| n)
 }
 
 impl SlurmArgs {
@@ -108,39 +131,17 @@ impl SlurmArgs {
         &self,
         file: &std::collections::BTreeMap<Stage, crate::pipeline::SlurmResources>,
     ) -> anyhow::Result<SlurmOptions> {
+        // --cpus-per-task, --time, --mem, --partition and --stage-resources were checked as they were
+        // parsed, the file's [slurm.<stage>] tables as it was read.
         let cpus = self.cpus_per_task.unwrap_or(2);
-        if cpus == 0 {
-            return Err(UsageError("--cpus-per-task 0: give at least 1 core".into()).into());
-        }
         if self.max_running == Some(0) {
             return Err(UsageError("--max-running 0: give at least 1 task".into()).into());
         }
-        let one_word = |what: String, v: &Option<String>| match v {
-            Some(v) if v.is_empty() || v.chars().any(char::is_whitespace) => Err(UsageError(
-                format!("{what} {v:?}: give one word without spaces (as sbatch takes it)"),
-            )),
-            _ => Ok(()),
-        };
-        for (flag, v) in [
-            ("--partition", &self.partition),
-            ("--time", &self.time),
-            ("--mem", &self.mem),
-            ("--account", &self.account),
-        ] {
-            one_word(flag.to_owned(), v)?;
-        }
-        for (stage, r) in file {
-            if r.cpus_per_task == Some(0) {
-                let e = format!("[slurm.{stage}] cpus_per_task = 0: give at least 1 core");
-                return Err(UsageError(e).into());
-            }
-            for (key, v) in [
-                ("time", &r.time),
-                ("mem", &r.mem),
-                ("partition", &r.partition),
-            ] {
-                one_word(format!("[slurm.{stage}] {key} ="), v)?;
-            }
+        if let Some(a) = &self.account
+            && (a.is_empty() || a.chars().any(char::is_whitespace))
+        {
+            let e = format!("--account {a:?}: give one word without spaces (as sbatch takes it)");
+            return Err(UsageError(e).into());
         }
         Ok(SlurmOptions {
             partition: self.partition.clone(),
