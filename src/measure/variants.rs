@@ -28,7 +28,7 @@
 //!
 //! | column | pairs and forces | `V` |
 //! |---|---|---|
-//! | `sigma_t_compressive_<set>_pa` | `(σ^c_xx + σ^c_yy)/2` of the pairs of the set that are not tensile (as [`crate::measure::StressSample::compressive_pa`]: the bridged pairs that push, or every pair but the bridged ones that pull) | hull of centres |
+//! | `sigma_t_compressive_<set>_pa` | `(σ^c_xx + σ^c_yy)/2` of the pairs of the set that are not tensile as the default has it (as [`crate::measure::StressSample::compressive_pa`] with the default `tensile_set`: the bridged pairs that push, or every pair but the bridged ones that pull) | hull of centres |
 //! | `sigma_t_total_<set>_pa` | `(xx + yy)/2` of the signed full tensor `(1/V) Σ f ⊗ ℓ` of the set ([`crate::measure::StressSample::total_pa`] for `all`) | hull of centres |
 //! | `sigma_t_gross_<set>_pa` | the gross sum `Σ (|f_x ℓ_x| + |f_y ℓ_y|)/2V` of the set | hull of centres |
 //! | `sigma_t_compressive_zz_<set>_pa` | `σ^c_zz`, the compressive part along the impact | hull of centres |

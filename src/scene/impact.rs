@@ -208,7 +208,7 @@ pub enum ImpactError {
     Diverged(#[from] Divergence),
     /// The agglomerate's centres span no volume, so the measures have none.
     #[error(
-        "impact.stress.measures: the agglomerate's centres span no volume (fewer than four particles, or flat)"
+        "impact.stress.measures (or compressive): the agglomerate's centres span no volume (fewer than four particles, or flat)"
     )]
     Flat,
     /// A checkpoint does not continue this impact.
@@ -418,7 +418,16 @@ pub fn place(
         gravity_m_s2: [0.0, 0.0, -g],
         ..world.clone()
     };
-    if let (Some(scheme), Some(b)) = (params.lubrication_scheme, wp.bridges.as_mut()) {
+    if let Some(scheme) = params.lubrication_scheme {
+        let Some(b) = wp.bridges.as_mut() else {
+            return Err(ParamError::new(
+                "impact.lubrication_scheme",
+                format!("{scheme:?}").to_lowercase(),
+                "the agglomerate is dry: it has no liquid bridges to lubricate",
+                "leave impact.lubrication_scheme out",
+            )
+            .into());
+        };
         b.lubrication_scheme = scheme;
     }
     let v_i = (v0 * v0 + 2.0 * g * drop).sqrt();
