@@ -5,6 +5,7 @@ pub mod budget;
 pub mod stress;
 pub mod timeseries;
 pub mod variants;
+pub mod volumes;
 
 pub use stress::{StressParams, StressSample, TensileSet, VolumeDefinition, convex_hull_volume_m3};
 pub use timeseries::Sample;

@@ -23,10 +23,17 @@ use crate::store::{KeyInputs, NUMERICS_VERSION};
 
 mod check;
 mod file;
+mod slurm;
+mod source;
 mod sweep;
 
 use file::set_path;
 pub use file::{parse, read_text};
+pub use slurm::{
+    SLURM_TIME_FORMATS, SlurmResources, check_slurm_cpus, check_slurm_mem, check_slurm_partition,
+    check_slurm_time,
+};
+pub use source::{AgglomerateFormat, Source, source};
 
 /// The parameters of every stage of one case.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -98,152 +105,6 @@ pub struct PipelineFile {
     /// any stage, so in no key.
     #[serde(default)]
     pub slurm: BTreeMap<Stage, SlurmResources>,
-}
-
-/// What one stage's Slurm tasks ask for, over the command line's `--cpus-per-task`, `--time`, `--mem`
-/// and `--partition` (a pipeline's `[slurm.<stage>]` table, or `--stage-resources`).
-#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SlurmResources {
-    /// Cores (sbatch `--cpus-per-task`), also the task's threads.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cpus_per_task: Option<usize>,
-    /// Time limit, in Slurm's formats (`90`, `12:00:00`, `2-00`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub time: Option<String>,
-    /// Memory (`16G`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mem: Option<String>,
-    /// Partition.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub partition: Option<String>,
-}
-
-/// The time limits Slurm accepts: `MM`, `MM:SS`, `HH:MM:SS`, `D-HH`, `D-HH:MM`, `D-HH:MM:SS`, or
-/// `UNLIMITED` (`INFINITE`).
-pub const SLURM_TIME_FORMATS: &str =
-    "MM, MM:SS, HH:MM:SS, D-HH, D-HH:MM, D-HH:MM:SS, or UNLIMITED (e.g. 90, 12:00:00, 2-00)";
-
-/// Checks a Slurm time limit (`what` names it in the error): see [`SLURM_TIME_FORMATS`].
-pub fn check_slurm_time(what: &str, v: &str) -> Result<(), String> {
-    let number = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
-    let ok = ["unlimited", "infinite"]
-        .iter()
-        .any(|w| v.eq_ignore_ascii_case(w))
-        || {
-            let (days, clock) = match v.split_once('-') {
-                Some((d, rest)) => (number(d), rest),
-                None => (true, v),
-            };
-            let fields: Vec<&str> = clock.split(':').collect();
-            days && fields.len() <= 3 && fields.iter().all(|f| number(f))
-        };
-    if ok {
-        Ok(())
-    } else {
-        Err(format!(
-            "{what} {v:?} is no Slurm time limit: give {SLURM_TIME_FORMATS}"
-        ))
-    }
-}
-
-/// Checks a Slurm memory request: a whole number with an optional unit K, M, G or T (`16G`).
-pub fn check_slurm_mem(what: &str, v: &str) -> Result<(), String> {
-    let digits = v
-        .strip_suffix(['K', 'M', 'G', 'T', 'k', 'm', 'g', 't'])
-        .unwrap_or(v);
-    if !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()) {
-        Ok(())
-    } else {
-        Err(format!(
-            "{what} {v:?} is no Slurm memory: give a whole number with an optional unit K, M, G or T \
-             (e.g. 4G, 16000M)"
-        ))
-    }
-}
-
-/// Checks a Slurm partition name: one word, no spaces (a comma-separated list is one word).
-pub fn check_slurm_partition(what: &str, v: &str) -> Result<(), String> {
-    if v.is_empty() || v.chars().any(char::is_whitespace) {
-        Err(format!(
-            "{what} {v:?} is no partition name: give one word without spaces (e.g. compute)"
-        ))
-    } else {
-        Ok(())
-    }
-}
-
-/// Checks a Slurm core count: at least 1.
-pub fn check_slurm_cpus(what: &str, n: usize) -> Result<(), String> {
-    if n == 0 {
-        Err(format!("{what} 0: give a number of cores ≥ 1"))
-    } else {
-        Ok(())
-    }
-}
-
-impl SlurmResources {
-    /// Checks every value given against the formats Slurm accepts; `at` names the table or flag in
-    /// the error (`[slurm.impact]`).
-    pub fn check(&self, at: &str) -> Result<(), String> {
-        if let Some(n) = self.cpus_per_task {
-            check_slurm_cpus(&format!("{at} cpus_per_task ="), n)?;
-        }
-        if let Some(v) = &self.time {
-            check_slurm_time(&format!("{at} time ="), v)?;
-        }
-        if let Some(v) = &self.mem {
-            check_slurm_mem(&format!("{at} mem ="), v)?;
-        }
-        if let Some(v) = &self.partition {
-            check_slurm_partition(&format!("{at} partition ="), v)?;
-        }
-        Ok(())
-    }
-
-    /// `over`'s values where it has them, else these.
-    pub fn overridden_by(&self, over: &SlurmResources) -> SlurmResources {
-        SlurmResources {
-            cpus_per_task: over.cpus_per_task.or(self.cpus_per_task),
-            time: over.time.clone().or_else(|| self.time.clone()),
-            mem: over.mem.clone().or_else(|| self.mem.clone()),
-            partition: over.partition.clone().or_else(|| self.partition.clone()),
-        }
-    }
-
-    /// Parses the command line's `STAGE:key=value,...` (`impact:time=12:00:00,cpus=8,mem=16G`).
-    pub fn parse_flag(text: &str) -> Result<(Stage, SlurmResources), String> {
-        let usage = "give STAGE:key=value,... with keys cpus, time, mem and partition \
-                     (--stage-resources impact:time=12:00:00,cpus=8)";
-        let (stage, rest) = text
-            .split_once(':')
-            .ok_or_else(|| format!("{text:?}: {usage}"))?;
-        let stage: Stage = stage
-            .parse()
-            .map_err(|_| format!("{text:?}: `{stage}` is no stage; {usage}"))?;
-        let mut r = SlurmResources::default();
-        for pair in rest.split(',') {
-            let (k, v) = pair
-                .split_once('=')
-                .filter(|(_, v)| !v.is_empty() && !v.chars().any(char::is_whitespace))
-                .ok_or_else(|| format!("{text:?}: {pair:?} is not key=value; {usage}"))?;
-            match k {
-                "cpus" | "cpus_per_task" => {
-                    let n: usize =
-                        v.parse().ok().filter(|&n| n > 0).ok_or_else(|| {
-                            format!("{text:?}: cpus={v}: give a number of cores ≥ 1")
-                        })?;
-                    r.cpus_per_task = Some(n);
-                }
-                "time" => r.time = Some(v.to_owned()),
-                "mem" => r.mem = Some(v.to_owned()),
-                "partition" => r.partition = Some(v.to_owned()),
-                other => return Err(format!("{text:?}: unknown key `{other}`; {usage}")),
-            }
-        }
-        r.check(&format!("--stage-resources {stage}:"))?;
-        Ok((stage, r))
-    }
 }
 
 /// [`PipelineFile`] as written, each stage's table a field of its own.
@@ -414,76 +275,6 @@ fn label(overrides: &BTreeMap<String, toml::Value>) -> String {
         .join(", ")
 }
 
-/// Where a case's agglomerate comes from.
-#[derive(Clone, Debug, PartialEq)]
-pub enum Source {
-    /// Pack, wet and extract.
-    Pack,
-    /// An agglomerate file (CSV, or a LAMMPS data file), identified by the blake3 hash of its contents
-    /// (not its path).
-    Csv {
-        /// The file (for reading; not part of any key).
-        path: PathBuf,
-        /// blake3 of the file's bytes.
-        blake3: String,
-        /// Its format.
-        format: AgglomerateFormat,
-    },
-}
-
-/// The formats of an agglomerate file.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum AgglomerateFormat {
-    /// `agglomerate_csv`: `id,x,y,z,d` in metres.
-    Csv,
-    /// `agglomerate_lammps_data`: a LAMMPS data file of atom_style sphere or granular (SI units).
-    LammpsData,
-}
-
-impl AgglomerateFormat {
-    /// The pipeline file's key that names such a file.
-    pub const fn key(self) -> &'static str {
-        match self {
-            AgglomerateFormat::Csv => "agglomerate_csv",
-            AgglomerateFormat::LammpsData => "agglomerate_lammps_data",
-        }
-    }
-
-    /// The particles of such a file's `bytes`, checked as an agglomerate to impact (no coincident
-    /// particles, no deep overlaps, diameters in metres); a LAMMPS file's densities must be
-    /// `density_kg_m3` (the pipeline's material).
-    pub fn load(
-        self,
-        bytes: &[u8],
-        path: &Path,
-        density_kg_m3: f64,
-    ) -> Result<crate::io::csv::CsvParticles, String> {
-        match self {
-            AgglomerateFormat::Csv => {
-                crate::io::csv::load_agglomerate(bytes, path).map_err(|e| e.to_string())
-            }
-            AgglomerateFormat::LammpsData => {
-                let text = std::str::from_utf8(bytes)
-                    .map_err(|_| "not a text file (a LAMMPS data file is text)".to_owned())?;
-                let (a, density) =
-                    crate::export::lammps::read_data(text, path).map_err(|e| e.message)?;
-                if let Some(rho) = density
-                    .iter()
-                    .find(|&&rho| (rho - density_kg_m3).abs() > 1e-9 * density_kg_m3)
-                {
-                    return Err(format!(
-                        "an atom of density {rho} kg/m³, and the pipeline's material is \
-                         pack.density_kg_m3 = {density_kg_m3}; set pack.density_kg_m3 = {rho} \
-                         (agglo impacts one material)"
-                    ));
-                }
-                a.check(path).map_err(|e| e.to_string())?;
-                Ok(a)
-            }
-        }
-    }
-}
-
 /// The version of the analysis's tables and figures of the energy budget (`tables::budget`), in the
 /// analysis key of a pipeline whose impacts book their budget: 1 is the per-sample columns of
 /// `timeseries.parquet`, `fragments.parquet`, `fig_damage_vs_i_n` and `fig_energy_budget`.
@@ -542,42 +333,6 @@ pub fn stage_chain(params: &StageParams, source: &Source) -> Vec<KeyInputs> {
         &[(Stage::Impact.inputs()[0].0, prev)],
     ));
     out
-}
-
-/// The source of `file`'s agglomerates; `base` is the pipeline file's folder (the paths of agglomerate
-/// files are relative to it). Reads, checks and hashes an agglomerate file.
-pub fn source(file: &PipelineFile, base: &Path) -> Result<Source, PipelineError> {
-    let (rel, format) = match (&file.agglomerate_csv, &file.agglomerate_lammps_data) {
-        (None, None) => return Ok(Source::Pack),
-        (Some(_), Some(_)) => {
-            return Err(PipelineError::Csv {
-                path: "agglomerate_csv and agglomerate_lammps_data".into(),
-                message: "give one agglomerate file, not two".into(),
-            });
-        }
-        (Some(csv), None) => (csv, AgglomerateFormat::Csv),
-        (None, Some(data)) => (data, AgglomerateFormat::LammpsData),
-    };
-    let path = base.join(rel);
-    let bytes = std::fs::read(&path).map_err(|e| PipelineError::Csv {
-        path: path.display().to_string(),
-        message: format!(
-            "{e}; {} = {:?} is read relative to the pipeline file's folder",
-            format.key(),
-            rel.display().to_string()
-        ),
-    })?;
-    format
-        .load(&bytes, &path, file.stages.pack.density_kg_m3)
-        .map_err(|message| PipelineError::Csv {
-            path: path.display().to_string(),
-            message,
-        })?;
-    Ok(Source::Csv {
-        path,
-        blake3: blake3::hash(&bytes).to_hex().to_string(),
-        format,
-    })
 }
 
 fn flatten(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, serde_json::Value>) {

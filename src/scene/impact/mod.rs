@@ -12,114 +12,21 @@
 //! its sample to the frame sink (the recordings); a sink's error stops the run. The computation itself
 //! does no I/O.
 
-use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::{Checkpoints, NoCheckpoints, Progress, Tick};
-use crate::engine::{Divergence, EngineError, Plane, Snapshot, World, WorldParams, WorldState};
+use crate::engine::{Divergence, EngineError, Snapshot, World, WorldParams, WorldState};
 use crate::measure::Sample;
 use crate::measure::budget::{self, BudgetRow, Fragments};
 use crate::measure::stress::{StressParams, sample};
 use crate::measure::variants::{self, MeasureContext};
-use crate::physics::params::require_positive;
-use crate::physics::{LubricationScheme, ParamError};
+use crate::physics::ParamError;
 
-/// How the agglomerate reaches the plane.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Approach {
-    /// Skip the free fall exactly (docs/MODEL.md default).
-    #[default]
-    Ballistic,
-    /// Simulate the fall from `R/2`.
-    FullDrop,
-}
+mod params;
+mod place;
 
-/// The quantity that colours the particles of the Rerun recording (a fixed scale over the whole
-/// recording, so colours compare across frames).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ParticleColour {
-    /// Speed |v|, 0 (light blue) to v0 (dark blue).
-    #[default]
-    Speed,
-    /// Vertical velocity v_z, −v0 (blue, falling) to +v0 (red, rebounding).
-    VerticalVelocity,
-    /// Liquid bridges of the particle, 0 (light blue) to 12 (dark blue).
-    Bridges,
-    /// The particle's fragment (`measure::budget::fragments`: clusters joined by bridges or
-    /// contacts): the heaviest light grey, the others Tableau's ten colours in order of mass.
-    Fragment,
-}
-
-/// Parameters of the impact stage.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ImpactParams {
-    /// Initial velocity `v0` [m/s], downward. Paper: 0.3 to 5.
-    pub v0_m_s: f64,
-    /// Ballistic approach or full drop.
-    pub approach: Approach,
-    /// Run until `D_p = v0 t/<d>` reaches this after the first contact. A window too short to hold the
-    /// peak of σ_t (the peak within [`PEAK_AT_END_FRACTION`] of its end: still rising) is warned of as
-    /// the impact ends.
-    pub duration_d_p: f64,
-    /// Steps between samples of the time series.
-    pub sample_every_steps: u64,
-    /// Steps between the full frames (particles, bridges, contacts) handed to the recording sinks, from
-    /// first contact on; 0 records none. 150 steps (3 µs at the paper's Δt) give 267 frames over the
-    /// default impact (v0 = 1 m/s to D_p = 1 with `<d>` = 0.8 mm), a smooth scrub in a viewer, and keep
-    /// the cost of writing them near a tenth of the impact's (examples/bench_recording.rs).
-    pub frame_every_steps: u64,
-    /// What colours the particles in the Rerun recording: `speed`, `vertical_velocity`, `bridges` or
-    /// `fragment`.
-    pub colour_particles_by: ParticleColour,
-    /// Time step \[s\]. Paper: 2e-8.
-    pub time_step_s: f64,
-    /// Gravity [m/s²], downward. Paper: 9.81.
-    pub gravity_m_s2: f64,
-    /// Ballistic approach: gap left under the lowest particle, in units of `d_min`.
-    pub clearance_per_d_min: f64,
-    /// Smallest diameter parameter `d_min` \[m\] (for the clearance).
-    pub d_min_m: f64,
-    /// Give up after this many steps.
-    pub max_steps: u64,
-    /// Stress measurement choices.
-    pub stress: StressParams,
-    /// Also book the damage, the fragments and the energy budget at each sample (the impact's
-    /// `budget.csv` and `fragments.csv`; see `measure::budget`). Off by default; left out of the
-    /// parameters (and so of the keys) when off, so that the impacts made before it existed keep
-    /// their keys.
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
-    pub budget: bool,
-    /// The lubrication scheme of the impact alone, over the wet material's `wet.lubrication_scheme`
-    /// (which the extract stage's relaxation uses too): `implicit` or `explicit`, so that one relaxed
-    /// agglomerate can be impacted with either. Unset (the default): the wet material's. Left out of
-    /// the parameters (and so of the keys) when unset.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub lubrication_scheme: Option<LubricationScheme>,
-}
-
-impl Default for ImpactParams {
-    fn default() -> Self {
-        Self {
-            v0_m_s: 1.0,
-            approach: Approach::Ballistic,
-            duration_d_p: 1.0,
-            sample_every_steps: 100,
-            frame_every_steps: 150,
-            colour_particles_by: ParticleColour::Speed,
-            time_step_s: 2e-8,
-            gravity_m_s2: 9.81,
-            clearance_per_d_min: 0.01,
-            d_min_m: 600e-6,
-            max_steps: 20_000_000,
-            stress: StressParams::default(),
-            budget: false,
-            lubrication_scheme: None,
-        }
-    }
-}
+pub use params::{Approach, ImpactParams, ParticleColour};
+pub use place::{Placement, place};
 
 /// The result of an impact.
 #[derive(Clone, Debug)]
@@ -277,42 +184,6 @@ impl ImpactCheckpoint {
     }
 }
 
-impl ImpactParams {
-    /// Checks the values that the engine does not check itself.
-    pub fn validate(&self) -> Result<(), ParamError> {
-        require_positive("impact.v0_m_s", self.v0_m_s, "the paper spans 0.3 to 5 m/s")?;
-        require_positive("impact.gravity_m_s2", self.gravity_m_s2, "use 9.81")?;
-        require_positive("impact.duration_d_p", self.duration_d_p, "use 1")?;
-        require_positive(
-            "impact.d_min_m",
-            self.d_min_m,
-            "use 600e-6 (the pack's d_min)",
-        )?;
-        crate::physics::params::require_non_negative(
-            "impact.clearance_per_d_min",
-            self.clearance_per_d_min,
-            "use 0.01",
-        )?;
-        if self.sample_every_steps == 0 {
-            return Err(ParamError::new(
-                "impact.sample_every_steps",
-                self.sample_every_steps,
-                "steps must be > 0",
-                "use 100",
-            ));
-        }
-        if self.max_steps == 0 {
-            return Err(ParamError::new(
-                "impact.max_steps",
-                self.max_steps,
-                "steps must be > 0",
-                "use 20000000 (the step budget; the impact ends at impact.duration_d_p)",
-            ));
-        }
-        Ok(())
-    }
-}
-
 /// The last fraction of an impact's window in which a peak of σ_t means that σ_t was still rising when
 /// the run ended: the peak is then a lower bound of the agglomerate's, and `impact.duration_d_p` too
 /// short. 2 %: at D_p = 3 the last 0.06 (a few samples at the default sampling).
@@ -356,106 +227,6 @@ pub fn impact(
         progress,
         &mut Unmetered,
     )
-}
-
-/// The agglomerate placed over the plane `z = 0` as the impact starts (see the module doc), with what
-/// the impact checks against.
-#[derive(Clone, Debug)]
-pub struct Placement {
-    /// The world: the agglomerate `clearance` above the plane (ballistic) or `R/2` (full drop), moving
-    /// down, its bridges and springs restored, gravity on.
-    pub world: World,
-    /// The world's parameters (the impact's time step and gravity).
-    pub params: WorldParams,
-    /// Arrival velocity `v_i = √(v0² + 2 g R/2)` [m/s].
-    pub v_i_m_s: f64,
-    /// The downward velocity every particle starts with, on top of its own [m/s] (`v_i` at the
-    /// clearance for the ballistic approach, `v0` for the full drop).
-    pub v_start_m_s: f64,
-    /// Simulated time skipped by the ballistic approach \[s\].
-    pub skipped_s: f64,
-    /// The box the centres must stay in (lower, upper corner) \[m\].
-    pub domain: (Vector3<f64>, Vector3<f64>),
-    /// The energy the scene holds \[J\] (arrival kinetic, potential, capillary).
-    pub available_j: f64,
-}
-
-/// Places `agglomerate` for its impact (the first part of [`impact`]).
-pub fn place(
-    agglomerate: &Snapshot,
-    world: &WorldParams,
-    params: &ImpactParams,
-) -> Result<Placement, ImpactError> {
-    params.validate()?;
-    let (v0, g) = (params.v0_m_s, params.gravity_m_s2);
-    let mut specs = agglomerate.specs();
-    let n = specs.len() as f64;
-    let com = specs.iter().map(|s| s.pos_m).sum::<Vector3<f64>>() / n;
-    let radius = specs
-        .iter()
-        .map(|s| (s.pos_m - com).norm() + 0.5 * s.diameter_m)
-        .fold(0.0, f64::max);
-    let lowest = specs
-        .iter()
-        .map(|s| s.pos_m.z - 0.5 * s.diameter_m)
-        .fold(f64::INFINITY, f64::min);
-    let drop = 0.5 * radius;
-    let (height, v_start, skipped) = match params.approach {
-        Approach::FullDrop => (drop, v0, 0.0),
-        Approach::Ballistic => {
-            let clearance = (params.clearance_per_d_min * params.d_min_m).min(drop);
-            let h = drop - clearance;
-            let vi = (v0 * v0 + 2.0 * g * h).sqrt();
-            (clearance, vi, (vi - v0) / g)
-        }
-    };
-    for s in &mut specs {
-        s.pos_m.z += height - lowest;
-        s.vel_m_s.z -= v_start;
-    }
-    let mut wp = WorldParams {
-        time_step_s: params.time_step_s,
-        gravity_m_s2: [0.0, 0.0, -g],
-        ..world.clone()
-    };
-    if let Some(scheme) = params.lubrication_scheme {
-        let Some(b) = wp.bridges.as_mut() else {
-            return Err(ParamError::new(
-                "impact.lubrication_scheme",
-                format!("{scheme:?}").to_lowercase(),
-                "the agglomerate is dry: it has no liquid bridges to lubricate",
-                "leave impact.lubrication_scheme out",
-            )
-            .into());
-        };
-        b.lubrication_scheme = scheme;
-    }
-    let v_i = (v0 * v0 + 2.0 * g * drop).sqrt();
-    let mut w = World::new(&wp, &specs, &[Plane::floor(0.0)])?;
-    w.restore_pairs(&agglomerate.pairs);
-    // The domain and the energy available, from the placed agglomerate (before any resume).
-    let p = &w.particles;
-    let total_mass: f64 = p.mass_kg.iter().sum();
-    let available_j = 0.5 * total_mass * v_i * v_i
-        + p.kinetic_energy_j()
-        + total_mass * g * (height + radius)
-        + w.capillary_energy_j().abs();
-    let reach = 100.0 * radius;
-    let centre = p.centre_of_mass_m();
-    let d_max = specs.iter().map(|s| s.diameter_m).fold(0.0, f64::max);
-    let domain = (
-        Vector3::new(centre.x - reach, centre.y - reach, -d_max),
-        Vector3::new(centre.x + reach, centre.y + reach, centre.z + reach),
-    );
-    Ok(Placement {
-        world: w,
-        params: wp,
-        v_i_m_s: v_i,
-        v_start_m_s: v_start,
-        skipped_s: skipped,
-        domain,
-        available_j,
-    })
 }
 
 /// How often the impact checks its particles for numerical failure (a NaN, a particle leaving the
