@@ -43,7 +43,7 @@ pub struct ImpactParams {
     /// Ballistic approach or full drop.
     pub approach: Approach,
     /// Run until `D_p = v0 t/<d>` reaches this after the first contact. A window too short to hold the
-    /// peak of σ_t (the peak within [`PEAK_AT_END_FRACTION`] of its end: still rising) is warned of as
+    /// peak of σ_t (the peak within [`super::PEAK_AT_END_FRACTION`] of its end: still rising) is warned of as
     /// the impact ends.
     pub duration_d_p: f64,
     /// Steps between samples of the time series.

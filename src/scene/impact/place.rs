@@ -30,7 +30,7 @@ pub struct Placement {
     pub available_j: f64,
 }
 
-/// Places `agglomerate` for its impact (the first part of [`impact`]).
+/// Places `agglomerate` for its impact (the first part of [`super::impact`]).
 pub fn place(
     agglomerate: &Snapshot,
     world: &WorldParams,
