@@ -79,7 +79,7 @@ impl Stage {
             Stage::Extract => 1,
             Stage::Import => 1,
             Stage::Impact => 4,
-            Stage::Analyze => 5,
+            Stage::Analyze => 6,
         }
     }
 

@@ -26,14 +26,11 @@ fn is_root() -> bool {
 }
 
 /// The committed artefacts' files, without what differs from run to run by design (the manifests'
-/// timings and the Rerun recordings' ids).
+/// timings).
 fn results(store: &Path) -> BTreeMap<PathBuf, Option<(u64, String)>> {
     snapshot(&store.join("objects"))
         .into_iter()
-        .filter(|(p, _)| {
-            let name = p.file_name().unwrap().to_string_lossy();
-            name != "manifest.json" && !name.ends_with(".rrd")
-        })
+        .filter(|(p, _)| p.file_name().unwrap() != "manifest.json")
         .collect()
 }
 

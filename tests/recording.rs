@@ -250,8 +250,9 @@ fn the_python_rerun_reader_finds_every_entity_and_the_frames_of_the_mcap_file() 
     assert_eq!(blueprints[0]["application_id"], "agglo");
     assert_eq!(
         blueprints[0]["views"], 5,
-        "the layout of viz/agglo.rbl: {v}"
+        "the layout of viz/agglo_network.rbl: {v}"
     );
+    assert_shows_the_network(&blueprints[0], true, "the recording's blueprint");
 
     // Every entity, with the rows the writer counted: one per frame, or one static row.
     let entities = v["entities"].as_object().unwrap();
@@ -430,33 +431,134 @@ fn rerun_s_mcap_importer_shows_the_particles_but_not_the_bridges_of_the_mcap_fil
     }
 }
 
+/// Whether a blueprint's 3-D view (as tests/readers/read_rrd.py reads it) shows the tensile network
+/// through the agglomerate: the particles, the tensile bridges and the plane in the view; the
+/// particles drawn as dots of at most 3 screen points (a negative radius is in screen points) and the
+/// compressive contacts hidden (`network`), or the particles at their own radius with every entity
+/// shown.
+#[cfg(feature = "rerun")]
+fn assert_shows_the_network(layout: &serde_json::Value, network: bool, what: &str) {
+    let scene = &layout["scene"];
+    let contents: Vec<&str> = (scene["contents"].as_array())
+        .unwrap_or_else(|| panic!("{what}: no 3-D view in {layout}"))
+        .iter()
+        .map(|c| c.as_str().unwrap())
+        .collect();
+    for entity in ["particles", "bridges/tensile", "plane"] {
+        assert!(
+            contents.contains(&format!("+ $origin/{entity}").as_str()),
+            "{what}: {entity} not in the 3-D view: {contents:?}"
+        );
+    }
+    let overrides = scene["overrides"].as_object().unwrap();
+    let hidden: Vec<&String> = (overrides.iter())
+        .filter(|(_, o)| o["EntityBehavior:visible"] == serde_json::json!([false]))
+        .map(|(e, _)| e)
+        .collect();
+    let radius = overrides
+        .get("/world/particles")
+        .map(|o| &o["Points3D:radii"]);
+    if network {
+        let r = radius.and_then(|r| r[0].as_f64());
+        assert!(
+            r.is_some_and(|r| (-3.0..0.0).contains(&r)),
+            "{what}: the particles are not dots of at most 3 screen points: {overrides:?}"
+        );
+        assert_eq!(hidden, ["/world/contacts/compressive"], "{what}");
+    } else {
+        assert!(
+            radius.is_none_or(|r| r.is_null()),
+            "{what}: the particles are not at their own size: {overrides:?}"
+        );
+        assert!(hidden.is_empty(), "{what}: {hidden:?} hidden");
+    }
+}
+
+/// The viewer's order of blueprints: the one a recording embeds is made the default of `agglo`, not
+/// the active one, so that a blueprint given on the viewer's command line is the one it shows.
+#[cfg(feature = "rerun")]
+fn activation_commands(rrd: &Path) -> Vec<(bool, bool)> {
+    use rerun::log::LogMsg;
+    let file = std::io::BufReader::new(std::fs::File::open(rrd).unwrap());
+    let decoder = rerun::external::re_log_encoding::DecoderApp::decode_eager(file).unwrap();
+    decoder
+        .filter_map(|m| match m.unwrap() {
+            LogMsg::BlueprintActivationCommand(c) => Some((c.make_active, c.make_default)),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Two runs of the same impact into two stores write the same `impact.rrd`, to the byte (its ids
+/// count from the impact's key, it has no wall-clock timeline, its chunks are cut by frame); the
+/// rerun-sdk reader opens it (the test above reads it through), and its blueprint is the default, not
+/// the active one. (tests/resume.rs compares it after kills and resumes, tests/slurm.rs across
+/// executors.)
+#[cfg(feature = "rerun")]
+#[test]
+fn two_runs_of_an_impact_write_the_same_rerun_recording_with_its_blueprint_as_the_default() {
+    let (_a, first) = recorded_impact();
+    let (_b, second) = recorded_impact();
+    let (a, b) = (
+        std::fs::read(first.join("impact.rrd")).unwrap(),
+        std::fs::read(second.join("impact.rrd")).unwrap(),
+    );
+    assert!(a.len() > 10_000, "{} bytes", a.len());
+    assert!(
+        a == b,
+        "two runs wrote different impact.rrd ({} and {} bytes)",
+        a.len(),
+        b.len()
+    );
+    assert_eq!(
+        activation_commands(&first.join("impact.rrd")),
+        [(false, true)],
+        "one command: the embedded blueprint made the default, not the active one"
+    );
+    let v = read_rrd(&first.join("impact.rrd"));
+    assert_eq!(v["kind"], "recording");
+    let entities = v["entities"].as_object().unwrap();
+    assert!(
+        entities.values().all(|e| !e["timelines"]
+            .as_array()
+            .unwrap()
+            .contains(&"log_time".into())),
+        "no wall-clock timeline: {v}"
+    );
+}
+
 #[cfg(feature = "rerun")]
 #[test]
 fn the_blueprints_in_viz_are_rerun_blueprints_for_agglo_and_their_script_makes_them() {
     let dir = tempfile::tempdir().unwrap();
-    let made = dir.path().join("network.rbl");
-    succeeded(
-        Command::new(python_with_rerun())
-            .arg("viz/blueprint.py")
-            .arg(&made)
-            .arg("--network")
-            .output()
-            .unwrap(),
+    let made = |name: &str, args: &[&str]| {
+        let path = dir.path().join(name);
+        succeeded(
+            Command::new(python_with_rerun())
+                .arg("viz/blueprint.py")
+                .arg(&path)
+                .args(args)
+                .output()
+                .unwrap(),
+        );
+        path
+    };
+    let (network, spheres) = (
+        made("network.rbl", &[]),
+        made("spheres.rbl", &["--spheres"]),
     );
-    for path in [
-        Path::new("viz/agglo.rbl"),
-        Path::new("viz/agglo_network.rbl"),
-        &made,
+    for (path, is_network) in [
+        (Path::new("viz/agglo_network.rbl"), true),
+        (network.as_path(), true),
+        (Path::new("viz/agglo_spheres.rbl"), false),
+        (spheres.as_path(), false),
     ] {
         let v = read_rrd(path);
-        assert_eq!(v["kind"], "blueprint", "{}: {v}", path.display());
-        assert_eq!(v["application_id"], "agglo", "{}: {v}", path.display());
-        let entities = v["entities"].as_object().unwrap();
+        let what = path.display().to_string();
+        assert_eq!(v["kind"], "blueprint", "{what}: {v}");
+        assert_eq!(v["application_id"], "agglo", "{what}: {v}");
         // The layout's views (`/view/<id>`): the 3-D scene and four time-series plots.
-        let views = entities
-            .keys()
-            .filter(|e| e.starts_with("/view/") && e.matches('/').count() == 2)
-            .count();
-        assert_eq!(views, 5, "{}: {v}", path.display());
+        assert_eq!(v["views"], 5, "{what}: {v}");
+        assert_shows_the_network(&v, is_network, &what);
     }
 }

@@ -297,9 +297,8 @@ fn kill_after_checkpoint(
     }
 }
 
-/// Every file the runs folder shows for the impact and the analysis, by name, with its bytes; the
-/// Rerun file is left out (its recording id and log_time timeline differ by design) and the manifests
-/// are compared without their timings.
+/// Every file the runs folder shows for the impact and the analysis, by name, with its bytes (the
+/// Rerun recording too); the manifests are compared without their timings.
 fn results(root: &Path) -> Vec<(String, Vec<u8>)> {
     let run = root.join("runs/micro");
     let mut out = Vec::new();
@@ -309,7 +308,7 @@ fn results(root: &Path) -> Vec<(String, Vec<u8>)> {
             .unwrap()
             .flatten()
             .map(|e| e.file_name().to_string_lossy().into_owned())
-            .filter(|n| !n.ends_with(".rrd") && n != "manifest.json" && n != "figures")
+            .filter(|n| n != "manifest.json" && n != "figures")
             .collect();
         names.sort();
         for n in names {
@@ -320,13 +319,9 @@ fn results(root: &Path) -> Vec<(String, Vec<u8>)> {
         }
         let m: serde_json::Value =
             serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap();
-        let mut summary = m["summary"].clone();
-        if let Some(s) = summary.as_object_mut() {
-            s.remove("recording_rrd");
-        }
         out.push((
             format!("{}/manifest key and summary", dir.display()),
-            format!("{} {}", m["key"], summary).into_bytes(),
+            format!("{} {}", m["key"], m["summary"]).into_bytes(),
         ));
     }
     out

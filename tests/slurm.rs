@@ -162,9 +162,9 @@ fn wait_for(cluster: &Cluster, jobs: &[String]) {
     }
 }
 
-/// Every artefact of a store: (stage/key/file) → bytes, for every file but the Rerun recording (its
-/// recording id is random by design) and the manifest, which is compared by its key, inputs and
-/// summary (not its timings, host or thread count).
+/// Every artefact of a store: (stage/key/file) → bytes, for every file (the Rerun recording too) but
+/// the manifest, which is compared by its key, inputs and summary (not its timings, host or thread
+/// count).
 fn artefacts(store: &Path) -> BTreeMap<String, Vec<u8>> {
     let mut out = BTreeMap::new();
     for stage in std::fs::read_dir(store.join("objects")).unwrap().flatten() {
@@ -176,17 +176,10 @@ fn artefacts(store: &Path) -> BTreeMap<String, Vec<u8>> {
             );
             for f in std::fs::read_dir(key.path()).unwrap().flatten() {
                 let name = f.file_name().to_string_lossy().into_owned();
-                if name.ends_with(".rrd") {
-                    continue;
-                }
                 let bytes = std::fs::read(f.path()).unwrap();
                 let bytes = if name == "manifest.json" {
                     let m: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
-                    let mut summary = m["summary"].clone();
-                    if let Some(s) = summary.as_object_mut() {
-                        s.remove("recording_rrd");
-                    }
-                    format!("{} {} {}", m["key"], m["key_inputs"], summary).into_bytes()
+                    format!("{} {} {}", m["key"], m["key_inputs"], m["summary"]).into_bytes()
                 } else {
                     bytes
                 };

@@ -1,22 +1,24 @@
-"""Rerun blueprint (viewer layout) for agglo's impact recordings.
+"""Rerun blueprints (viewer layouts) for agglo's impact recordings.
 
-Builds, with the `rerun.blueprint` API of rerun-sdk 0.36.3, the layout for application id
-"agglo": on the left the 3-D scene under /world (particles coloured by `impact.colour_particles_by`, tensile liquid
-bridges, compressive contacts, the impact plane), seen from the side and a little above; on the
-right a column of four plots: the stresses σ_t, σ_xx, σ_yy (/stress), the kinetic energy
+Builds, with the `rerun.blueprint` API of rerun-sdk 0.36.3, the layouts for application id "agglo":
+on the left the 3-D scene under /world (particles coloured by `impact.colour_particles_by`, tensile
+liquid bridges, compressive contacts, the impact plane), seen from the side and a little above; on
+the right a column of four plots: the stresses σ_t, σ_xx, σ_yy (/stress), the kinetic energy
 (/energy), the bridge counts (/bridges) and, for an impact that books it (`impact.budget = true`),
-the energy budget (/budget: each stored energy, each mechanism's work and their sum). The time panel shows the timeline `t` (seconds since
-first contact), paused at its start.
+the energy budget (/budget: each stored energy, each mechanism's work and their sum). The time
+panel shows the timeline `t` (seconds since first contact), paused at its start.
 
     pip install rerun-sdk==0.36.3
-    python viz/blueprint.py                            # writes viz/agglo.rbl
-    python viz/blueprint.py viz/agglo_network.rbl --network
-    rerun data/runs/quick/case-000.rrd viz/agglo.rbl   # opens a recording with this layout
+    python viz/blueprint.py                            # writes viz/agglo_network.rbl
+    python viz/blueprint.py --spheres                  # writes viz/agglo_spheres.rbl
+    rerun data/runs/quick/case-000.rrd viz/agglo_spheres.rbl   # a recording in that layout
 
-`--network` draws every particle as a dot of radius NETWORK_DOT_M instead of its own radius
-(≈0.4 mm) and hides the compressive contacts (tick them back on in the blueprint panel), so that
-the tensile-bridge network inside the agglomerate can be seen, as in the paper's Fig. 2(c,d); this
-is the layout of viz/agglo_network.rbl and of the screenshots that viz/screenshot.sh takes.
+The network layout (viz/agglo_network.rbl, the one every recording embeds as its default) draws
+every particle as a dot of NETWORK_DOT_UI_POINTS screen points, whatever its size and the zoom, and
+hides the compressive contacts (tick them back on in the blueprint panel), so that the
+tensile-bridge network inside the agglomerate shows, as in the paper's Fig. 2(c,d); the screenshots
+of viz/screenshot.sh are taken in it. `--spheres` (viz/agglo_spheres.rbl) draws the particles at
+their own radius, with the compressive contacts.
 
 The camera is set for the quick pipeline's agglomerate (2,000 spheres, ≈12 mm across, centred
 near (8.8, 8.8, 6.7) mm above the plane z = 0); for another scene, double-click the 3-D view
@@ -35,15 +37,19 @@ APP_ID = "agglo"
 # from 25 mm away on the −y side, a little to +x and 6 mm higher.
 LOOK_AT = (0.0088, 0.0088, 0.004)
 EYE = (0.0188, -0.0132, 0.010)
-# The particles' radius in the network layout [m].
-NETWORK_DOT_M = 1e-4
+# The particles' radius in the network layout, in screen points (not metres: a dot stays a dot for
+# any particle size and zoom).
+NETWORK_DOT_UI_POINTS = 1.5
 
 
-def build(network: bool = False) -> rrb.Blueprint:
-    """The agglo layout: the 3-D view beside a column of four time series."""
+def build(spheres: bool = False) -> rrb.Blueprint:
+    """The agglo layout: the 3-D view beside a column of four time series; the particles as dots
+    and the compressive contacts hidden (the network layout), or the particles at their own size."""
     overrides = {}
-    if network:
-        overrides["/world/particles"] = rr.Points3D.from_fields(radii=NETWORK_DOT_M)
+    if not spheres:
+        overrides["/world/particles"] = rr.Points3D.from_fields(
+            radii=rr.components.Radius.ui_points(NETWORK_DOT_UI_POINTS)
+        )
         overrides["/world/contacts/compressive"] = rrb.EntityBehavior(visible=False)
     scene = rrb.Spatial3DView(
         name="Agglomerate",
@@ -76,15 +82,20 @@ def build(network: bool = False) -> rrb.Blueprint:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("path", nargs="?", default="viz/agglo.rbl", help="the .rbl to write")
     parser.add_argument(
-        "--network",
+        "path",
+        nargs="?",
+        help="the .rbl to write (default viz/agglo_network.rbl, or viz/agglo_spheres.rbl)",
+    )
+    parser.add_argument(
+        "--spheres",
         action="store_true",
-        help="particles as dots, compressive contacts hidden: the tensile network shows",
+        help="the particles at their own size, compressive contacts shown",
     )
     args = parser.parse_args()
-    build(args.network).save(APP_ID, args.path)
-    print(f"wrote {args.path}")
+    path = args.path or ("viz/agglo_spheres.rbl" if args.spheres else "viz/agglo_network.rbl")
+    build(args.spheres).save(APP_ID, path)
+    print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AnalyzeParams {
-    /// `α` of the inertial number `I_n = √((σ_i + α σ_v)/σ_c)`. Paper: 0.113.
+    /// `α` of the dimensionless impact number `I_n = √((σ_i + α σ_v)/σ_c)`. Paper: 0.113.
     pub alpha: f64,
     /// The velocity of the impact rate `γ̇` (the paper names `γ̇` without defining it).
     pub impact_rate: ImpactRate,

@@ -1,40 +1,48 @@
-//! Impact frames as a Rerun recording (.rrd, feature `rerun`; rerun 0.36.3 SDK, written offline to a
-//! file, beside the MCAP recording of the same frames).
+//! Impact frames as a Rerun recording (.rrd, feature `rerun`; rerun 0.36.3's chunks and encoder,
+//! written offline to a file, beside the MCAP recording of the same frames).
 //!
-//! Entities: `world/particles` (Points3D, radii, coloured by `impact.colour_particles_by` on a fixed
-//! scale), `world/bridges/tensile` (LineStrips3D, one strip per pulling bridge, radius ∝ force with
-//! the frame's strongest at 0.3 r̄ as in each panel of the paper's Fig. 2c,d, colour yellow → red by
-//! force, and each bridge's force in newtons as the extra component `tension_n`, shown on selection),
-//! `world/contacts/compressive` (LineStrips3D, grey, toggled apart), `world/plane`
-//! (static Boxes3D), and the time series under `stress/` (σ_xx, σ_yy, σ_t), `energy/kinetic_j` and
-//! `bridges/count`, `bridges/tensile`; with `impact.budget`, the energy budget under `budget/`: each
-//! stored energy (`budget/stored/<name>_j`), each mechanism's work (`budget/dissipated/<name>_j`) and
-//! their sum `budget/total_j`, flat when the budget closes. Particles coloured by fragment take the
-//! frame's fragment labels (the heaviest grey). Timelines: `t` (seconds since first contact), `D_p×1e4` (the
-//! travelled distance `D_p = v0 t/<d>` times 10⁴, a sequence because Rerun timelines are integers;
-//! 1e-4 resolves every frame) and `frame`.
+//! Entities: `world/particles` (Points3D, radii, coloured by `impact.colour_particles_by`: by default
+//! the speed on the frame's own range), `world/bridges/tensile` (LineStrips3D, one strip per pulling
+//! bridge, radius ∝ force with the frame's strongest at 0.3 r̄ as in each panel of the paper's Fig.
+//! 2c,d, colour yellow → red by force, and each bridge's force in newtons as the extra component
+//! `tension_n`, shown on selection), `world/contacts/compressive` (LineStrips3D, grey, toggled
+//! apart), `world/plane` (static Boxes3D), and the time series under `stress/` (σ_xx, σ_yy, σ_t),
+//! `energy/kinetic_j` and `bridges/count`, `bridges/tensile`; with `impact.budget`, the energy budget
+//! under `budget/`: each stored energy (`budget/stored/<name>_j`), each mechanism's work
+//! (`budget/dissipated/<name>_j`) and their sum `budget/total_j`, flat when the budget closes.
+//! Particles coloured by fragment take the frame's fragment labels (the heaviest grey). Timelines: `t`
+//! (seconds since first contact), `D_p×1e4` (the travelled distance `D_p = v0 t/<d>` times 10⁴, a
+//! sequence because Rerun timelines are integers; 1e-4 resolves every frame) and `frame`; no
+//! wall-clock one.
 //!
 //! Each recording is named by its case's label and identified by its impact's key
 //! ([`RecordingIdentity`]), so that `rerun data/runs/<name>/*.rrd` opens the sweep as a gallery of
-//! recordings told apart by name; and each embeds the default blueprint `viz/agglo.rbl` (made by
-//! viz/blueprint.py), made the default for the application `agglo`, so the viewer lays it out at once.
+//! recordings told apart by name; and each embeds the network blueprint `viz/agglo_network.rbl` (made
+//! by viz/blueprint.py) as the default blueprint of the application `agglo`: the viewer lays the
+//! recording out with it, unless a blueprint is given on its command line.
+//!
+//! The file is the same bytes for the same frames and identity ([`RrdRecorder`]).
 
 use std::collections::BTreeMap;
 use std::io;
 use std::path::{Path, PathBuf};
 
+use rerun::log::LogMsg;
+use rerun::{StoreId, TimeCell, TimePoint};
+
 use super::{Frame, RecordingSummary};
 use crate::scene::impact::ParticleColour;
 
-/// The recording's application id; `viz/agglo.rbl` is a blueprint for it.
+/// The recording's application id; the blueprints in `viz/` are blueprints for it.
 pub const APPLICATION_ID: &str = "agglo";
 /// Name of the D_p timeline; its integer value is `D_p × D_P_SCALE`.
 pub const D_P_TIMELINE: &str = "D_p×1e4";
 /// Scale of the D_p timeline.
 pub const D_P_SCALE: f64 = 1e4;
 
-/// The blueprint every recording embeds: `viz/agglo.rbl`, as committed (viz/blueprint.py makes it).
-pub const BLUEPRINT: &[u8] = include_bytes!("../../viz/agglo.rbl");
+/// The blueprint every recording embeds: `viz/agglo_network.rbl`, as committed (viz/blueprint.py
+/// makes it).
+pub const BLUEPRINT: &[u8] = include_bytes!("../../viz/agglo_network.rbl");
 
 /// What names a recording in the viewer: its name (the case's label) and its id (the impact's key,
 /// the same for every run of that impact).
@@ -46,13 +54,10 @@ pub struct RecordingIdentity {
     pub id: String,
 }
 
-/// The messages of [`BLUEPRINT`] and the command that makes it the default blueprint of `agglo`
-/// (and the active one when no other is).
-fn blueprint_messages() -> io::Result<(
-    Vec<rerun::log::LogMsg>,
-    rerun::external::re_log_types::BlueprintActivationCommand,
-)> {
-    use rerun::log::LogMsg;
+/// The messages of [`BLUEPRINT`] and the command that makes it the default blueprint of `agglo`: the
+/// viewer lays a recording out with it when no other blueprint is active, and a blueprint given on
+/// its command line (`rerun case.rrd viz/agglo_spheres.rbl`) wins.
+fn blueprint_messages() -> io::Result<Vec<LogMsg>> {
     let decoder = rerun::external::re_log_encoding::DecoderApp::decode_eager(
         std::io::BufReader::new(BLUEPRINT),
     )
@@ -68,28 +73,21 @@ fn blueprint_messages() -> io::Result<(
     let id = messages
         .first()
         .map(|m| m.store_id().clone())
-        .ok_or_else(|| io::Error::other("viz/agglo.rbl holds no blueprint"))?;
+        .ok_or_else(|| io::Error::other("viz/agglo_network.rbl holds no blueprint"))?;
     if id.application_id().as_str() != APPLICATION_ID {
         return Err(io::Error::other(format!(
-            "viz/agglo.rbl is a blueprint for {:?}, not {APPLICATION_ID:?}",
+            "viz/agglo_network.rbl is a blueprint for {:?}, not {APPLICATION_ID:?}",
             id.application_id().as_str()
         )));
     }
-    let activate = rerun::external::re_log_types::BlueprintActivationCommand {
-        blueprint_id: id,
-        make_active: true,
-        make_default: true,
-    };
-    Ok((messages, activate))
-}
-
-/// The .rrd file under the stream: Rerun's encoder over our own file, fed by a callback sink, so
-/// that a failed write (a full disk) is an error of ours. (Rerun 0.36's `FileSink` logs the error,
-/// ends its writer thread and leaves `flush_blocking` waiting for ever.)
-struct RrdFile {
-    encoder: Option<Encoder>,
-    /// The first write error, if any; later messages are dropped.
-    error: Option<EncodeError>,
+    messages.push(LogMsg::BlueprintActivationCommand(
+        rerun::external::re_log_types::BlueprintActivationCommand {
+            blueprint_id: id,
+            make_active: false,
+            make_default: true,
+        },
+    ));
+    Ok(messages)
 }
 
 type EncodeError = rerun::external::re_log_encoding::EncodeError;
@@ -105,33 +103,24 @@ fn write_error(path: &Path, e: EncodeError) -> io::Error {
 
 type Encoder = rerun::external::re_log_encoding::Encoder<io::BufWriter<std::fs::File>>;
 
-impl RrdFile {
-    fn append(&mut self, messages: &[rerun::log::LogMsg]) {
-        if self.error.is_some() {
-            return;
-        }
-        let Some(encoder) = self.encoder.as_mut() else {
-            return;
-        };
-        for m in messages {
-            if let Err(e) = encoder.append(m) {
-                self.error = Some(e);
-                return;
-            }
-        }
-    }
-}
-
 /// Writes frames to a .rrd file.
+///
+/// The file is a function of the frames and the recording's identity: the messages are encoded here,
+/// in the order they are logged, one chunk per entity and frame, with row and chunk ids counted from
+/// the recording's id (not Rerun's time-based ones), no wall-clock timeline (`log_time`) and no start
+/// time in the recording's properties, and the footer's manifests in a fixed order
+/// ([`canonical_footer`]). So two runs of an impact, or a run killed and resumed, write the same bytes.
 pub struct RrdRecorder {
-    rec: rerun::RecordingStream,
-    file: std::sync::Arc<std::sync::Mutex<RrdFile>>,
+    encoder: Encoder,
+    store_id: StoreId,
     colour_by: ParticleColour,
-    /// The scale of the particles' colour: v0 [m/s] for the velocities.
+    /// The scale of the vertical velocity's colour: v0 [m/s].
     v0_m_s: f32,
     path: PathBuf,
     rows: BTreeMap<String, u64>,
     frames: u64,
+    /// The row and chunk ids: `(recording's tag, messages so far)`.
+    ids: (u64, u64),
 }
 
 fn io_err(e: impl std::error::Error + Send + Sync + 'static) -> io::Error {
@@ -163,74 +152,144 @@ fn force_colour(x: f32) -> rerun::Color {
     rgb(colorous::YELLOW_ORANGE_RED.eval_continuous(f64::from(0.15 + 0.85 * x.clamp(0.0, 1.0))))
 }
 
+/// `values` mapped onto [0, 1] by the range of their own: the smallest 0, the largest 1 (all 0 when
+/// they are equal).
+fn on_own_range(values: &[f32]) -> impl Iterator<Item = f32> + '_ {
+    let (lo, hi) = values
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    let span = hi - lo;
+    values
+        .iter()
+        .map(move |&v| if span > 0.0 { (v - lo) / span } else { 0.0 })
+}
+
 impl RrdRecorder {
     /// Creates `path` for the recording `identity`, with the default blueprint; particles coloured by
-    /// `colour_by`, velocities on the scale `v0_m_s`.
+    /// `colour_by`, vertical velocities on the scale `v0_m_s`.
     pub fn create(
         path: &Path,
         identity: &RecordingIdentity,
         colour_by: ParticleColour,
         v0_m_s: f64,
     ) -> io::Result<RrdRecorder> {
+        let failed = |e| write_error(path, e);
         let encoder = Encoder::new_eager(
             re_build_info::CrateVersion::LOCAL,
             rerun::external::re_log_encoding::rrd::EncodingOptions::PROTOBUF_COMPRESSED,
-            io::BufWriter::new(std::fs::File::create(path)?),
+            // Read too: the footer is read back and reordered in place ([`canonical_footer`]).
+            io::BufWriter::new(
+                std::fs::OpenOptions::new()
+                    .read(true)
+                    .write(true)
+                    .create(true)
+                    .truncate(true)
+                    .open(path)?,
+            ),
         )
-        .map_err(io_err)?;
-        let file = std::sync::Arc::new(std::sync::Mutex::new(RrdFile {
-            encoder: Some(encoder),
-            error: None,
-        }));
-        let sink_file = file.clone();
-        let sink = rerun::sink::CallbackSink::new(move |messages| {
-            sink_file
-                .lock()
-                .expect("no panic while holding the file")
-                .append(messages);
-        });
-        let rec = rerun::RecordingStreamBuilder::new(APPLICATION_ID)
-            .recording_id(identity.id.as_str())
-            .recording_name(identity.name.as_str())
-            // A recording of a given id is written by one process only: its properties go with it.
-            .send_properties(true)
-            .buffered()
-            .map_err(io_err)?;
-        rec.set_sink(Box::new(sink));
-        let (blueprint, activate) = blueprint_messages()?;
-        rec.send_blueprint(blueprint, activate);
+        .map_err(failed)?;
+        let store_id = StoreId::recording(APPLICATION_ID, identity.id.as_str());
+        // The ids' upper half: the first eight bytes of the recording id's hash, so that two
+        // recordings opened together have distinct ids.
+        let tag = blake3::hash(identity.id.as_bytes()).as_bytes()[..8]
+            .try_into()
+            .map(u64::from_be_bytes)
+            .expect("eight bytes");
         let mut r = RrdRecorder {
-            rec,
-            file,
+            encoder,
+            store_id: store_id.clone(),
             colour_by,
             v0_m_s: v0_m_s as f32,
             path: path.to_path_buf(),
             rows: BTreeMap::new(),
             frames: 0,
+            ids: (tag, 0),
         };
+        let source = rerun::external::re_log_types::StoreSource::Other(format!(
+            "agglo {}",
+            env!("CARGO_PKG_VERSION")
+        ));
+        let info = LogMsg::SetStoreInfo(rerun::external::re_log_types::SetStoreInfo {
+            row_id: r.next_tuid(),
+            info: rerun::external::re_log_types::StoreInfo::new(store_id, source),
+        });
+        r.append(&info)?;
+        for m in blueprint_messages()? {
+            r.append(&m)?;
+        }
+        // The recording's name, without the start time Rerun would add.
+        let properties = rerun::RecordingInfo::new().with_name(identity.name.as_str());
+        r.send(
+            rerun::EntityPath::properties(),
+            TimePoint::default(),
+            &properties,
+        )?;
         r.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
         Ok(r)
     }
 
-    fn log(&mut self, entity: &str, what: &impl rerun::AsComponents) -> io::Result<()> {
-        self.rec.log(entity, what).map_err(io_err)?;
+    /// The next id of the recording's rows and chunks: the recording's tag, then a count.
+    fn next_tuid(&mut self) -> rerun::external::re_tuid::Tuid {
+        self.ids.1 += 1;
+        rerun::external::re_tuid::Tuid::from_nanos_and_inc(self.ids.0, self.ids.1)
+    }
+
+    fn append(&mut self, m: &LogMsg) -> io::Result<()> {
+        let path = &self.path;
+        self.encoder
+            .append(m)
+            .map(|_| ())
+            .map_err(|e| write_error(path, e))
+    }
+
+    /// One chunk of one row: `what` at `entity`, at `time` (empty: static).
+    fn send(
+        &mut self,
+        entity: rerun::EntityPath,
+        time: TimePoint,
+        what: &dyn rerun::AsComponents,
+    ) -> io::Result<()> {
+        let chunk_id = rerun::log::ChunkId::from_tuid(self.next_tuid());
+        let row_id = rerun::log::RowId::from_tuid(self.next_tuid());
+        let chunk = rerun::log::Chunk::builder_with_id(chunk_id, entity)
+            .with_archetype(row_id, time, what)
+            .build()
+            .map_err(io_err)?;
+        let msg = chunk.to_arrow_msg().map_err(io_err)?;
+        self.append(&LogMsg::ArrowMsg(self.store_id.clone(), msg))
+    }
+
+    fn log(
+        &mut self,
+        time: &TimePoint,
+        entity: &str,
+        what: &dyn rerun::AsComponents,
+    ) -> io::Result<()> {
+        self.send(entity.into(), time.clone(), what)?;
         *self.rows.entry(entity.to_owned()).or_default() += 1;
         Ok(())
     }
 
-    fn log_static(&mut self, entity: &str, what: &impl rerun::AsComponents) -> io::Result<()> {
-        self.rec.log_static(entity, what).map_err(io_err)?;
-        *self.rows.entry(entity.to_owned()).or_default() += 1;
-        Ok(())
+    fn log_static(&mut self, entity: &str, what: &dyn rerun::AsComponents) -> io::Result<()> {
+        self.log(&TimePoint::default(), entity, what)
     }
 
     /// Logs one frame.
     pub fn frame(&mut self, f: &Frame) -> io::Result<()> {
-        self.rec
-            .set_time("t", std::time::Duration::from_nanos(f.t_ns()));
-        self.rec.set_time_sequence("frame", self.frames as i64);
-        self.rec
-            .set_time_sequence(D_P_TIMELINE, (f.raw.d_p * D_P_SCALE).round() as i64);
+        let time = TimePoint::from([
+            (
+                "t",
+                TimeCell::from_duration_nanos(i64::try_from(f.t_ns()).unwrap_or(i64::MAX)),
+            ),
+            ("frame", TimeCell::from_sequence(self.frames as i64)),
+            (
+                D_P_TIMELINE,
+                TimeCell::from_sequence((f.raw.d_p * D_P_SCALE).round() as i64),
+            ),
+        ]);
+        let time = &time;
         let mean_r = f.mean_radius_m();
         if self.frames == 0 {
             let ([cx, cy], half) = f.plane_patch_m();
@@ -245,6 +304,7 @@ impl RrdRecorder {
         }
         let colours = self.particle_colours(f);
         self.log(
+            time,
             "world/particles",
             &rerun::Points3D::new(f.raw.pos_m.iter().copied())
                 .with_radii(f.raw.radius_m.iter().copied())
@@ -264,10 +324,12 @@ impl RrdRecorder {
             tensile.iter().map(|b| f64::from(b.tension_n)),
         );
         self.log(
+            time,
             "world/bridges/tensile",
             &[&strips as &dyn rerun::AsComponents, &forces],
         )?;
         self.log(
+            time,
             "world/contacts/compressive",
             &rerun::LineStrips3D::new(f.raw.compressive_contacts.iter().map(|c| strip(c.i, c.j)))
                 .with_radii([0.05 * mean_r])
@@ -282,25 +344,27 @@ impl RrdRecorder {
             ("bridges/count", s.n_bridges as f64),
             ("bridges/tensile", s.n_tensile_bridges as f64),
         ] {
-            self.log(path, &rerun::Scalars::new([value]))?;
+            self.log(time, path, &rerun::Scalars::new([value]))?;
         }
         if let Some(b) = &f.budget {
             // The energy budget: what is stored, what each mechanism took, and their sum (flat when
             // the budget closes).
             for (name, value) in b.stored.named_j() {
                 self.log(
+                    time,
                     &format!("budget/stored/{name}"),
                     &rerun::Scalars::new([value]),
                 )?;
             }
             for (name, value) in b.dissipation.named_j() {
                 self.log(
+                    time,
                     &format!("budget/dissipated/{name}"),
                     &rerun::Scalars::new([value]),
                 )?;
             }
             let total = b.stored.total_j() + b.dissipation.total_j();
-            self.log("budget/total_j", &rerun::Scalars::new([total]))?;
+            self.log(time, "budget/total_j", &rerun::Scalars::new([total]))?;
         }
         self.frames += 1;
         Ok(())
@@ -310,12 +374,12 @@ impl RrdRecorder {
     fn particle_colours(&self, f: &Frame) -> Vec<rerun::Color> {
         let v0 = self.v0_m_s.max(f32::MIN_POSITIVE);
         match self.colour_by {
-            ParticleColour::Speed => f
-                .raw
-                .vel_m_s
-                .iter()
-                .map(|v| blues((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() / v0))
-                .collect(),
+            ParticleColour::Speed => {
+                let speeds: Vec<f32> = (f.raw.vel_m_s.iter())
+                    .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
+                    .collect();
+                on_own_range(&speeds).map(blues).collect()
+            }
             ParticleColour::VerticalVelocity => f
                 .raw
                 .vel_m_s
@@ -342,26 +406,89 @@ impl RrdRecorder {
     }
 
     /// Flushes and closes the file; returns the frames, the rows logged per entity and the file size.
-    pub fn finish(self) -> io::Result<RecordingSummary> {
-        self.rec.flush_blocking().map_err(io_err)?;
-        // Dropping the stream delivers what it still holds to the sink.
-        drop(self.rec);
-        let mut file = self.file.lock().expect("no panic while holding the file");
+    pub fn finish(mut self) -> io::Result<RecordingSummary> {
         let failed = |e| write_error(&self.path, e);
-        if let Some(e) = file.error.take() {
-            return Err(failed(e));
-        }
-        let mut encoder = file.encoder.take().expect("finished once");
-        encoder.finish().map_err(failed)?;
-        let out = encoder.into_inner().map_err(failed)?;
-        out.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-        drop(file);
+        self.encoder.finish().map_err(failed)?;
+        let out = self.encoder.into_inner().map_err(failed)?;
+        let mut file = out.into_inner().map_err(|e| e.into_error())?;
+        canonical_footer(&mut file)
+            .map_err(|e| io::Error::new(e.kind(), format!("{}: {e}", self.path.display())))?;
+        file.sync_all()?;
         Ok(RecordingSummary {
             frames: self.frames,
             messages: self.rows,
             bytes: std::fs::metadata(&self.path)?.len(),
         })
     }
+}
+
+/// Rewrites the footer of a finished .rrd file (Rerun's index of each store's chunks, one manifest
+/// per store: the recording and its blueprint) in a fixed order, in place: the manifests in the order
+/// of their bytes, and in each the columns of its schema by name. rerun 0.36.3 builds both through
+/// hash maps, so their order changes from run to run; what they say does not.
+fn canonical_footer(file: &mut std::fs::File) -> io::Result<()> {
+    use re_protos::external::prost::Message as _;
+    use rerun::external::arrow::datatypes::Schema;
+    use rerun::external::re_log_encoding::{
+        Decodable, Encodable, MessageHeader, MessageKind, StreamFooter, ToApplication, ToTransport,
+    };
+    use std::io::{Read, Seek, SeekFrom, Write};
+    let codec = |e: rerun::external::re_log_encoding::CodecError| {
+        io::Error::new(io::ErrorKind::InvalidData, format!("the footer: {e}"))
+    };
+    let read_at = |file: &mut std::fs::File, at: u64, len: u64| -> io::Result<Vec<u8>> {
+        let mut bytes = vec![0; usize::try_from(len).map_err(io_err)?];
+        file.seek(SeekFrom::Start(at))?;
+        file.read_exact(&mut bytes)?;
+        Ok(bytes)
+    };
+    let size = file.metadata()?.len();
+    let tail_len = (StreamFooter::ENCODED_SIZE_BYTES as u64).min(size);
+    let footer =
+        StreamFooter::from_rrd_bytes(&read_at(file, size - tail_len, tail_len)?).map_err(codec)?;
+    let [entry] = footer.entries[..] else {
+        return Err(io::Error::other("a footer of one entry expected"));
+    };
+    let span = entry.rrd_footer_byte_span_from_start_excluding_header;
+    let header_at = span
+        .start
+        .checked_sub(MessageHeader::ENCODED_SIZE_BYTES as u64)
+        .ok_or_else(|| io::Error::other("a footer without its header"))?;
+    let payload = read_at(file, span.start, span.len)?;
+    let stored =
+        re_protos::log_msg::v1alpha1::RrdFooter::from_rrd_bytes(&payload).map_err(codec)?;
+    let mut manifests = Vec::new();
+    for mut m in stored
+        .to_application(())
+        .map_err(codec)?
+        .manifests
+        .into_values()
+    {
+        let mut fields = m.sorbet_schema.fields().to_vec();
+        fields.sort_by(|a, b| a.name().cmp(b.name()));
+        m.sorbet_schema = Schema::new_with_metadata(fields, m.sorbet_schema.metadata().clone());
+        manifests.push(m.to_transport(()).map_err(codec)?);
+    }
+    manifests.sort_by_cached_key(|m| m.encode_to_vec());
+    let mut payload = Vec::new();
+    re_protos::log_msg::v1alpha1::RrdFooter { manifests }
+        .to_rrd_bytes(&mut payload)
+        .map_err(codec)?;
+    let mut out = Vec::new();
+    MessageHeader {
+        kind: MessageKind::End,
+        len: payload.len() as u64,
+    }
+    .to_rrd_bytes(&mut out)
+    .map_err(codec)?;
+    out.extend_from_slice(&payload);
+    StreamFooter::from_rrd_footer_bytes(span.start, &payload)
+        .to_rrd_bytes(&mut out)
+        .map_err(codec)?;
+    file.seek(SeekFrom::Start(header_at))?;
+    file.write_all(&out)?;
+    file.set_len(header_at + out.len() as u64)?;
+    Ok(())
 }
 
 impl super::FrameSink for RrdRecorder {

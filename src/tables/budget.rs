@@ -178,8 +178,8 @@ pub fn figures(ts: &DataFrame, runs: &DataFrame) -> PolarsResult<Vec<Figure>> {
     series.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut out = vec![Figure {
         name: "fig_damage_vs_i_n".into(),
-        title: "Bridges broken against the inertial number".into(),
-        x_label: "I_n (α = 0.113)".into(),
+        title: "Bridges broken against the dimensionless impact number".into(),
+        x_label: "dimensionless impact number I_n (eq. 6, α = 0.113)".into(),
         y_label: "damage ratio (bridges broken / at first contact)".into(),
         log: false,
         legend: Legend::Inside,

@@ -128,6 +128,55 @@ fn range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
     }
 }
 
+/// The ticks of a log axis over `[lo, hi]` (`0 < lo < hi`): the labelled ones at 1, 2 and 5 times the
+/// powers of ten (at the decades alone when that would label more than eight; at every integer
+/// mantissa when fewer than two), and the unlabelled grid lines at the other integer mantissas.
+fn log_ticks(lo: f64, hi: f64) -> (Vec<f64>, Vec<f64>) {
+    let decades = (lo.log10().floor() as i32)..=(hi.log10().ceil() as i32);
+    let on_axis = |mantissas: &[f64]| -> Vec<f64> {
+        let mut v: Vec<f64> = decades
+            .clone()
+            .flat_map(|k| mantissas.iter().map(move |m| m * 10f64.powi(k)))
+            .filter(|v| (lo..=hi).contains(v))
+            .collect();
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    const ALL: [f64; 9] = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0];
+    let mut labelled = on_axis(&[1.0, 2.0, 5.0]);
+    if labelled.len() > 8 {
+        labelled = on_axis(&[1.0]);
+    } else if labelled.len() < 2 {
+        labelled = on_axis(&ALL);
+    }
+    let light = on_axis(&ALL)
+        .into_iter()
+        .filter(|v| !labelled.contains(v))
+        .collect();
+    (labelled, light)
+}
+
+/// A tick label: `v` to six significant digits (which drops the rounding noise of a computed tick,
+/// 0.23000000000000001, and keeps every digit of a chosen one), without trailing zeros, in plain
+/// notation from 1e-3 to 1e5 and as `2e-5` outside: `0.2`, `5`, `10.25`, `1e6`.
+fn short_number(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let rounded: f64 = format!("{v:.5e}").parse().unwrap_or(v);
+    if (1e-3..1e5).contains(&rounded.abs()) {
+        let decimals = (5 - rounded.abs().log10().floor() as i32).max(0) as usize;
+        let text = format!("{rounded:.decimals$}");
+        if text.contains('.') {
+            text.trim_end_matches('0').trim_end_matches('.').to_owned()
+        } else {
+            text
+        }
+    } else {
+        format!("{rounded:e}")
+    }
+}
+
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, f: &Figure) -> anyhow::Result<()>
 where
     DB::ErrorType: 'static,
@@ -172,6 +221,8 @@ where
                 .x_desc(f.x_label.as_str())
                 .y_desc(f.y_label.as_str())
                 .label_style(("sans-serif", 15))
+                .x_label_formatter(&|v| short_number(*v))
+                .y_label_formatter(&|v| short_number(*v))
                 .axis_desc_style(("sans-serif", 17))
                 .draw()
                 .map_err(e)?;
@@ -232,9 +283,16 @@ where
         }};
     }
     if f.log {
+        let axis = |lo: f64, hi: f64| {
+            let (labelled, light) = log_ticks(lo, hi);
+            (lo..hi)
+                .log_scale()
+                .with_key_points(labelled)
+                .with_light_points(light)
+        };
         body!(
             builder
-                .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+                .build_cartesian_2d(axis(x0, x1), axis(y0, y1))
                 .map_err(e)?
         );
     } else {
@@ -429,4 +487,46 @@ fn write_png(path: &Path, (w, h): (u32, u32), rgb: &[u8]) -> anyhow::Result<()> 
     png.set_depth(png::BitDepth::Eight);
     png.write_header()?.write_image_data(rgb)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn log_axes_are_labelled_at_1_2_5_with_short_labels() {
+        // Fig. 8's axes: I_n from 0.09 to 5, the strength from 0.45 to 13.
+        let (labelled, light) = log_ticks(0.09, 5.0);
+        let text: Vec<String> = labelled.iter().map(|&v| short_number(v)).collect();
+        assert_eq!(text, ["0.1", "0.2", "0.5", "1", "2", "5"]);
+        assert!(light.iter().any(|&v| (v - 0.3).abs() < 1e-12), "{light:?}");
+        assert!(light.iter().all(|v| !labelled.contains(v)));
+        let (labelled, _) = log_ticks(0.45, 13.0);
+        let text: Vec<String> = labelled.iter().map(|&v| short_number(v)).collect();
+        assert_eq!(text, ["0.5", "1", "2", "5", "10"]);
+        // Ten decades: the decades alone.
+        let (labelled, _) = log_ticks(0.9e-4, 2e6);
+        let text: Vec<String> = labelled.iter().map(|&v| short_number(v)).collect();
+        assert_eq!(
+            text,
+            [
+                "1e-4", "0.001", "0.01", "0.1", "1", "10", "100", "1000", "10000", "1e5", "1e6"
+            ]
+        );
+        // Less than a 1-2-5 step: every integer mantissa.
+        let (labelled, _) = log_ticks(2.5, 4.5);
+        assert_eq!(labelled.len(), 2, "{labelled:?}");
+        assert_eq!(short_number(labelled[0]), "3");
+    }
+
+    #[test]
+    fn tick_labels_drop_rounding_noise_and_keep_chosen_digits() {
+        assert_eq!(short_number(0.230_000_000_000_000_01), "0.23");
+        assert_eq!(short_number(0.1 + 0.2), "0.3");
+        assert_eq!(short_number(10.25), "10.25");
+        assert_eq!(short_number(-0.0125), "-0.0125");
+        assert_eq!(short_number(2e-5), "2e-5");
+        assert_eq!(short_number(150_000.0), "1.5e5");
+        assert_eq!(short_number(0.0), "0");
+    }
 }

@@ -259,7 +259,7 @@ fn collapse_figure(runs: &DataFrame, curves: &[(String, fit::Fit)]) -> PolarsRes
     Ok(Figure {
         name: "fig_measures_collapse".into(),
         title: "Eq. 7 fitted on every reading of σ_t (α = 0.113)".into(),
-        x_label: "I_n".into(),
+        x_label: "dimensionless impact number I_n (eq. 6)".into(),
         y_label: "σ_t^p/σ_c".into(),
         log: false,
         // A dozen curves: their legend beside the plot, not over it.

@@ -426,7 +426,7 @@ pub fn unit_of(column: &str, dtype: &DataType) -> Option<&'static str> {
         ("_m", "m"),
         ("_rad_s", "rad/s"),
     ];
-    // The inertial number's name ends as a force's does.
+    // The dimensionless impact number's name ends as a force's does.
     if base == "i_n" {
         return Some("1");
     }
@@ -595,7 +595,7 @@ pub fn figures(
     };
     out.push(Figure {
         name: "fig6_strength_vs_v_i".into(),
-        title: "Tensile strength against the impact speed".into(),
+        title: "Normalized tensile strength against the impact speed".into(),
         x_label: "v_i (m/s)".into(),
         y_label: "σ_t^p/σ_c".into(),
         log: false,
@@ -637,8 +637,13 @@ pub fn figures(
         }
         out.push(Figure {
             name: name.into(),
-            title: "Tensile strength against the inertial number (eq. 7)".into(),
-            x_label: "I_n".into(),
+            title: if log {
+                "Normalized tensile strength against the dimensionless impact number, log-log"
+            } else {
+                "Normalized tensile strength against the dimensionless impact number"
+            }
+            .into(),
+            x_label: "dimensionless impact number I_n (eq. 6, α = 0.113)".into(),
             y_label: "σ_t^p/σ_c".into(),
             log,
             legend: Legend::Inside,

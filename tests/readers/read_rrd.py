@@ -2,7 +2,8 @@
 pinned rerun-sdk (`rerun.experimental.RrdReader`) and prints what it found as JSON: the store's kind
 and application id, per entity the rows logged, whether it is static and its timelines, and per frame
 (sequence timeline `frame`) the other timelines, the sizes of the logged batches, some scalars, every
-scalar under /budget/ and the particles' distinct colours (RGBA as integers).
+scalar under /budget/ and the particles' distinct colours (RGBA as integers); for each blueprint, its
+views and what its 3-D view shows (the entity query, the overrides per entity).
 Used by tests/recording.rs."""
 
 import json
@@ -23,6 +24,31 @@ SCALARS = {
     "/bridges/tensile": "tensile_scalar",
     "/bridges/count": "bridges",
 }
+
+
+def layout(reader, store):
+    """The views of a blueprint; and of its 3-D view, the entity query and the overrides per entity
+    (component → value, e.g. `Points3D:radii`, `EntityBehavior:visible`)."""
+    views, contents, overrides = {}, {}, {}
+    for chunk in reader.stream(store=store):
+        path = chunk.entity_path
+        rb = chunk.to_record_batch()
+        values = {n: rb.column(n)[rb.num_rows - 1].as_py() for n in rb.schema.names if ":" in n}
+        parts = path.split("/")
+        if path.startswith("/view/") and len(parts) == 3:
+            views.setdefault(parts[2], {}).update(values)
+        elif path.startswith("/view/") and len(parts) == 4 and parts[3] == "ViewContents":
+            contents[parts[2]] = values.get("ViewContents:query")
+        elif "/ViewContents/overrides/" in path:
+            entity = path.split("/ViewContents/overrides", 1)[1].split("/visualizers", 1)[0]
+            for name, value in values.items():
+                if not name.startswith(("ActiveVisualizers:", "VisualizerInstruction:")):
+                    overrides.setdefault(parts[2], {}).setdefault(entity, {})[name] = value
+    scene = [v for v, fields in views.items() if fields.get("ViewBlueprint:class_identifier") == ["3D"]]
+    out = {"views": len(views)}
+    if len(scene) == 1:
+        out["scene"] = {"contents": contents.get(scene[0]), "overrides": overrides.get(scene[0], {})}
+    return out
 
 
 def main(path):
@@ -77,10 +103,12 @@ def main(path):
             if chunk.entity_path == "/world/particles" and "Points3D:colors" in cols:
                 f["colours"] = sorted(set(cols["Points3D:colors"][row].as_py()))
     out["entities"] = entities
-    # The layout's views (`/view/<id>`) in each blueprint the file embeds.
+    # The layout's views (`/view/<id>`) in each blueprint the file embeds (or the blueprint file's
+    # own), and what the 3-D view shows.
     for b, store in zip(out["blueprints"], blueprints):
-        paths = {chunk.entity_path for chunk in reader.stream(store=store)}
-        b["views"] = sum(1 for p in paths if p.startswith("/view/") and p.count("/") == 2)
+        b.update(layout(reader, store))
+    if not recordings:
+        out.update(layout(reader, store))
     out["frames"] = [frames[k] for k in sorted(frames)]
     json.dump(out, sys.stdout)
 
