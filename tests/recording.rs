@@ -261,20 +261,27 @@ fn the_python_rerun_reader_finds_every_entity_and_the_frames_of_the_mcap_file() 
         summary["recording_rrd"]["frames"].as_u64(),
         Some(raw.len() as u64)
     );
-    for entity in [
-        "world/particles",
-        "world/bridges/tensile",
-        "world/contacts/compressive",
-        "stress/sigma_xx_pa",
-        "stress/sigma_yy_pa",
-        "stress/sigma_t_pa",
-        "energy/kinetic_j",
-        "bridges/count",
-        "bridges/tensile",
+    // The time series have one static row more: their name and colour (`SeriesLines`).
+    let frames_of = |static_rows: u64| raw.len() as u64 + static_rows;
+    for (entity, static_rows) in [
+        ("world/particles", 0),
+        ("world/bridges/tensile", 0),
+        ("world/contacts/compressive", 0),
+        ("stress/sigma_xx_pa", 1),
+        ("stress/sigma_yy_pa", 1),
+        ("stress/sigma_t_pa", 1),
+        ("energy/kinetic_j", 1),
+        ("bridges/count", 1),
+        ("bridges/tensile", 1),
     ] {
         let e = &entities[&format!("/{entity}")];
         assert_eq!(e["rows"].as_u64(), Some(raw.len() as u64), "{entity}");
-        assert_eq!(logged[entity].as_u64(), Some(raw.len() as u64), "{entity}");
+        assert_eq!(e["static_rows"].as_u64(), Some(static_rows), "{entity}");
+        assert_eq!(
+            logged[entity].as_u64(),
+            Some(frames_of(static_rows)),
+            "{entity}"
+        );
         for timeline in ["t", "D_p×1e4", "frame"] {
             assert!(
                 e["timelines"]

@@ -65,11 +65,18 @@ def build(spheres: bool = False) -> rrb.Blueprint:
         ),
         overrides=overrides,
     )
+    # No legends over the plots: the recording names and colours each series (hover a line for its
+    # name) and the titles say which colour is which.
+    def plot(name: str, origin: str) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(
+            name=name, origin=origin, plot_legend=rrb.PlotLegend(visible=False)
+        )
+
     plots = rrb.Vertical(
-        rrb.TimeSeriesView(name="Stress σ_t, σ_xx, σ_yy (Pa)", origin="/stress"),
-        rrb.TimeSeriesView(name="Kinetic energy (J)", origin="/energy"),
-        rrb.TimeSeriesView(name="Liquid bridges (all, tensile)", origin="/bridges"),
-        rrb.TimeSeriesView(name="Energy budget (J): stored, dissipated, total", origin="/budget"),
+        plot("Stress (Pa): σ_t orange, σ_xx blue, σ_yy green", "/stress"),
+        plot("Kinetic energy (J)", "/energy"),
+        plot("Liquid bridges: all grey, pulling orange", "/bridges"),
+        plot("Energy budget (J): stored blues, dissipated oranges, their sum white", "/budget"),
     )
     return rrb.Blueprint(
         rrb.Horizontal(scene, plots, column_shares=[3, 2]),

@@ -5,8 +5,10 @@
 #
 # Writes viz/rerun_early.png (the time cursor EARLY_FRAME frames after first contact, default 4)
 # and viz/rerun_deformed.png (the cursor on the recording's last frame), each a 1600x900 window
-# of the viewer with the layout of viz/blueprint.py --network (particles as dots,
-# so that the tensile-bridge network shows).
+# of the viewer with the recording's own blueprint (the network layout of viz/agglo_network.rbl:
+# particles as dots, so that the tensile-bridge network shows), or with the blueprint file
+# BLUEPRINT given on the viewer's command line (BLUEPRINT=viz/agglo_spheres.rbl: the particles at
+# their own size).
 #
 # On a fresh Debian 12 it installs what it needs: the apt packages below, and a venv at
 # $VENV (default /var/tmp/agglo-viz-venv) with rerun-sdk 0.36.3. Then it starts Xvfb on a free
@@ -14,15 +16,17 @@
 # lavapipe never draws into, and the screen stays black), runs the viewer on Vulkan with Mesa's
 # lavapipe (llvmpipe, CPU only), sets the time cursor through `rerun viewer-mcp` (the MCP
 # server of the viewer, spoken to over stdio), captures the screen with ImageMagick's `import`,
-# and stops the viewer and Xvfb. Env: EARLY_FRAME, OUT_DIR (default viz), VENV.
+# and stops the viewer and Xvfb. Env: EARLY_FRAME, OUT_DIR (default viz), BLUEPRINT, VENV.
 set -euo pipefail
 
 cd "$(dirname "$0")/.."
 RRD=${1:-data/runs/quick/case-000.rrd}
 EARLY_FRAME=${EARLY_FRAME:-4}
 OUT_DIR=${OUT_DIR:-viz}
+BLUEPRINT=${BLUEPRINT:-}
 VENV=${VENV:-/var/tmp/agglo-viz-venv}
 [ -f "$RRD" ] || { echo "no such recording: $RRD" >&2; exit 1; }
+[ -z "$BLUEPRINT" ] || [ -f "$BLUEPRINT" ] || { echo "no such blueprint: $BLUEPRINT" >&2; exit 1; }
 
 # 1. Debian packages: X server, screen capture, software Vulkan, python venv.
 PKGS="xvfb imagemagick mesa-vulkan-drivers libvulkan1 python3-venv"
@@ -49,8 +53,6 @@ cleanup() {
 }
 trap cleanup EXIT
 
-"$VENV/bin/python" viz/blueprint.py "$TMP/network.rbl" --network >/dev/null
-
 # 3. Xvfb on a free display (it picks one and writes its number to fd 3).
 Xvfb -displayfd 3 -screen 0 1600x900x24 -nolisten tcp -extension COMPOSITE 3>"$TMP/display" 2>"$TMP/xvfb.log" &
 XVFB_PID=$!
@@ -67,7 +69,7 @@ mkdir -p -m 700 "$XDG_DATA_HOME" "$XDG_RUNTIME_DIR"
 export WGPU_BACKEND=vulkan
 LVP=/usr/share/vulkan/icd.d/lvp_icd.x86_64.json
 [ -f "$LVP" ] && export VK_ICD_FILENAMES=$LVP
-setsid "$VENV/bin/rerun" --port "$PORT" --window-size 1600x900 "$RRD" "$TMP/network.rbl" >"$TMP/viewer.log" 2>&1 &
+setsid "$VENV/bin/rerun" --port "$PORT" --window-size 1600x900 "$RRD" ${BLUEPRINT:+"$BLUEPRINT"} >"$TMP/viewer.log" 2>&1 &
 VIEWER_PID=$!
 
 # 5. Drive it: wait for the recording, set the cursor on `t`, capture.

@@ -131,10 +131,32 @@ fn rgb(c: colorous::Color) -> rerun::Color {
     rerun::Color::from_rgb(c.r, c.g, c.b)
 }
 
-/// A sequential scale for the particles, `x` in [0, 1]: light blue to dark blue (apart from the
-/// bridges' yellow → red).
-fn blues(x: f32) -> rerun::Color {
-    rgb(colorous::BLUES.eval_continuous(f64::from(0.3 + 0.7 * x.clamp(0.0, 1.0))))
+/// A sequential scale for the particles, `x` in [0, 1]: violet through blue to green (d3's "cool",
+/// to three quarters), apart from the bridges' yellow → red.
+fn cool(x: f32) -> rerun::Color {
+    rgb(colorous::COOL.eval_continuous(f64::from(0.75 * x.clamp(0.0, 1.0))))
+}
+
+/// The look of each time series: its name and colour (the panels' titles name the colours, and the
+/// plots have no legend to cover them).
+const SERIES: [(&str, &str, [u8; 3]); 6] = [
+    ("stress/sigma_t_pa", "σ_t", [230, 85, 13]),
+    ("stress/sigma_xx_pa", "σ_xx", [66, 146, 198]),
+    ("stress/sigma_yy_pa", "σ_yy", [116, 196, 118]),
+    ("energy/kinetic_j", "kinetic energy", [240, 240, 240]),
+    ("bridges/count", "all bridges", [170, 170, 170]),
+    ("bridges/tensile", "bridges that pull", [253, 141, 60]),
+];
+
+/// The look of the energy budget's `k`-th of `n` stored energies (blues) or works (oranges), and of
+/// their sum (white).
+fn budget_colour(kind: &str, k: usize, n: usize) -> rerun::Color {
+    let x = 0.35 + 0.55 * k as f64 / n.max(2).saturating_sub(1) as f64;
+    match kind {
+        "stored" => rgb(colorous::BLUES.eval_continuous(x)),
+        "dissipated" => rgb(colorous::ORANGES.eval_continuous(x)),
+        _ => rerun::Color::from_rgb(240, 240, 240),
+    }
 }
 
 /// Fragment `k` (0 the heaviest) → colour: the heaviest light grey, so that what breaks off stands out
@@ -335,6 +357,36 @@ impl RrdRecorder {
                 .with_radii([0.05 * mean_r])
                 .with_colors([rerun::Color::from_rgb(150, 150, 170)]),
         )?;
+        if self.frames == 0 {
+            for (path, name, [r, g, b]) in SERIES {
+                self.log_static(
+                    path,
+                    &rerun::SeriesLines::new()
+                        .with_names([name])
+                        .with_colors([rerun::Color::from_rgb(r, g, b)]),
+                )?;
+            }
+            if let Some(b) = &f.budget {
+                let stored: Vec<_> = b.stored.named_j().into_iter().collect();
+                let works: Vec<_> = b.dissipation.named_j().into_iter().collect();
+                for (kind, names) in [("stored", &stored), ("dissipated", &works)] {
+                    for (k, (name, _)) in names.iter().enumerate() {
+                        self.log_static(
+                            &format!("budget/{kind}/{name}"),
+                            &rerun::SeriesLines::new()
+                                .with_names([format!("{kind}: {}", name.trim_end_matches("_j"))])
+                                .with_colors([budget_colour(kind, k, names.len())]),
+                        )?;
+                    }
+                }
+                self.log_static(
+                    "budget/total_j",
+                    &rerun::SeriesLines::new()
+                        .with_names(["stored + dissipated"])
+                        .with_colors([budget_colour("total", 0, 1)]),
+                )?;
+            }
+        }
         let s = &f.sample;
         for (path, value) in [
             ("stress/sigma_xx_pa", s.sigma_xx_pa),
@@ -378,7 +430,7 @@ impl RrdRecorder {
                 let speeds: Vec<f32> = (f.raw.vel_m_s.iter())
                     .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
                     .collect();
-                on_own_range(&speeds).map(blues).collect()
+                on_own_range(&speeds).map(|x| cool(1.0 - x)).collect()
             }
             ParticleColour::VerticalVelocity => f
                 .raw
@@ -396,7 +448,7 @@ impl RrdRecorder {
                     n[b.i as usize] += 1;
                     n[b.j as usize] += 1;
                 }
-                n.iter().map(|&k| blues(k as f32 / 12.0)).collect()
+                n.iter().map(|&k| cool(k as f32 / 12.0)).collect()
             }
             ParticleColour::Fragment => match &f.fragment {
                 Some(label) => label.iter().map(|&k| fragment_colour(k)).collect(),
@@ -570,29 +622,42 @@ mod tests {
     }
 
     #[test]
-    fn particles_are_coloured_on_a_scale_fixed_by_v0() {
+    fn speeds_are_coloured_on_the_frame_s_range_and_vertical_velocities_on_v0() {
         let ends =
             |m: colorous::Gradient| [rgb(m.eval_continuous(0.0)), rgb(m.eval_continuous(1.0))];
+        // Speeds 0, v0 and v0/2: the slowest at the scale's bright end, the fastest at its dark one.
         let speed = colours(ParticleColour::Speed);
         assert_eq!(
             speed[0],
-            rgb(colorous::BLUES.eval_continuous(0.3)),
+            rgb(colorous::COOL.eval_continuous(0.75)),
             "at rest"
         );
         assert_eq!(
             speed[1],
-            rgb(colorous::BLUES.eval_continuous(1.0)),
-            "|v| = v0"
+            rgb(colorous::COOL.eval_continuous(0.0)),
+            "the fastest"
         );
-        assert_eq!(speed[2], blues(0.5), "|v| = v0/2");
+        assert_eq!(speed[2], cool(0.5), "half way");
+        // The same frame ten times slower: the same colours (on a scale fixed by v0, the fastest
+        // would be near the start).
+        let mut slow = frame();
+        for v in &mut slow.raw.vel_m_s {
+            *v = v.map(|c| 0.1 * c);
+        }
+        assert_eq!(colours_of(ParticleColour::Speed, &slow), speed);
+        // Every particle at the same speed: one colour.
+        let mut same = frame();
+        same.raw.vel_m_s = vec![[0.0, 0.0, -2.0]; 3];
+        let c = colours_of(ParticleColour::Speed, &same);
+        assert_eq!(c, [cool(1.0); 3]);
         let [red, blue] = ends(colorous::RED_BLUE);
         let vz = colours(ParticleColour::VerticalVelocity);
         assert_eq!(vz[1], blue, "falling at v0");
         assert_eq!(vz[2], rgb(colorous::RED_BLUE.eval_continuous(0.25)));
         assert_ne!(vz[2], red, "rebounding at v0/2 is not the end of the scale");
         let bridges = colours(ParticleColour::Bridges);
-        assert_eq!(bridges[2], speed[0], "no bridge");
-        assert_eq!(bridges[0], blues(1.0 / 12.0));
+        assert_eq!(bridges[2], cool(0.0), "no bridge");
+        assert_eq!(bridges[0], cool(1.0 / 12.0));
         assert_eq!(bridges[0], bridges[1]);
     }
 

@@ -23,6 +23,9 @@ use plotters::prelude::*;
 /// Width and height of every figure \[px\].
 pub const SIZE: (u32, u32) = (800, 560);
 
+/// The height of a row of a legend drawn in the plot (15-point text) \[px\].
+const LEGEND_ROW_PX: f64 = 19.0;
+
 /// One curve or cloud of a figure.
 #[derive(Clone, Debug)]
 pub struct Series {
@@ -207,6 +210,20 @@ where
             .chain(bottoms.copied()),
         f.log,
     );
+    // A legend inside the plot gets a band of its own above the data, so that it covers none.
+    let (y0, y1) = match f.legend {
+        Legend::Inside if !f.series.is_empty() => {
+            let plot_px = (f64::from(root.dim_in_pixel().1) - 130.0).max(100.0);
+            let legend_px = LEGEND_ROW_PX * f.series.len() as f64 + 24.0;
+            let data = (1.0 - legend_px / plot_px).max(0.3);
+            if f.log {
+                (y0, y0 * (y1 / y0).powf(1.0 / data))
+            } else {
+                (y0, y0 + (y1 - y0) / data)
+            }
+        }
+        _ => (y0, y1),
+    };
     let mut builder = ChartBuilder::on(&root);
     builder
         .caption(&f.title, ("sans-serif", 22))
@@ -435,6 +452,8 @@ where
             .x_desc("x (mm)")
             .y_desc("z (mm)")
             .label_style(("sans-serif", 13))
+            .x_label_formatter(&|v| short_number(*v))
+            .y_label_formatter(&|v| short_number(*v))
             .draw()
             .map_err(e)?;
         let f = panel.frame;

@@ -1,6 +1,7 @@
 """Reads an agglo impact recording (.rrd), or a blueprint (.rbl), with the official Python reader of the
 pinned rerun-sdk (`rerun.experimental.RrdReader`) and prints what it found as JSON: the store's kind
-and application id, per entity the rows logged, whether it is static and its timelines, and per frame
+and application id, per entity the rows logged on the timelines and the static ones, whether it has
+static data and its timelines, and per frame
 (sequence timeline `frame`) the other timelines, the sizes of the logged batches, some scalars, every
 scalar under /budget/ and the particles' distinct colours (RGBA as integers); for each blueprint, its
 views and what its 3-D view shows (the entity query, the overrides per entity).
@@ -68,9 +69,10 @@ def main(path):
     entities, frames = {}, {}
     for chunk in reader.stream(store=store):
         e = entities.setdefault(
-            chunk.entity_path, {"rows": 0, "static": chunk.is_static, "timelines": []}
+            chunk.entity_path, {"rows": 0, "static_rows": 0, "static": False, "timelines": []}
         )
-        e["rows"] += chunk.num_rows
+        e["static"] |= chunk.is_static
+        e["static_rows" if chunk.is_static else "rows"] += chunk.num_rows
         e["timelines"] = sorted(set(e["timelines"]) | set(chunk.timeline_names))
         if chunk.entity_path == "/__properties":
             rb = chunk.to_record_batch()

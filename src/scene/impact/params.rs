@@ -17,17 +17,18 @@ pub enum Approach {
     FullDrop,
 }
 
-/// The quantity that colours the particles of the Rerun recording (a fixed scale over the whole
-/// recording, so colours compare across frames).
+/// The quantity that colours the particles of the Rerun recording.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ParticleColour {
-    /// Speed |v|, 0 (light blue) to v0 (dark blue).
+    /// Speed |v|, on each frame's own range: its slowest particle green, its fastest violet, so that
+    /// the zone the plane has stopped shows at every frame, whatever v0 (on a scale fixed by v0,
+    /// every particle of a fast impact is at its end for most of the impact).
     #[default]
     Speed,
-    /// Vertical velocity v_z, −v0 (blue, falling) to +v0 (red, rebounding).
+    /// Vertical velocity v_z, −v0 (blue, falling) to +v0 (red, rebounding): a scale fixed by v0.
     VerticalVelocity,
-    /// Liquid bridges of the particle, 0 (light blue) to 12 (dark blue).
+    /// Liquid bridges of the particle, 0 (violet) to 12 (green).
     Bridges,
     /// The particle's fragment (`measure::budget::fragments`: clusters joined by bridges or
     /// contacts): the heaviest light grey, the others Tableau's ten colours in order of mass.
