@@ -133,7 +133,8 @@ fn range(values: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
 
 /// The ticks of a log axis over `[lo, hi]` (`0 < lo < hi`): the labelled ones at 1, 2 and 5 times the
 /// powers of ten (at the decades alone when that would label more than eight; at every integer
-/// mantissa when fewer than two), and the unlabelled grid lines at the other integer mantissas.
+/// mantissa when fewer than two; at a linear 1-2-5 step when still fewer), and the unlabelled grid
+/// lines at the other integer mantissas.
 fn log_ticks(lo: f64, hi: f64) -> (Vec<f64>, Vec<f64>) {
     let decades = (lo.log10().floor() as i32)..=(hi.log10().ceil() as i32);
     let on_axis = |mantissas: &[f64]| -> Vec<f64> {
@@ -151,6 +152,20 @@ fn log_ticks(lo: f64, hi: f64) -> (Vec<f64>, Vec<f64>) {
         labelled = on_axis(&[1.0]);
     } else if labelled.len() < 2 {
         labelled = on_axis(&ALL);
+    }
+    if labelled.len() < 2 {
+        // Less than a factor 2 wide (one point, say): about five ticks at a 1-2-5 step, as on a
+        // linear axis.
+        let raw = (hi - lo) / 5.0;
+        let p = 10f64.powf(raw.log10().floor());
+        let step = [1.0, 2.0, 5.0]
+            .into_iter()
+            .map(|m| m * p)
+            .find(|s| *s >= raw)
+            .unwrap_or(10.0 * p);
+        labelled = ((lo / step).ceil() as i64..=(hi / step).floor() as i64)
+            .map(|i| i as f64 * step)
+            .collect();
     }
     let light = on_axis(&ALL)
         .into_iter()
@@ -320,15 +335,18 @@ where
 }
 
 /// The legend of `f` down the area `side`: a swatch (a band's fill, a line, a marker) and the label
-/// of each series, the last drawn first (as a stack of bands is seen, top down).
+/// of each series, the last drawn first (as a stack of bands is seen, top down). A label too wide for
+/// the column goes on two lines, cut after its `": "` (a reading's name, then its fit).
 fn legend_column<DB: DrawingBackend>(
     side: &DrawingArea<DB, Shift>,
     f: &Figure,
 ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     let n = f.series.len();
-    for (row, (k, s)) in f.series.iter().enumerate().rev().enumerate() {
+    let font = ("sans-serif", 15).into_font();
+    let room = i64::from(side.dim_in_pixel().0) - 46;
+    let mut y = 70;
+    for (k, s) in f.series.iter().enumerate().rev() {
         let colour = colour_of(s, k, n);
-        let y = 70 + 26 * row as i32;
         match s.mark {
             Mark::Band { .. } => {
                 side.draw(&Rectangle::new([(8, y - 7), (30, y + 7)], colour.filled()))?
@@ -339,11 +357,22 @@ fn legend_column<DB: DrawingBackend>(
             ))?,
             Mark::Markers => side.draw(&Circle::new((19, y), 4, colour.filled()))?,
         }
-        side.draw(&Text::new(
-            s.label.as_str(),
-            (38, y - 8),
-            ("sans-serif", 15).into_font(),
-        ))?;
+        let wide = side
+            .estimate_text_size(&s.label, &TextStyle::from(font.clone()))
+            .is_ok_and(|(w, _)| i64::from(w) > room);
+        let lines: Vec<&str> = match s.label.split_once(": ") {
+            Some((name, rest)) if wide => vec![name, rest],
+            _ => vec![s.label.as_str()],
+        };
+        for (i, line) in lines.iter().enumerate() {
+            let indent = if i == 0 { 38 } else { 50 };
+            side.draw(&Text::new(
+                *line,
+                (indent, y - 8 + 18 * i as i32),
+                font.clone(),
+            ))?;
+        }
+        y += 26 + 18 * (lines.len() as i32 - 1);
     }
     Ok(())
 }
@@ -536,11 +565,15 @@ mod tests {
         let (labelled, _) = log_ticks(2.5, 4.5);
         assert_eq!(labelled.len(), 2, "{labelled:?}");
         assert_eq!(short_number(labelled[0]), "3");
+        // One point's range (a factor 1.7): a linear 1-2-5 step.
+        let (labelled, _) = log_ticks(0.92, 1.56);
+        let text: Vec<String> = labelled.iter().map(|&v| short_number(v)).collect();
+        assert_eq!(text, ["1", "1.2", "1.4"]);
     }
 
     #[test]
     fn tick_labels_drop_rounding_noise_and_keep_chosen_digits() {
-        assert_eq!(short_number(0.230_000_000_000_000_01), "0.23");
+        assert_eq!(short_number(0.1 * 2.3), "0.23"); // 0.22999999999999998
         assert_eq!(short_number(0.1 + 0.2), "0.3");
         assert_eq!(short_number(10.25), "10.25");
         assert_eq!(short_number(-0.0125), "-0.0125");
