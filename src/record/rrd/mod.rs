@@ -55,7 +55,7 @@ pub struct RecordingIdentity {
     pub id: String,
 }
 
-/// Writes frames to a .rrd file: what each frame draws, and how ([`file::RrdFile`] makes the file the
+/// Writes frames to a .rrd file: what each frame draws, and how (`file::RrdFile` makes the file the
 /// same bytes for the same frames).
 pub struct RrdRecorder {
     file: file::RrdFile,
