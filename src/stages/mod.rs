@@ -452,7 +452,7 @@ fn write_budget(
     b: &scene::impact::ImpactBudget,
     samples: &[crate::measure::Sample],
     v_i_m_s: f64,
-) -> anyhow::Result<summary::BudgetSummary> {
+) -> anyhow::Result<crate::measure::budget::BudgetSummary> {
     use crate::measure::budget::FinalState;
     let (first, last) = match (b.rows.first(), b.rows.last(), samples.last()) {
         (Some(f), Some(l), Some(_)) => (f, l),
@@ -498,7 +498,7 @@ fn write_budget(
     let k = b.rows.len() - 1;
     let (broken, formed) = b.since_contact(k);
     let largest = b.fragments.largest_mass_fraction();
-    Ok(summary::BudgetSummary {
+    Ok(crate::measure::budget::BudgetSummary {
         initial_energy_j: e0,
         stored: last.stored,
         dissipation: last.dissipation,

@@ -210,37 +210,7 @@ pub struct ImpactSummary {
     pub surface_tension_n_per_m: f64,
     /// With `impact.budget`: the damage, fragments and energy budget at the end of the run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub budget: Option<BudgetSummary>,
-}
-
-/// The end of an impact's budget (`impact.budget`; the time series are in its `budget.csv`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct BudgetSummary {
-    /// The total energy when the ledger opened (the placement) \[J\].
-    pub initial_energy_j: f64,
-    /// The stored energies at the end.
-    pub stored: crate::engine::StoredEnergy,
-    /// Every mechanism's work, and the bridges broken and formed, over the run.
-    pub dissipation: crate::engine::Dissipation,
-    /// `E + W − E(0)` at the end \[J\].
-    pub imbalance_j: f64,
-    /// Bridges at first contact.
-    pub bridges_at_contact: usize,
-    /// Broken since first contact.
-    pub bridges_broken: u64,
-    /// Formed since first contact.
-    pub bridges_formed: u64,
-    /// Broken since first contact over the bridges at first contact.
-    pub damage_ratio: f64,
-    /// Fragments at the end.
-    pub fragments: usize,
-    /// The heaviest fragment's share of the mass at the end.
-    pub largest_fragment_mass_fraction: f64,
-    /// The centre of mass's vertical velocity at the end over its speed at first contact (positive:
-    /// moving up).
-    pub restitution: f64,
-    /// `broken`, `bounced` or `stuck` (`measure::budget::FinalState`).
-    pub final_state: crate::measure::budget::FinalState,
+    pub budget: Option<crate::measure::budget::BudgetSummary>,
 }
 
 impl Summary for ImpactSummary {

@@ -63,7 +63,7 @@ pub struct CaseData<'a> {
     pub readings: Option<&'a measures::Readings>,
     /// The end of the impact's energy budget, damage and fragments, if it booked them
     /// (`impact.budget`).
-    pub budget: Option<&'a crate::stages::summary::BudgetSummary>,
+    pub budget: Option<&'a crate::measure::budget::BudgetSummary>,
     /// The budget at every sample (`budget.csv`), if the impact booked it.
     pub budget_series: Option<&'a budget::BudgetSeries>,
 }
@@ -172,7 +172,7 @@ fn recorded(cases: &[CaseData]) -> PolarsResult<DataFrame> {
 /// book them): the initial energy, each mechanism's work over the run, the imbalance, the damage, the
 /// fragments, the restitution and the final state.
 fn budget_columns(cases: &[CaseData]) -> Vec<Column> {
-    use crate::stages::summary::BudgetSummary;
+    use crate::measure::budget::BudgetSummary;
     let f64s = |name: &str, get: fn(&BudgetSummary) -> f64| {
         Column::new(
             name.into(),
