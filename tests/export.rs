@@ -231,7 +231,7 @@ fn lammps_reads_the_data_file_and_steps_it_and_agglo_imports_it_back() {
     assert_eq!(words[4].parse::<usize>().unwrap(), n, "{line}");
     // The mass LAMMPS computes from each line's diameter and density.
     let text = std::fs::read_to_string(&data).unwrap();
-    let (particles, density) = agglo::export::lammps::read_data(&text, &data).unwrap();
+    let (particles, density) = agglo::io::lammps::read_data(&text, &data).unwrap();
     let mass: f64 = particles
         .particles
         .iter()

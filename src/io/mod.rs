@@ -4,4 +4,5 @@
 pub mod atomic;
 pub mod checkpoint;
 pub mod csv;
+pub mod lammps;
 pub mod state;

@@ -57,7 +57,7 @@ impl AgglomerateFormat {
                 let text = std::str::from_utf8(bytes)
                     .map_err(|_| "not a text file (a LAMMPS data file is text)".to_owned())?;
                 let (a, density) =
-                    crate::export::lammps::read_data(text, path).map_err(|e| e.message)?;
+                    crate::io::lammps::read_data(text, path).map_err(|e| e.message)?;
                 if let Some(rho) = density
                     .iter()
                     .find(|&&rho| (rho - density_kg_m3).abs() > 1e-9 * density_kg_m3)
