@@ -90,36 +90,3 @@ pub fn data(particles: &CsvParticles, density_kg_m3: f64, title: &str) -> String
     }
     s
 }
-
-#[cfg(test)]
-mod tests {
-    use std::path::Path;
-
-    use nalgebra::Vector3;
-
-    use super::*;
-    use crate::engine::ParticleSpec;
-
-    fn three() -> CsvParticles {
-        let at = |x: f64, y: f64, z: f64, d: f64| ParticleSpec::at_rest(Vector3::new(x, y, z), d);
-        CsvParticles {
-            ids: vec![1, 2, 3],
-            particles: vec![
-                at(0.0, 0.0, 1e-3, 1e-3),
-                at(1.1e-3, 0.0, 1e-3, 1.2e-3),
-                at(0.3e-3, 0.9e-3, 2e-3, 0.6e-3),
-            ],
-        }
-    }
-
-    #[test]
-    fn a_data_file_reads_back_to_the_same_particles_to_the_bit() {
-        let p = three();
-        let text = data(&p, 2600.0, "three");
-        assert!(text.contains("3 atoms") && text.contains("Atoms # sphere"));
-        let (back, density) = crate::io::lammps::read_data(&text, Path::new("three.data")).unwrap();
-        assert_eq!(back.particles, p.particles);
-        assert_eq!(back.ids, [1, 2, 3]);
-        assert_eq!(density, [2600.0; 3]);
-    }
-}

@@ -153,6 +153,17 @@ mod tests {
     }
 
     #[test]
+    fn a_data_file_reads_back_to_the_same_particles_to_the_bit() {
+        let p = three();
+        let text = crate::export::lammps::data(&p, 2600.0, "three");
+        assert!(text.contains("3 atoms") && text.contains("Atoms # sphere"));
+        let (back, density) = read_data(&text, Path::new("three.data")).unwrap();
+        assert_eq!(back.particles, p.particles);
+        assert_eq!(back.ids, [1, 2, 3]);
+        assert_eq!(density, [2600.0; 3]);
+    }
+
+    #[test]
     fn bad_data_files_are_refused_naming_the_line() {
         let ok = crate::export::lammps::data(&three(), 2600.0, "three");
         // The first atom's line with its words edited.

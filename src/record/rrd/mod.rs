@@ -265,17 +265,12 @@ impl RrdRecorder {
         if let Some(b) = &f.budget {
             // The energy budget: what is stored, what each mechanism took, and their sum (flat when
             // the budget closes).
-            for (name, value) in b.stored.named_j() {
+            let stored = b.stored.named_j().map(|(n, v)| ("stored", n, v));
+            let works = b.dissipation.named_j().map(|(n, v)| ("dissipated", n, v));
+            for (kind, name, value) in stored.into_iter().chain(works) {
                 self.log(
                     time,
-                    &format!("budget/stored/{name}"),
-                    &rerun::Scalars::new([value]),
-                )?;
-            }
-            for (name, value) in b.dissipation.named_j() {
-                self.log(
-                    time,
-                    &format!("budget/dissipated/{name}"),
+                    &format!("budget/{kind}/{name}"),
                     &rerun::Scalars::new([value]),
                 )?;
             }
