@@ -37,6 +37,9 @@ pub struct BenchArgs {
     /// Impact velocity v0 [m/s] (default: the pipeline's, else 1).
     #[arg(long, value_name = "V")]
     v0_m_s: Option<f64>,
+    /// The particles' order in memory (default: the pipeline's `impact.particle_order`, else `input`).
+    #[arg(long, value_name = "ORDER", value_parser = ["input", "morton"])]
+    particle_order: Option<String>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
@@ -120,6 +123,11 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     if let Some(v0) = args.v0_m_s {
         impact.v0_m_s = v0;
     }
+    match args.particle_order.as_deref() {
+        Some("morton") => impact.particle_order = agglo::scene::impact::ParticleOrder::Morton,
+        Some(_) => impact.particle_order = agglo::scene::impact::ParticleOrder::Input,
+        None => {}
+    }
     if args.dry {
         a.world.bridges = None;
         for p in &mut a.state.pairs {
@@ -128,19 +136,20 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     }
     if args.write_csv.is_some() || args.write_lammps_data.is_some() {
         let placed = agglo::scene::impact::place(&a.state, &a.world, &impact)?;
-        let p = &placed.world.particles;
+        // In the agglomerate's order, whatever `impact.particle_order`.
+        let (w, p) = (&placed.world, &placed.world.particles);
         let ids: Vec<u64> = a.state.particles.iter().map(|r| r.id).collect();
-        let d: Vec<f64> = p.radius_m.iter().map(|r| 2.0 * r).collect();
+        let pos: Vec<_> = w.in_given_order().map(|k| p.pos_m[k]).collect();
+        let d: Vec<f64> = w.in_given_order().map(|k| 2.0 * p.radius_m[k]).collect();
         if let Some(path) = &args.write_csv {
             let f = std::fs::File::create(path)
                 .with_context(|| format!("creating {}", path.display()))?;
-            agglo::io::csv::write_agglomerate(std::io::BufWriter::new(f), &ids, &p.pos_m, &d)
+            agglo::io::csv::write_agglomerate(std::io::BufWriter::new(f), &ids, &pos, &d)
                 .with_context(|| format!("writing {}", path.display()))?;
         }
         if let Some(path) = &args.write_lammps_data {
             let particles = agglo::io::csv::CsvParticles {
-                particles: p
-                    .pos_m
+                particles: pos
                     .iter()
                     .zip(&d)
                     .map(|(x, &d)| agglo::engine::ParticleSpec::at_rest(*x, d))

@@ -3,7 +3,9 @@
 
 use agglo::engine::{Snapshot, World};
 use agglo::measure::Sample;
-use agglo::scene::impact::{ImpactCheckpoint, ImpactParams, ImpactRun, impact_resumable};
+use agglo::scene::impact::{
+    ImpactCheckpoint, ImpactParams, ImpactRun, ParticleOrder, impact_resumable,
+};
 use agglo::scene::{Checkpoints, NoCheckpoints, SinkError};
 use agglo::validate::scenes::wet_params;
 use agglo::validate::wet;
@@ -47,6 +49,10 @@ struct Scene {
 }
 
 fn scene() -> Scene {
+    scene_in(ParticleOrder::Input)
+}
+
+fn scene_in(particle_order: ParticleOrder) -> Scene {
     let world = wet_params(37.12, 1.0);
     let w: World = wet::wet_ball(150, 0.003, &world);
     let ids: Vec<u64> = (0..w.particles.len() as u64).collect();
@@ -59,6 +65,7 @@ fn scene() -> Scene {
             duration_d_p: 0.3,
             sample_every_steps: 50,
             frame_every_steps: 400,
+            particle_order,
             ..ImpactParams::default()
         },
         mean_d_m,
@@ -120,7 +127,16 @@ fn sample_bits(samples: &[Sample]) -> Vec<u64> {
 
 #[test]
 fn an_impact_resumed_from_any_checkpoint_finishes_bit_for_bit_as_an_uninterrupted_one() {
-    let s = scene();
+    resumes_bit_for_bit(ParticleOrder::Input);
+}
+
+#[test]
+fn an_impact_in_morton_order_resumes_bit_for_bit_too() {
+    resumes_bit_for_bit(ParticleOrder::Morton);
+}
+
+fn resumes_bit_for_bit(order: ParticleOrder) {
+    let s = scene_in(order);
     let (whole, whole_frames) = in_pool(2, || run(&s, None, &mut NoCheckpoints));
     assert!(
         whole.steps > 3000,

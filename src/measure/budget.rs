@@ -49,10 +49,12 @@ fn root(parent: &mut [u32], mut k: u32) -> u32 {
     k
 }
 
-/// The fragments of `w`: particles joined by a bridge or a contact.
+/// The fragments of `w`: particles joined by a bridge or a contact, numbered and labelled by the
+/// particles' given index (the same fragments whatever their order in memory).
 pub fn fragments(w: &World) -> Fragments {
+    let mass: Vec<f64> = w.in_given_order().map(|k| w.particles.mass_kg[k]).collect();
     let joined = w.pairs().iter().filter(|q| q.has_bridge() || q.in_contact);
-    fragments_of(&w.particles.mass_kg, joined.map(|q| (q.i, q.j)))
+    fragments_of(&mass, joined.map(|q| w.given_pair(q.i, q.j)))
 }
 
 /// The fragments of the particles of masses `mass_kg` joined by the pairs `joined` (any order: the

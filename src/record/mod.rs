@@ -189,7 +189,8 @@ impl Frame {
         plane_patch_m(&self.raw.pos_m, &self.raw.radius_m)
     }
 
-    /// The frame of `world` at `sample`.
+    /// The frame of `world` at `sample`, its particles in their given order (whatever their order in
+    /// memory; see `World::given_index`).
     pub fn of(world: &World, step: u64, sample: &Sample) -> Frame {
         let p = &world.particles;
         let f32x3 = |v: &nalgebra::Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
@@ -197,11 +198,8 @@ impl Frame {
         let mut compressive_contacts = Vec::new();
         for pair in world.pairs() {
             let tension_n = -(world.pair_force_on_i_n(pair).dot(&pair.normal)) as f32;
-            let record = PairForce {
-                i: pair.i,
-                j: pair.j,
-                tension_n,
-            };
+            let (i, j) = world.given_pair(pair.i, pair.j);
+            let record = PairForce { i, j, tension_n };
             if pair.has_bridge() {
                 bridges.push(record);
             }
@@ -209,12 +207,16 @@ impl Frame {
                 compressive_contacts.push(record);
             }
         }
+        // In pair order of the given indices (already so when the memory keeps the given order).
+        bridges.sort_by_key(|r| (r.i, r.j));
+        compressive_contacts.sort_by_key(|r| (r.i, r.j));
+        let order: Vec<usize> = world.in_given_order().collect();
         let plane_contacts = (0..world.planes().len())
-            .flat_map(|plane| (0..p.len()).map(move |k| (plane, k)))
-            .filter_map(|(plane, k)| {
+            .flat_map(|plane| order.iter().enumerate().map(move |(g, &k)| (plane, g, k)))
+            .filter_map(|(plane, g, k)| {
                 let f = world.plane_force_on_particle_n(plane, k);
                 (f != nalgebra::Vector3::zeros()).then(|| PlaneContact {
-                    particle: k as u32,
+                    particle: g as u32,
                     force_n: f32x3(&f),
                 })
             })
@@ -224,9 +226,9 @@ impl Frame {
                 step,
                 t_s: sample.t_s,
                 d_p: sample.d_p,
-                pos_m: p.pos_m.iter().map(f32x3).collect(),
-                radius_m: p.radius_m.iter().map(|&r| r as f32).collect(),
-                vel_m_s: p.vel_m_s.iter().map(f32x3).collect(),
+                pos_m: order.iter().map(|&k| f32x3(&p.pos_m[k])).collect(),
+                radius_m: order.iter().map(|&k| p.radius_m[k] as f32).collect(),
+                vel_m_s: order.iter().map(|&k| f32x3(&p.vel_m_s[k])).collect(),
                 bridges,
                 compressive_contacts,
                 plane_contacts,

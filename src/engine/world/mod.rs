@@ -50,11 +50,13 @@ mod energy;
 mod health;
 mod ledger;
 mod lubrication;
+mod order;
 mod plane;
 mod step;
 
 pub use energy::StoredEnergy;
 pub use ledger::Dissipation;
+pub use order::morton_order;
 pub use plane::Plane;
 use plane::PlaneContacts;
 
@@ -142,6 +144,9 @@ pub struct WorldState {
     scratch: Scratch,
     /// The ledger's totals, when it is open.
     ledger: Option<Dissipation>,
+    /// The given index of each place in the columns (empty: the given order; see `order`).
+    #[serde(default)]
+    given_index: Vec<u32>,
 }
 
 impl WorldState {
@@ -198,6 +203,19 @@ impl WorldState {
             ];
             if lens.iter().any(|&len| len != n) {
                 return Err(format!("a plane contact table is not of {n} particles"));
+            }
+        }
+        if !self.given_index.is_empty() {
+            let mut seen = vec![false; n];
+            let permutation = self.given_index.len() == n
+                && self
+                    .given_index
+                    .iter()
+                    .all(|&g| (g as usize) < n && !std::mem::replace(&mut seen[g as usize], true));
+            if !permutation {
+                return Err(format!(
+                    "the particle order is not a permutation of {n} particles"
+                ));
             }
         }
         self.neighbours.check_shapes(n)
@@ -266,6 +284,11 @@ pub struct World {
     stability: ModeLimit,
     /// The energy ledger, when open ([`World::open_ledger`]).
     ledger: Option<Box<ledger::Ledger>>,
+    /// The given index of each place in the columns; empty while the particles are in the given order
+    /// (see `order`).
+    given_index: Vec<u32>,
+    /// The place in the columns of each given index (the inverse of `given_index`; empty with it).
+    place_of_given: Vec<u32>,
 }
 
 #[inline(always)]
@@ -419,6 +442,8 @@ impl World {
             scratch,
             stability,
             ledger: None,
+            given_index: Vec::new(),
+            place_of_given: Vec::new(),
         };
         world
             .neighbours
@@ -440,6 +465,7 @@ impl World {
             neighbours: self.neighbours.clone(),
             scratch: self.scratch.clone(),
             ledger: self.dissipation(),
+            given_index: self.given_index.clone(),
         }
     }
 
@@ -490,6 +516,7 @@ impl World {
         }
         world.neighbours.sync_pair_idle();
         world.scratch = state.scratch;
+        world.set_given_index(state.given_index);
         if let Some(totals) = state.ledger {
             world.open_ledger();
             world.ledger.as_mut().expect("just opened").totals = totals;
@@ -535,36 +562,43 @@ impl World {
     }
 
     /// The state of the particles and of every pair with a history, with particle ids `ids` (one per
-    /// particle, in order).
+    /// particle, in the given order), in the given order whatever the order in memory.
     pub fn export_state(&self, ids: &[u64]) -> Snapshot {
         let p = &self.particles;
-        let particles = (0..p.len())
-            .map(|k| ParticleRecord {
-                id: ids[k],
+        let particles = self
+            .in_given_order()
+            .enumerate()
+            .map(|(g, k)| ParticleRecord {
+                id: ids[g],
                 x_m: p.pos_m[k].into(),
                 d_m: 2.0 * p.radius_m[k],
                 v_m_s: p.vel_m_s[k].into(),
                 w_rad_s: p.omega_rad_s[k].into(),
             })
             .collect();
-        let pairs = self
+        let mut pairs: Vec<PairRecord> = self
             .neighbours
             .pairs
             .iter()
             .filter(|pr| {
                 pr.has_bridge() || pr.history.tangential_displacement_m != Vector3::zeros()
             })
-            .map(|pr| PairRecord {
-                i: pr.i,
-                j: pr.j,
-                tangential_m: pr.history.tangential_displacement_m.into(),
-                bridge_volume_m3: pr.history.bridge.capillary.volume_m3,
+            .map(|pr| {
+                let (i, j) = self.given_pair(pr.i, pr.j);
+                PairRecord {
+                    i,
+                    j,
+                    tangential_m: pr.history.tangential_displacement_m.into(),
+                    bridge_volume_m3: pr.history.bridge.capillary.volume_m3,
+                }
             })
             .collect();
+        pairs.sort_by_key(|r| (r.i, r.j));
         Snapshot { particles, pairs }
     }
 
-    /// Restores pair histories saved by [`World::export_state`] (bridges need a wet world) and
+    /// Restores pair histories saved by [`World::export_state`] (particles by given index; bridges need
+    /// a wet world) and
     /// recomputes the forces. Pairs no longer within range are skipped (they can hold neither a contact
     /// nor a bridge). Returns the number restored.
     pub fn restore_pairs(&mut self, records: &[PairRecord]) -> usize {
@@ -572,8 +606,11 @@ impl World {
         let radius = &self.particles.radius_m;
         let pairs = &mut self.neighbours.pairs;
         let mut restored = 0;
+        let place = |g: u32| self.place_of_given.get(g as usize).map_or(g, |&k| k);
         for r in records {
-            let Ok(idx) = pairs.binary_search_by(|p| (p.i, p.j).cmp(&(r.i, r.j))) else {
+            let (a, b) = (place(r.i), place(r.j));
+            let (i, j) = (a.min(b), a.max(b));
+            let Ok(idx) = pairs.binary_search_by(|p| (p.i, p.j).cmp(&(i, j))) else {
                 continue;
             };
             let pr = &mut pairs[idx];
@@ -581,8 +618,8 @@ impl World {
             pr.idle = false;
             if let Some(b) = bridge.filter(|_| r.bridge_volume_m3 > 0.0) {
                 pr.history.bridge = b.sphere_sphere_with_volume(
-                    radius[r.i as usize],
-                    radius[r.j as usize],
+                    radius[i as usize],
+                    radius[j as usize],
                     r.bridge_volume_m3,
                 );
             }

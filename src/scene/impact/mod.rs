@@ -25,7 +25,7 @@ use crate::physics::ParamError;
 mod params;
 mod place;
 
-pub use params::{Approach, ImpactParams, ParticleColour};
+pub use params::{Approach, ImpactParams, ParticleColour, ParticleOrder};
 pub use place::{Placement, place};
 
 /// The result of an impact.

@@ -35,6 +35,27 @@ pub enum ParticleColour {
     Fragment,
 }
 
+/// The order of the particles in memory during the impact (a numerical choice: it fixes the order of
+/// every sum, and so the last bits of the results, not the physics).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ParticleOrder {
+    /// The agglomerate's own order (the default, which every committed study used).
+    #[default]
+    Input,
+    /// Sorted along a Morton curve of the placed agglomerate (`World::order_by_locality`), so that the
+    /// particles that interact sit near each other in memory: about a quarter faster at 31,470
+    /// particles. The files list the particles in the agglomerate's order either way.
+    Morton,
+}
+
+impl ParticleOrder {
+    /// True for the default, which is left out of the parameters (and so of the keys).
+    pub fn is_input(&self) -> bool {
+        *self == ParticleOrder::Input
+    }
+}
+
 /// Parameters of the impact stage.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -81,6 +102,10 @@ pub struct ImpactParams {
     /// the parameters (and so of the keys) when unset.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lubrication_scheme: Option<LubricationScheme>,
+    /// The particles' order in memory: `input` (the default) or `morton`. Left out of the parameters
+    /// (and so of the keys) when `input`, so that the impacts made before it existed keep their keys.
+    #[serde(skip_serializing_if = "ParticleOrder::is_input")]
+    pub particle_order: ParticleOrder,
 }
 
 impl Default for ImpactParams {
@@ -100,6 +125,7 @@ impl Default for ImpactParams {
             stress: StressParams::default(),
             budget: false,
             lubrication_scheme: None,
+            particle_order: ParticleOrder::Input,
         }
     }
 }

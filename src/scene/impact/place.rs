@@ -4,7 +4,7 @@
 
 use nalgebra::Vector3;
 
-use super::{Approach, ImpactError, ImpactParams};
+use super::{Approach, ImpactError, ImpactParams, ParticleOrder};
 use crate::engine::{Plane, Snapshot, World, WorldParams};
 use crate::physics::ParamError;
 
@@ -83,6 +83,9 @@ pub fn place(
     let v_i = (v0 * v0 + 2.0 * g * drop).sqrt();
     let mut w = World::new(&wp, &specs, &[Plane::floor(0.0)])?;
     w.restore_pairs(&agglomerate.pairs);
+    if params.particle_order == ParticleOrder::Morton {
+        w.order_by_locality();
+    }
     // The domain and the energy available, from the placed agglomerate (before any resume).
     let p = &w.particles;
     let total_mass: f64 = p.mass_kg.iter().sum();
