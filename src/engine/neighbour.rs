@@ -98,9 +98,9 @@ pub struct NeighbourList {
     /// Listed pairs, sorted by `(i, j)`.
     pub pairs: Vec<Pair>,
     /// CSR offsets into `incident`, one more than particles.
-    incident_offsets: Vec<u32>,
+    pub(crate) incident_offsets: Vec<u32>,
     /// `pair_index << 1 | side` (side 0: the particle is `i`; 1: it is `j`).
-    incident: Vec<u32>,
+    pub(crate) incident: Vec<u32>,
     /// Positions at the last build.
     reference_pos_m: Vec<Vector3<f64>>,
     /// Skin \[m\].
@@ -127,6 +127,28 @@ pub struct NeighbourList {
     /// pairs that are not idle, between the two passes of one operator; not saved.
     #[serde(skip)]
     pub(crate) pair_impulse: Vec<Vector3<f64>>,
+    /// `row_start[k]`: the first pair whose `i` is `k` (or later), one more than particles: the pairs
+    /// of particle range `a..b` are `row_start[a]..row_start[b]`. Kept with `pair_idle`; not saved.
+    #[serde(skip)]
+    pub(crate) row_start: Vec<u32>,
+    /// What a pair whose two particles lie in different pieces of the force pass hands the piece of
+    /// its `j` (see `world::forces`); only meaningful for those pairs, between the two halves of one
+    /// force pass; not saved.
+    #[serde(skip)]
+    pub(crate) pair_load: Vec<PairLoad>,
+    /// Whether a crossing pair was active (its `pair_load` written) in this force pass; beside
+    /// `pair_load`, so that an idle crossing pair costs a byte, not a record.
+    #[serde(skip)]
+    pub(crate) pair_load_active: Vec<bool>,
+}
+
+/// What a crossing pair's `j` takes: the force on i, the torque on j and the lubrication coefficient,
+/// as the force pass hands them across two of its pieces.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct PairLoad {
+    pub(crate) force_on_i_n: Vector3<f64>,
+    pub(crate) torque_on_j_n_m: Vector3<f64>,
+    pub(crate) lubrication_coefficient_n_s_per_m: f64,
 }
 
 impl NeighbourList {
@@ -144,6 +166,9 @@ impl NeighbourList {
             pair_idle: Vec::new(),
             pair_ends: Vec::new(),
             pair_impulse: Vec::new(),
+            row_start: Vec::new(),
+            pair_load: Vec::new(),
+            pair_load_active: Vec::new(),
         }
     }
 
@@ -157,6 +182,20 @@ impl NeighbourList {
         self.pair_ends.extend(self.pairs.iter().map(|p| (p.i, p.j)));
         self.pair_impulse.clear();
         self.pair_impulse.resize(self.pairs.len(), Vector3::zeros());
+        self.pair_load.clear();
+        self.pair_load.resize(self.pairs.len(), PairLoad::default());
+        self.pair_load_active.clear();
+        self.pair_load_active.resize(self.pairs.len(), false);
+        // Rows by i (pairs sorted by i); the particles are those of the reference positions.
+        let n = self.reference_pos_m.len();
+        self.row_start.clear();
+        self.row_start.resize(n + 1, 0);
+        for &(i, _) in &self.pair_ends {
+            self.row_start[i as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.row_start[k + 1] += self.row_start[k];
+        }
     }
 
     /// Checks a restored list against `n` particles: reference positions and CSR offsets of the right
@@ -314,7 +353,6 @@ impl NeighbourList {
             }
         }
         self.pairs = pairs;
-        self.sync_pair_idle();
 
         // Incidence lists (CSR), each in increasing pair index.
         let mut counts = vec![0u32; n + 1];
@@ -337,6 +375,7 @@ impl NeighbourList {
         self.incident_offsets = counts;
         self.incident = incident;
         self.reference_pos_m = pos_m.to_vec();
+        self.sync_pair_idle();
         self.grown_m = 0.0;
         self.builds += 1;
     }

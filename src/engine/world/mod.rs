@@ -47,6 +47,7 @@
 //! stored energies; `ledger` the work of each dissipative mechanism, when asked for.
 
 mod energy;
+mod forces;
 mod health;
 mod ledger;
 mod lubrication;
@@ -291,15 +292,47 @@ pub struct World {
     place_of_given: Vec<u32>,
 }
 
-#[inline(always)]
-fn body(p: &Particles, s: &Scratch, k: usize) -> BodyMotion {
-    BodyMotion {
-        pos_m: p.pos_m[k],
-        radius_m: p.radius_m[k],
-        vel_m_s: s.vel_pred[k],
-        omega_rad_s: s.omega_pred[k],
-        vel_half_m_s: s.vel_half[k],
-        omega_half_rad_s: s.omega_half[k],
+/// What the pair and plane kernels read of the particles (positions, radii, and the predicted and
+/// mid-step velocities), borrowed apart from the columns that the sums write.
+#[derive(Clone, Copy)]
+struct Bodies<'a> {
+    pos_m: &'a [Vector3<f64>],
+    radius_m: &'a [f64],
+    vel_pred: &'a [Vector3<f64>],
+    omega_pred: &'a [Vector3<f64>],
+    vel_half: &'a [Vector3<f64>],
+    omega_half: &'a [Vector3<f64>],
+}
+
+impl<'a> Bodies<'a> {
+    fn of(p: &'a Particles, s: &'a Scratch) -> Self {
+        Bodies {
+            pos_m: &p.pos_m,
+            radius_m: &p.radius_m,
+            vel_pred: &s.vel_pred,
+            omega_pred: &s.omega_pred,
+            vel_half: &s.vel_half,
+            omega_half: &s.omega_half,
+        }
+    }
+
+    #[inline(always)]
+    fn body(&self, k: usize) -> BodyMotion {
+        BodyMotion {
+            pos_m: self.pos_m[k],
+            radius_m: self.radius_m[k],
+            vel_m_s: self.vel_pred[k],
+            omega_rad_s: self.omega_pred[k],
+            vel_half_m_s: self.vel_half[k],
+            omega_half_rad_s: self.omega_half[k],
+        }
+    }
+
+    /// [`Particles::pair_gap_m`], the same operations.
+    #[inline(always)]
+    fn pair_gap_m(&self, i: usize, j: usize) -> (f64, f64) {
+        let dist = (self.pos_m[i] - self.pos_m[j]).norm();
+        (dist, dist - (self.radius_m[i] + self.radius_m[j]))
     }
 }
 

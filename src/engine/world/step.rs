@@ -7,9 +7,8 @@ use rayon::prelude::*;
 use super::ledger::StepWork;
 use super::lubrication::apply_impulses;
 use super::plane::{Plane, PlaneContacts};
-use super::{MIN_PAR_LEN, Phase, Scratch, World, body};
+use super::{Bodies, MIN_PAR_LEN, Phase, Scratch, World};
 use crate::engine::neighbour::Pair;
-use crate::engine::particles::Particles;
 use crate::physics::bridge::{BridgeState, LubricationScheme};
 use crate::physics::kinematics::PairKinematics;
 use crate::physics::{ContactForce, ContactLaw};
@@ -163,60 +162,31 @@ impl World {
 
     /// Pair and plane forces at the current positions and predicted velocities, then each particle's sum.
     /// `increment_dt_s` scales the mid-step velocities into tangential displacement (0 at set-up).
-    /// With `kick` = Some(Δt/2), the gather also gives each particle its second half kick. The gather
-    /// also sums each particle's viscous load for the implicit lubrication.
+    /// With `kick` = Some(Δt/2), the sums also give each particle its second half kick, and the
+    /// viscous load for the implicit lubrication (`forces`).
     pub(super) fn compute_forces(
         &mut self,
         increment_dt_s: f64,
         kick: Option<f64>,
         done: &mut impl FnMut(Phase),
     ) {
-        let law = self.law;
-        let p = &self.particles;
-        let s = &self.scratch;
-        let nl = &mut self.neighbours;
-        debug_assert!(nl.pair_idle.len() == nl.pairs.len() && nl.pair_ends.len() == nl.pairs.len());
-        match self.ledger.as_deref_mut() {
-            None => nl
-                .pairs
-                .par_iter_mut()
-                .zip(nl.pair_idle.par_iter_mut())
-                .zip(nl.pair_ends.par_iter())
-                .with_min_len(MIN_PAR_LEN)
-                .for_each(|((pair, idle), &ends)| {
-                    listed_pair::<false>(&law, p, s, increment_dt_s, pair, idle, ends, None)
-                }),
-            Some(ledger) => {
-                ledger.pair_work.resize(nl.pairs.len(), StepWork::default());
-                nl.pairs
-                    .par_iter_mut()
-                    .zip(nl.pair_idle.par_iter_mut())
-                    .zip(nl.pair_ends.par_iter())
-                    .zip(ledger.pair_work.par_iter_mut())
-                    .with_min_len(MIN_PAR_LEN)
-                    .for_each(|(((pair, idle), &ends), work)| {
-                        listed_pair::<true>(
-                            &law,
-                            p,
-                            s,
-                            increment_dt_s,
-                            pair,
-                            idle,
-                            ends,
-                            Some(work),
-                        )
-                    });
-            }
-        }
-        done(Phase::PairForces);
+        self.plane_forces(increment_dt_s);
+        done(Phase::PlaneForces);
+        self.pair_forces_and_sums(increment_dt_s, kick, done);
+    }
 
+    /// Every plane's slots (the candidates' only; see `PlaneContacts::candidates`).
+    fn plane_forces(&mut self, increment_dt_s: f64) {
+        let law = self.law;
+        let bodies = Bodies::of(&self.particles, &self.scratch);
+        let p = &bodies;
         let mut plane_work = self.ledger.as_deref_mut().map(|l| l.plane_work.iter_mut());
         for (plane, state) in self.planes.iter().zip(self.plane_state.iter_mut()) {
             let slot = |k: usize, slot: PlaneSlot| {
                 if slot.work.is_some() {
-                    plane_slot::<true>(&law, p, s, plane, k, increment_dt_s, slot);
+                    plane_slot::<true>(&law, p, plane, k, increment_dt_s, slot);
                 } else {
-                    plane_slot::<false>(&law, p, s, plane, k, increment_dt_s, slot);
+                    plane_slot::<false>(&law, p, plane, k, increment_dt_s, slot);
                 }
             };
             let mut work = plane_work.as_mut().and_then(|w| w.next());
@@ -286,86 +256,6 @@ impl World {
                     },
                 );
         }
-
-        done(Phase::PlaneForces);
-        let gravity = self.gravity_m_s2;
-        let zeta = self.background_damping_per_s;
-        let lubricated = self.implicit_lubrication;
-        let nl = &self.neighbours;
-        let planes = &self.plane_state;
-        let Scratch {
-            vel_half,
-            omega_half,
-            vel_pred,
-            omega_pred,
-            viscous_load,
-        } = &mut self.scratch;
-        let (vel_half, omega_half, vel_pred, omega_pred) =
-            (&*vel_half, &*omega_half, &*vel_pred, &*omega_pred);
-        let p = &mut self.particles;
-        let (mass, inertia, inv_mass, inv_inertia) = (
-            &p.mass_kg,
-            &p.inertia_kg_m2,
-            &p.inv_mass_per_kg,
-            &p.inv_inertia,
-        );
-        (
-            p.force_n.par_iter_mut(),
-            p.torque_n_m.par_iter_mut(),
-            p.vel_m_s.par_iter_mut(),
-            p.omega_rad_s.par_iter_mut(),
-            viscous_load.par_iter_mut(),
-        )
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(MIN_PAR_LEN)
-            .for_each(|(k, (f, t, v, w, load))| {
-                let (m, inv_m) = (mass[k], inv_mass[k]);
-                let free = inv_m > 0.0;
-                let mut fk = if free { gravity * m } else { Vector3::zeros() };
-                let mut tk = Vector3::zeros();
-                if free && zeta > 0.0 {
-                    fk -= vel_pred[k] * (m * zeta);
-                    tk -= omega_pred[k] * (inertia[k] * zeta);
-                }
-                // Idle pairs and plane slots hold exact zeros (forces and lubrication coefficients);
-                // skipping them changes no bit (the sums start at +0 and can never be −0, so adding +0
-                // is the identity).
-                // The viscous load of `V` in the same pass, also in a fixed order (pairs, then planes).
-                let mut d = 0.0;
-                for (idx, is_j) in nl.incident(k) {
-                    if nl.pair_idle[idx] {
-                        continue;
-                    }
-                    let pr = &nl.pairs[idx];
-                    d += pr.lubrication_coefficient_n_s_per_m;
-                    if is_j {
-                        fk -= pr.force_on_i_n;
-                        tk += pr.torque_on_j_n_m;
-                    } else {
-                        fk += pr.force_on_i_n;
-                        tk += pr.torque_on_i_n_m;
-                    }
-                }
-                for st in planes {
-                    if st.idle[k] {
-                        continue;
-                    }
-                    d += st.lubrication_coefficient[k];
-                    fk += st.force_n[k];
-                    tk += st.torque_n_m[k];
-                }
-                *f = fk;
-                *t = tk;
-                if let Some(half) = kick {
-                    *v = vel_half[k] + fk * (half * inv_m);
-                    *w = omega_half[k] + tk * (half * inv_inertia[k]);
-                }
-                if lubricated {
-                    *load = d;
-                }
-            });
-        done(Phase::Gather);
     }
 }
 
@@ -447,32 +337,31 @@ fn interaction<const BOOK: bool>(
 /// margin of 2⁻⁵⁰ over the rounded square guarantees that. Where this says false, [`pair_force`] decides
 /// exactly as before.
 #[inline(always)]
-fn apart(p: &Particles, i: usize, j: usize) -> bool {
-    let r = p.radius_m[i] + p.radius_m[j];
-    (p.pos_m[i] - p.pos_m[j]).norm_squared() > r * r * (1.0 + 4.0 * f64::EPSILON)
+fn apart(bodies: &Bodies, i: usize, j: usize) -> bool {
+    let r = bodies.radius_m[i] + bodies.radius_m[j];
+    (bodies.pos_m[i] - bodies.pos_m[j]).norm_squared() > r * r * (1.0 + 4.0 * f64::EPSILON)
 }
 
 /// One listed pair of the pair pass: skipped unread when idle and apart, else evaluated into its
 /// record (with `BOOK`, booking its work in `work`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn listed_pair<const BOOK: bool>(
+pub(super) fn listed_pair<const BOOK: bool>(
     law: &ContactLaw,
-    p: &Particles,
-    s: &Scratch,
+    bodies: &Bodies,
     increment_dt_s: f64,
     pair: &mut Pair,
     idle: &mut bool,
     (i, j): (u32, u32),
     work: Option<&mut StepWork>,
 ) {
-    if *idle && apart(p, i as usize, j as usize) {
+    if *idle && apart(bodies, i as usize, j as usize) {
         // Most listed pairs, most of the time: apart and already zeroed (an idle pair has no bridge,
         // and forms none while apart), so its record is not even read.
         debug_assert!(pair.idle && !pair.history.bridge.exists());
         return;
     }
-    pair_force::<BOOK>(law, p, s, pair, increment_dt_s, work);
+    pair_force::<BOOK>(law, bodies, pair, increment_dt_s, work);
     *idle = pair.idle;
 }
 
@@ -481,23 +370,22 @@ fn listed_pair<const BOOK: bool>(
 #[inline]
 fn pair_force<const BOOK: bool>(
     law: &ContactLaw,
-    p: &Particles,
-    s: &Scratch,
+    bodies: &Bodies,
     pair: &mut Pair,
     increment_dt_s: f64,
     mut work: Option<&mut StepWork>,
 ) {
     let (i, j) = (pair.i as usize, pair.j as usize);
-    let (_, gap) = p.pair_gap_m(i, j);
+    let (_, gap) = bodies.pair_gap_m(i, j);
     if let Some(b) = &law.bridge {
         match work.as_deref_mut().filter(|_| BOOK) {
             None => b.update_life(&mut pair.history.bridge, gap, || {
-                b.new_sphere_sphere(p.radius_m[i], p.radius_m[j])
+                b.new_sphere_sphere(bodies.radius_m[i], bodies.radius_m[j])
             }),
             Some(w) => {
                 let before = pair.history.bridge;
                 b.update_life(&mut pair.history.bridge, gap, || {
-                    b.new_sphere_sphere(p.radius_m[i], p.radius_m[j])
+                    b.new_sphere_sphere(bodies.radius_m[i], bodies.radius_m[j])
                 });
                 bridge_events(w, &before, &pair.history.bridge, gap, true);
             }
@@ -529,7 +417,7 @@ fn pair_force<const BOOK: bool>(
         return;
     }
     pair.idle = false;
-    let kin = PairKinematics::sphere_sphere(&body(p, s, i), &body(p, s, j), increment_dt_s);
+    let kin = PairKinematics::sphere_sphere(&bodies.body(i), &bodies.body(j), increment_dt_s);
     let out = interaction::<BOOK>(
         law,
         &kin,
@@ -572,8 +460,7 @@ struct PlaneSlot<'a> {
 #[inline]
 fn plane_slot<const BOOK: bool>(
     law: &ContactLaw,
-    p: &Particles,
-    s: &Scratch,
+    bodies: &Bodies,
     plane: &Plane,
     k: usize,
     increment_dt_s: f64,
@@ -589,13 +476,13 @@ fn plane_slot<const BOOK: bool>(
         lubrication_force_n: lub_force,
         mut work,
     } = slot;
-    let gap = plane.gap_m(&p.pos_m[k], p.radius_m[k]);
+    let gap = plane.gap_m(&bodies.pos_m[k], bodies.radius_m[k]);
     if let Some(b) = law.bridge.filter(|b| b.plane_wet) {
         match work.as_deref_mut().filter(|_| BOOK) {
-            None => b.update_life(bridge, gap, || b.new_sphere_plane(p.radius_m[k])),
+            None => b.update_life(bridge, gap, || b.new_sphere_plane(bodies.radius_m[k])),
             Some(w) => {
                 let before = *bridge;
-                b.update_life(bridge, gap, || b.new_sphere_plane(p.radius_m[k]));
+                b.update_life(bridge, gap, || b.new_sphere_plane(bodies.radius_m[k]));
                 bridge_events(w, &before, bridge, gap, false);
             }
         }
@@ -617,7 +504,7 @@ fn plane_slot<const BOOK: bool>(
     }
     *idle = false;
     let kin = PairKinematics::sphere_plane(
-        &body(p, s, k),
+        &bodies.body(k),
         &plane.point_m,
         &plane.normal,
         increment_dt_s,
