@@ -34,13 +34,13 @@ const PIECES_PER_THREAD: usize = 4;
 
 /// One piece of the pass: particles `particles` and the pairs `pairs` whose `i` they hold.
 #[derive(Clone, Debug, PartialEq)]
-struct Piece {
-    particles: Range<usize>,
-    pairs: Range<usize>,
+pub(super) struct Piece {
+    pub(super) particles: Range<usize>,
+    pub(super) pairs: Range<usize>,
 }
 
 /// The pieces for `threads` workers: contiguous particle ranges of about equal pair counts.
-fn pieces(row_start: &[u32], threads: usize) -> Vec<Piece> {
+pub(super) fn pieces(row_start: &[u32], threads: usize) -> Vec<Piece> {
     let n = row_start.len() - 1;
     let total = row_start[n] as usize;
     let count = if threads <= 1 || total < MIN_PIECE_PAIRS {
@@ -67,7 +67,7 @@ fn pieces(row_start: &[u32], threads: usize) -> Vec<Piece> {
 }
 
 /// `v` cut into consecutive pieces of the lengths `lens` (which add up to its length).
-fn cut<T>(mut v: &mut [T], lens: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
+pub(super) fn cut<T>(mut v: &mut [T], lens: impl Iterator<Item = usize>) -> Vec<&mut [T]> {
     let mut out = Vec::new();
     for len in lens {
         let (head, tail) = std::mem::take(&mut v).split_at_mut(len);

@@ -1,51 +1,147 @@
 //! The implicit lubrication operator `V(τ)` (see the module doc of `engine::world`): the impulses of
 //! every bridge from the velocities at the start of the operator, then each particle's own, in a fixed
 //! order.
+//!
+//! It walks the pairs in the pieces of `forces` (see its module doc): a bridge inside a piece is
+//! evaluated and its impulse added to both its particles as the walk meets it; a bridge crossing into
+//! a later piece is evaluated first and hands its impulse through the dense column
+//! `NeighbourList::pair_impulse`. No particle's velocity changes before every impulse of the operator
+//! is computed: a piece evaluates only bridges of its own particles in its walk and applies the sums
+//! at its end. Each particle sums its impulses in increasing pair index, then the planes', as before,
+//! so the bits are those of any number of threads.
 
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use super::plane::{Plane, PlaneContacts};
+use super::forces::{cut, pieces};
 use super::{MIN_PAR_LEN, World};
-use crate::engine::neighbour::NeighbourList;
+use crate::engine::neighbour::Pair;
+
+/// A bridge's lubrication force along the normal (into its record) and its impulse `J n` on i, with the
+/// reduced coefficient `c/(1 + max(s_i, s_j))` (see the module doc of `engine::world`).
+#[inline(always)]
+fn bridge_impulse(
+    pair: &mut Pair,
+    (vel_i, vel_j): (&Vector3<f64>, &Vector3<f64>),
+    (s_i, s_j): (f64, f64),
+    tau_s: f64,
+) -> Vector3<f64> {
+    let c = pair.lubrication_coefficient_n_s_per_m;
+    pair.lubrication_force_n = if c == 0.0 {
+        0.0
+    } else {
+        let u = (vel_i - vel_j).dot(&pair.normal);
+        -(c / (1.0 + s_i.max(s_j))) * u
+    };
+    pair.normal * (pair.lubrication_force_n * tau_s)
+}
 
 impl World {
-    /// The pair and plane impulses of `V(τ)` (see the module doc) from the velocities at the start of the
-    /// operator, with each particle's viscous load as the last force evaluation left it (summed in the
-    /// gather). The particles apply them in [`World::apply_lubrication_impulses`] or at the start of the
-    /// drift.
-    pub(super) fn lubrication_impulses(&mut self, tau_s: f64) {
+    /// `V(τ)`: every bridge's and plane slot's impulse from the velocities at the start of the
+    /// operator, with each particle's viscous load as the last force evaluation left it, then each
+    /// particle applies its own (see the module doc).
+    pub(super) fn lubrication_operator(&mut self, tau_s: f64) {
+        self.plane_lubrication(tau_s);
+        let nl = &mut self.neighbours;
+        let p = &mut self.particles;
+        let load = &self.scratch.viscous_load;
+        let inv_mass = &p.inv_mass_per_kg;
+        let s = |k: usize| tau_s * load[k] * inv_mass[k];
+        let pieces = pieces(&nl.row_start, rayon::current_num_threads());
+        let pair_lens = || pieces.iter().map(|c| c.pairs.len());
+        let ends = &nl.pair_ends;
+        let mut pairs = cut(&mut nl.pairs, pair_lens());
+        let idle = &nl.pair_idle;
+        // The crossing bridges first (there are none with one piece).
+        if pieces.len() > 1 {
+            let vel = &p.vel_m_s;
+            pairs
+                .par_iter_mut()
+                .zip(cut(&mut nl.pair_impulse, pair_lens()))
+                .zip(cut(&mut nl.pair_load_active, pair_lens()))
+                .zip(&pieces)
+                .for_each(|(((pairs, impulse), active), piece)| {
+                    let end = piece.particles.end as u32;
+                    for (q, pair) in pairs.iter_mut().enumerate() {
+                        let idx = piece.pairs.start + q;
+                        let (i, j) = ends[idx];
+                        if j < end {
+                            continue;
+                        }
+                        active[q] = !idle[idx];
+                        if active[q] {
+                            let (i, j) = (i as usize, j as usize);
+                            impulse[q] =
+                                bridge_impulse(pair, (&vel[i], &vel[j]), (s(i), s(j)), tau_s);
+                        }
+                    }
+                });
+        }
+        let (impulses, active) = (&nl.pair_impulse, &nl.pair_load_active);
+        let (offsets, incident) = (&nl.incident_offsets, &nl.incident);
+        let (planes_geo, planes) = (&self.planes, &self.plane_state);
+        let particle_lens = || pieces.iter().map(|c| c.particles.len());
+        let sums = cut(&mut self.impulse_sum, particle_lens());
+        pairs
+            .into_par_iter()
+            .zip(cut(&mut p.vel_m_s, particle_lens()))
+            .zip(sums)
+            .zip(&pieces)
+            .for_each(|(((pairs, vel), sum), piece)| {
+                let (a, b) = (piece.particles.start, piece.particles.end);
+                // The crossing bridges' impulses on their j, a prefix of each incidence list. An idle
+                // pair's impulse is ±0, and adding ±0 to a sum that starts at +0 (and so is never −0)
+                // changes no bit: it is skipped.
+                for k in a..b {
+                    let mut acc = Vector3::zeros();
+                    let (lo, hi) = (offsets[k] as usize, offsets[k + 1] as usize);
+                    for &e in &incident[lo..hi] {
+                        let idx = (e >> 1) as usize;
+                        if idx >= piece.pairs.start {
+                            break;
+                        }
+                        if active[idx] {
+                            acc -= impulses[idx];
+                        }
+                    }
+                    sum[k - a] = acc;
+                }
+                for (q, pair) in pairs.iter_mut().enumerate() {
+                    let idx = piece.pairs.start + q;
+                    if idle[idx] {
+                        continue;
+                    }
+                    let (i, j) = (ends[idx].0 as usize, ends[idx].1 as usize);
+                    if j >= b {
+                        sum[i - a] += impulses[idx];
+                        continue;
+                    }
+                    let (vi, vj) = (&vel[i - a], &vel[j - a]);
+                    let impulse = bridge_impulse(pair, (vi, vj), (s(i), s(j)), tau_s);
+                    sum[i - a] += impulse;
+                    sum[j - a] -= impulse;
+                }
+                for k in a..b {
+                    let inv_m = inv_mass[k];
+                    if inv_m == 0.0 {
+                        continue;
+                    }
+                    let mut acc = sum[k - a];
+                    for (plane, st) in planes_geo.iter().zip(planes) {
+                        acc += plane.normal * (st.lubrication_force_n[k] * tau_s);
+                    }
+                    vel[k - a] += acc * inv_m;
+                }
+            });
+    }
+
+    /// The lubrication forces of `V(τ)` of every plane slot, from the velocities at the start of the
+    /// operator (the particles apply them in [`World::lubrication_operator`]).
+    fn plane_lubrication(&mut self, tau_s: f64) {
         let p = &self.particles;
         let load = &self.scratch.viscous_load;
-        let reduced = |c: f64, i: usize, j: Option<usize>| {
-            let s_i = tau_s * load[i] * p.inv_mass_per_kg[i];
-            let s_j = j.map_or(0.0, |j| tau_s * load[j] * p.inv_mass_per_kg[j]);
-            c / (1.0 + s_i.max(s_j))
-        };
-        let nl = &mut self.neighbours;
-        debug_assert_eq!(nl.pair_idle.len(), nl.pairs.len());
-        debug_assert_eq!(nl.pair_impulse.len(), nl.pairs.len());
-        nl.pairs
-            .par_iter_mut()
-            .zip(nl.pair_idle.par_iter())
-            .zip(nl.pair_impulse.par_iter_mut())
-            .with_min_len(MIN_PAR_LEN)
-            .for_each(|((pair, &idle), impulse)| {
-                if idle {
-                    // Its coefficient and force are already 0 (zeroed when it went idle), and the
-                    // particles skip it.
-                    return;
-                }
-                let c = pair.lubrication_coefficient_n_s_per_m;
-                pair.lubrication_force_n = if c == 0.0 {
-                    0.0
-                } else {
-                    let (i, j) = (pair.i as usize, pair.j as usize);
-                    let u = (p.vel_m_s[i] - p.vel_m_s[j]).dot(&pair.normal);
-                    -reduced(c, i, Some(j)) * u
-                };
-                *impulse = pair.normal * (pair.lubrication_force_n * tau_s);
-            });
+        let reduced =
+            |c: f64, k: usize| c / (1.0 + (tau_s * load[k] * p.inv_mass_per_kg[k]).max(0.0));
         for (plane, st) in self.planes.iter().zip(self.plane_state.iter_mut()) {
             if st.candidates.len() < MIN_PAR_LEN {
                 // The others' coefficients and forces are 0 (see `PlaneContacts::candidates`).
@@ -55,7 +151,7 @@ impl World {
                     st.lubrication_force_n[k] = if c == 0.0 {
                         0.0
                     } else {
-                        -reduced(c, k, None) * p.vel_m_s[k].dot(&plane.normal)
+                        -reduced(c, k) * p.vel_m_s[k].dot(&plane.normal)
                     };
                 }
                 continue;
@@ -71,58 +167,9 @@ impl World {
                     *f = if *c == 0.0 {
                         0.0
                     } else {
-                        -reduced(*c, k, None) * p.vel_m_s[k].dot(&plane.normal)
+                        -reduced(*c, k) * p.vel_m_s[k].dot(&plane.normal)
                     };
                 });
         }
     }
-
-    /// Each particle applies its impulses of `V(τ)`, in a fixed order.
-    pub(super) fn apply_lubrication_impulses(&mut self, tau_s: f64) {
-        let nl = &self.neighbours;
-        let planes_geo = &self.planes;
-        let planes = &self.plane_state;
-        let p = &mut self.particles;
-        (p.vel_m_s.par_iter_mut(), p.inv_mass_per_kg.par_iter())
-            .into_par_iter()
-            .enumerate()
-            .with_min_len(MIN_PAR_LEN)
-            .for_each(|(k, (v, inv_m))| {
-                apply_impulses(nl, planes_geo, planes, k, tau_s, *inv_m, v)
-            });
-    }
-}
-
-/// Particle `k`'s impulses of `V(τ)`: its pairs in increasing pair index, then the planes.
-#[inline]
-pub(super) fn apply_impulses(
-    nl: &NeighbourList,
-    planes_geo: &[Plane],
-    planes: &[PlaneContacts],
-    k: usize,
-    tau_s: f64,
-    inv_m: f64,
-    v: &mut Vector3<f64>,
-) {
-    if inv_m == 0.0 {
-        return;
-    }
-    let mut impulse = Vector3::zeros();
-    for (idx, is_j) in nl.incident(k) {
-        // An idle pair's impulse is ±0, and adding ±0 to a sum that starts at +0 (and so is never −0)
-        // changes no bit.
-        if nl.pair_idle[idx] {
-            continue;
-        }
-        let j = nl.pair_impulse[idx];
-        if is_j {
-            impulse -= j;
-        } else {
-            impulse += j;
-        }
-    }
-    for (plane, st) in planes_geo.iter().zip(planes) {
-        impulse += plane.normal * (st.lubrication_force_n[k] * tau_s);
-    }
-    *v += impulse * inv_m;
 }

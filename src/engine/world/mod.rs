@@ -290,6 +290,8 @@ pub struct World {
     given_index: Vec<u32>,
     /// The place in the columns of each given index (the inverse of `given_index`; empty with it).
     place_of_given: Vec<u32>,
+    /// Each particle's sum of impulses inside the lubrication operator (scratch; not saved).
+    impulse_sum: Vec<Vector3<f64>>,
 }
 
 /// What the pair and plane kernels read of the particles (positions, radii, and the predicted and
@@ -477,6 +479,7 @@ impl World {
             ledger: None,
             given_index: Vec::new(),
             place_of_given: Vec::new(),
+            impulse_sum: vec![Vector3::zeros(); n],
         };
         world
             .neighbours

@@ -5,7 +5,6 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 
 use super::ledger::StepWork;
-use super::lubrication::apply_impulses;
 use super::plane::{Plane, PlaneContacts};
 use super::{Bodies, MIN_PAR_LEN, Phase, Scratch, World};
 use crate::engine::neighbour::Pair;
@@ -26,16 +25,10 @@ impl World {
         let lubrication = self.implicit_lubrication.then_some(half);
         let booked = self.ledger.is_some();
         if let Some(tau) = lubrication {
-            // V(Δt/2): the impulses here; each particle applies its own at the start of the drift, or
-            // here with the ledger open, which measures what they take (the same operations on each
-            // particle in the same order: the same bits).
-            self.lubrication_impulses(tau);
-            if booked {
-                self.booked_lubrication_impulses(tau);
-            }
+            self.lubrication(tau, booked);
             done(Phase::Lubrication);
         }
-        let stale = self.kick_drift(lubrication.filter(|_| !booked));
+        let stale = self.kick_drift();
         done(Phase::KickDrift);
         if stale {
             self.neighbours
@@ -45,12 +38,7 @@ impl World {
         }
         self.compute_forces(self.dt_s, Some(half), &mut done);
         if let Some(tau) = lubrication {
-            self.lubrication_impulses(tau);
-            if booked {
-                self.booked_lubrication_impulses(tau);
-            } else {
-                self.apply_lubrication_impulses(tau);
-            }
+            self.lubrication(tau, booked);
             done(Phase::Lubrication);
         }
         if booked {
@@ -60,12 +48,16 @@ impl World {
         self.time_s = self.steps as f64 * self.dt_s;
     }
 
-    /// [`World::apply_lubrication_impulses`], booking the kinetic energy the impulses take as the
-    /// lubrication's work (particles in index order).
-    fn booked_lubrication_impulses(&mut self, tau_s: f64) {
+    /// The operator `V(τ)`; with `booked` (the ledger open), booking the kinetic energy it takes as
+    /// the lubrication's work (particles in index order).
+    fn lubrication(&mut self, tau_s: f64, booked: bool) {
+        if !booked {
+            self.lubrication_operator(tau_s);
+            return;
+        }
         let mut ledger = self.ledger.take().expect("booked with the ledger open");
         ledger.vel_before.clone_from(&self.particles.vel_m_s);
-        self.apply_lubrication_impulses(tau_s);
+        self.lubrication_operator(tau_s);
         let p = &self.particles;
         let mut taken = 0.0;
         for (k, (v, v0)) in p.vel_m_s.iter().zip(&ledger.vel_before).enumerate() {
@@ -103,17 +95,13 @@ impl World {
         }
     }
 
-    /// First half kick, drift, and the predicted end-of-step velocities, in one pass; with `lubrication`
-    /// = Some(τ), each particle first applies its impulses of `V(τ)` (computed by
-    /// [`World::lubrication_impulses`]). Returns whether the neighbour list is stale after the drift.
-    fn kick_drift(&mut self, lubrication: Option<f64>) -> bool {
+    /// First half kick, drift, and the predicted end-of-step velocities, in one pass. Returns whether
+    /// the neighbour list is stale after the drift.
+    fn kick_drift(&mut self) -> bool {
         let dt = self.dt_s;
         let half = 0.5 * dt;
         let n = self.particles.len();
-        let nl = &self.neighbours;
-        let planes_geo = &self.planes;
-        let planes = &self.plane_state;
-        let staleness = nl.staleness(n);
+        let staleness = self.neighbours.staleness(n);
         let p = &mut self.particles;
         let (force, inv_mass, torque, inv_inertia) = (
             &p.force_n,
@@ -141,11 +129,7 @@ impl World {
             .enumerate()
             .with_min_len(MIN_PAR_LEN)
             .map(|(k, (x, v, vh, vp, w, wh, wp))| {
-                let inv_m = inv_mass[k];
-                if let Some(tau) = lubrication {
-                    apply_impulses(nl, planes_geo, planes, k, tau, inv_m, v);
-                }
-                let a = force[k] * inv_m;
+                let a = force[k] * inv_mass[k];
                 *vh = *v + a * half;
                 *vp = *v + a * dt;
                 *x += *vh * dt;
