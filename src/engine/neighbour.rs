@@ -140,6 +140,30 @@ pub struct NeighbourList {
     /// `pair_load`, so that an idle crossing pair costs a byte, not a record.
     #[serde(skip)]
     pub(crate) pair_load_active: Vec<bool>,
+    /// Each active pair's lubrication coefficient and normal, as the force pass left them in its
+    /// record: what the lubrication operator reads of every bridge twice a step, in 32 bytes instead of
+    /// three lines of the record. Written by the force pass for the active pairs when the lubrication is
+    /// implicit, and from the records after a rebuild or a resume; not saved.
+    #[serde(skip)]
+    pub(crate) pair_lubrication: Vec<PairLubrication>,
+}
+
+/// An active pair's lubrication coefficient and normal (see [`NeighbourList::pair_lubrication`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct PairLubrication {
+    pub(crate) coefficient_n_s_per_m: f64,
+    pub(crate) normal: Vector3<f64>,
+}
+
+impl PairLubrication {
+    /// What pair record `p` holds.
+    #[inline(always)]
+    pub(crate) fn of(p: &Pair) -> Self {
+        PairLubrication {
+            coefficient_n_s_per_m: p.lubrication_coefficient_n_s_per_m,
+            normal: p.normal,
+        }
+    }
 }
 
 /// What a crossing pair's `j` takes: the force on i, the torque on j and the lubrication coefficient,
@@ -169,6 +193,7 @@ impl NeighbourList {
             row_start: Vec::new(),
             pair_load: Vec::new(),
             pair_load_active: Vec::new(),
+            pair_lubrication: Vec::new(),
         }
     }
 
@@ -186,6 +211,9 @@ impl NeighbourList {
         self.pair_load.resize(self.pairs.len(), PairLoad::default());
         self.pair_load_active.clear();
         self.pair_load_active.resize(self.pairs.len(), false);
+        self.pair_lubrication.clear();
+        self.pair_lubrication
+            .extend(self.pairs.iter().map(PairLubrication::of));
         // Rows by i (pairs sorted by i); the particles are those of the reference positions.
         let n = self.reference_pos_m.len();
         self.row_start.clear();

@@ -23,7 +23,7 @@ use super::ledger::StepWork;
 use super::plane::PlaneContacts;
 use super::step::listed_pair;
 use super::{Bodies, MIN_PAR_LEN, Phase, World};
-use crate::engine::neighbour::{Pair, PairLoad};
+use crate::engine::neighbour::{Pair, PairLoad, PairLubrication};
 use crate::physics::ContactLaw;
 
 /// Pairs below which the pass is not cut (one piece, one thread).
@@ -110,6 +110,8 @@ struct PiecePairs<'a> {
     pairs: &'a mut [Pair],
     idle: &'a mut [bool],
     work: Option<&'a mut [StepWork]>,
+    /// The compact copy the lubrication operator reads, kept when the lubrication is implicit.
+    lubrication: Option<&'a mut [PairLubrication]>,
 }
 
 /// One piece's particles' sums and velocities, mutable.
@@ -147,16 +149,26 @@ impl World {
             }
             None => pieces.iter().map(|_| None).collect(),
         };
+        let lubrications: Vec<Option<&mut [PairLubrication]>> = if self.implicit_lubrication {
+            cut(&mut nl.pair_lubrication, pair_lens())
+                .into_iter()
+                .map(Some)
+                .collect()
+        } else {
+            pieces.iter().map(|_| None).collect()
+        };
         let mut parts: Vec<PiecePairs> = pieces
             .iter()
             .zip(cut(&mut nl.pairs, pair_lens()))
             .zip(cut(&mut nl.pair_idle, pair_lens()))
             .zip(works)
-            .map(|(((c, pairs), idle), work)| PiecePairs {
+            .zip(lubrications)
+            .map(|((((c, pairs), idle), work), lubrication)| PiecePairs {
                 piece: c.clone(),
                 pairs,
                 idle,
                 work,
+                lubrication,
             })
             .collect();
         let p = &mut self.particles;
@@ -258,6 +270,9 @@ fn crossing_pairs(
         active[q] = !part.idle[q];
         if active[q] {
             let pr = &part.pairs[q];
+            if let Some(l) = part.lubrication.as_deref_mut() {
+                l[q] = PairLubrication::of(pr);
+            }
             load[q] = PairLoad {
                 force_on_i_n: pr.force_on_i_n,
                 torque_on_j_n_m: pr.torque_on_j_n_m,
@@ -326,6 +341,9 @@ fn walk(shared: &Shared, inputs: &SumInputs, part: &mut PiecePairs, sums: &mut P
             continue;
         }
         let pr = &part.pairs[q];
+        if !crossing && let Some(l) = part.lubrication.as_deref_mut() {
+            l[q] = PairLubrication::of(pr);
+        }
         let c = pr.lubrication_coefficient_n_s_per_m;
         if lubricated {
             sums.viscous_load[i] += c;

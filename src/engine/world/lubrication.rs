@@ -15,32 +15,34 @@ use rayon::prelude::*;
 
 use super::forces::{cut, pieces};
 use super::{MIN_PAR_LEN, World};
-use crate::engine::neighbour::Pair;
+use crate::engine::neighbour::PairLubrication;
 
-/// A bridge's lubrication force along the normal (into its record) and its impulse `J n` on i, with the
-/// reduced coefficient `c/(1 + max(s_i, s_j))` (see the module doc of `engine::world`).
+/// A bridge's lubrication force along the normal and its impulse `J n` on i, with the reduced
+/// coefficient `c/(1 + max(s_i, s_j))` (see the module doc of `engine::world`).
 #[inline(always)]
 fn bridge_impulse(
-    pair: &mut Pair,
+    l: &PairLubrication,
     (vel_i, vel_j): (&Vector3<f64>, &Vector3<f64>),
     (s_i, s_j): (f64, f64),
     tau_s: f64,
-) -> Vector3<f64> {
-    let c = pair.lubrication_coefficient_n_s_per_m;
-    pair.lubrication_force_n = if c == 0.0 {
+) -> (f64, Vector3<f64>) {
+    let c = l.coefficient_n_s_per_m;
+    let force = if c == 0.0 {
         0.0
     } else {
-        let u = (vel_i - vel_j).dot(&pair.normal);
+        let u = (vel_i - vel_j).dot(&l.normal);
         -(c / (1.0 + s_i.max(s_j))) * u
     };
-    pair.normal * (pair.lubrication_force_n * tau_s)
+    (force, l.normal * (force * tau_s))
 }
 
 impl World {
     /// `V(τ)`: every bridge's and plane slot's impulse from the velocities at the start of the
     /// operator, with each particle's viscous load as the last force evaluation left it, then each
-    /// particle applies its own (see the module doc).
-    pub(super) fn lubrication_operator(&mut self, tau_s: f64) {
+    /// particle applies its own (see the module doc). With `record`, each bridge's lubrication force
+    /// also goes into its pair record (the second operator of a step: what the step leaves there; the
+    /// first one's would be overwritten before anyone reads it).
+    pub(super) fn lubrication_operator(&mut self, tau_s: f64, record: bool) {
         self.plane_lubrication(tau_s);
         let nl = &mut self.neighbours;
         let p = &mut self.particles;
@@ -52,6 +54,7 @@ impl World {
         let ends = &nl.pair_ends;
         let mut pairs = cut(&mut nl.pairs, pair_lens());
         let idle = &nl.pair_idle;
+        let lubrication = &nl.pair_lubrication;
         // The crossing bridges first (there are none with one piece).
         if pieces.len() > 1 {
             let vel = &p.vel_m_s;
@@ -71,8 +74,16 @@ impl World {
                         active[q] = !idle[idx];
                         if active[q] {
                             let (i, j) = (i as usize, j as usize);
-                            impulse[q] =
-                                bridge_impulse(pair, (&vel[i], &vel[j]), (s(i), s(j)), tau_s);
+                            let (force, j_n) = bridge_impulse(
+                                &lubrication[idx],
+                                (&vel[i], &vel[j]),
+                                (s(i), s(j)),
+                                tau_s,
+                            );
+                            impulse[q] = j_n;
+                            if record {
+                                pair.lubrication_force_n = force;
+                            }
                         }
                     }
                 });
@@ -117,7 +128,11 @@ impl World {
                         continue;
                     }
                     let (vi, vj) = (&vel[i - a], &vel[j - a]);
-                    let impulse = bridge_impulse(pair, (vi, vj), (s(i), s(j)), tau_s);
+                    let (force, impulse) =
+                        bridge_impulse(&lubrication[idx], (vi, vj), (s(i), s(j)), tau_s);
+                    if record {
+                        pair.lubrication_force_n = force;
+                    }
                     sum[i - a] += impulse;
                     sum[j - a] -= impulse;
                 }

@@ -25,7 +25,7 @@ impl World {
         let lubrication = self.implicit_lubrication.then_some(half);
         let booked = self.ledger.is_some();
         if let Some(tau) = lubrication {
-            self.lubrication(tau, booked);
+            self.lubrication(tau, booked, false);
             done(Phase::Lubrication);
         }
         let stale = self.kick_drift();
@@ -38,7 +38,7 @@ impl World {
         }
         self.compute_forces(self.dt_s, Some(half), &mut done);
         if let Some(tau) = lubrication {
-            self.lubrication(tau, booked);
+            self.lubrication(tau, booked, true);
             done(Phase::Lubrication);
         }
         if booked {
@@ -48,16 +48,17 @@ impl World {
         self.time_s = self.steps as f64 * self.dt_s;
     }
 
-    /// The operator `V(τ)`; with `booked` (the ledger open), booking the kinetic energy it takes as
-    /// the lubrication's work (particles in index order).
-    fn lubrication(&mut self, tau_s: f64, booked: bool) {
+    /// The operator `V(τ)` (`record`: into the pair records too, see
+    /// [`World::lubrication_operator`]); with `booked` (the ledger open), booking the kinetic energy it
+    /// takes as the lubrication's work (particles in index order).
+    fn lubrication(&mut self, tau_s: f64, booked: bool, record: bool) {
         if !booked {
-            self.lubrication_operator(tau_s);
+            self.lubrication_operator(tau_s, record);
             return;
         }
         let mut ledger = self.ledger.take().expect("booked with the ledger open");
         ledger.vel_before.clone_from(&self.particles.vel_m_s);
-        self.lubrication_operator(tau_s);
+        self.lubrication_operator(tau_s, record);
         let p = &self.particles;
         let mut taken = 0.0;
         for (k, (v, v0)) in p.vel_m_s.iter().zip(&ledger.vel_before).enumerate() {
