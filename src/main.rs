@@ -220,8 +220,9 @@ enum Command {
         min_start_cost_s: f64,
     },
     /// Time the impact's step on an agglomerate: particle-steps per second, the time of each phase
-    /// (lubrication, integration, neighbour rebuilds, pair and plane forces, gather, sampling), rebuilds,
-    /// pairs and bridges per particle, peak memory; `--json` for a machine-readable object.
+    /// (lubrication, integration, neighbour rebuilds, plane forces, crossing pairs, the force walk,
+    /// sampling), rebuilds, pairs and bridges per particle, peak memory; `--json` for a
+    /// machine-readable object.
     ///
     /// Measurements only: nothing is written to the store. `--write-csv` writes the agglomerate as placed,
     /// for running the same particles in another code (tests/bench/peers/).

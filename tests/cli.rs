@@ -343,10 +343,10 @@ fn bench_runs_the_impact_step_and_reports_what_a_peer_needs() {
     assert!((v_start - (1.0 + 2.0 * 9.81 * h).sqrt()).abs() < 1e-12);
     let phases = r["phases_s"].as_object().unwrap();
     for name in [
-        "pair_forces",
+        "crossing_pairs",
         "neighbour_rebuild",
         "kick_drift",
-        "gather_kick",
+        "pair_walk_sums_kick",
         "sampling",
     ] {
         assert!(phases.contains_key(name), "{name} missing from {phases:?}");

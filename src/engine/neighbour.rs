@@ -31,9 +31,9 @@ pub struct PairHistory {
 }
 
 /// One listed pair `(i, j)`, `i < j`: its history and the forces of the last step. The fields the
-/// gather reads (the force, the torques and the lubrication coefficient) come first, in this order
-/// (`repr(C)`), so that it touches two cache lines of the record; an idle pair is not read
-/// at all (its flag and ends are also kept as dense columns of the [`NeighbourList`]).
+/// force walk adds to the particles (the force, the torques and the lubrication coefficient) come
+/// first, together (`repr(C)`); an idle pair is not read at all (its flag and ends are also kept as
+/// dense columns of the [`NeighbourList`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[repr(C)]
 pub struct Pair {
@@ -42,7 +42,7 @@ pub struct Pair {
     /// Higher particle index.
     pub j: u32,
     /// No contact and no bridge at the last force evaluation, so every force, torque and the tangential
-    /// spring of the record are zero (the pair pass leaves it untouched, the gather skips it).
+    /// spring of the record are zero (the force walk leaves it untouched and adds nothing of it).
     pub idle: bool,
     /// True when the two particles overlapped in the last step.
     pub in_contact: bool,
@@ -111,8 +111,8 @@ pub struct NeighbourList {
     pub builds: u64,
     /// Part of the half skin used up by particle growth since the last build \[m\].
     grown_m: f64,
-    /// `pairs[k].idle` for every k, as one dense column: the gather reads it for each incident pair and
-    /// touches the record only when the pair is active (a few bytes per pair instead of a cache line).
+    /// `pairs[k].idle` for every k, as one dense column: the passes read it for each pair and touch
+    /// the record only when the pair is active (a byte per pair instead of a cache line).
     /// Kept by the rebuild and the pair pass; not saved, rebuilt from the records on resume.
     #[serde(skip)]
     pub(crate) pair_idle: Vec<bool>,
@@ -121,10 +121,10 @@ pub struct NeighbourList {
     /// and rebuilt with `pair_idle`.
     #[serde(skip)]
     pub(crate) pair_ends: Vec<(u32, u32)>,
-    /// Each active pair's impulse `J n` of the lubrication operator `V(τ)` running now, on i (j takes
-    /// the opposite): written by the operator's pair pass, read by each particle, which so reads 24
-    /// bytes per bridge instead of two fields of the record (a cache miss each). Only meaningful for
-    /// pairs that are not idle, between the two passes of one operator; not saved.
+    /// Each crossing bridge's impulse `J n` of the lubrication operator `V(τ)` running now, on i (j
+    /// takes the opposite): written by the operator's first pass, read by the piece of `j` (see
+    /// `world::lubrication`). Only meaningful for crossing pairs that are not idle, inside one
+    /// operator; not saved.
     #[serde(skip)]
     pub(crate) pair_impulse: Vec<Vector3<f64>>,
     /// `row_start[k]`: the first pair whose `i` is `k` (or later), one more than particles: the pairs
@@ -146,6 +146,10 @@ pub struct NeighbourList {
     /// implicit, and from the records after a rebuild or a resume; not saved.
     #[serde(skip)]
     pub(crate) pair_lubrication: Vec<PairLubrication>,
+    /// Counts the times the dense columns were made again (a rebuild, a resume, a change of the
+    /// records outside the passes), so that what is derived from the list can tell it is stale.
+    #[serde(skip)]
+    pub(crate) generation: u64,
 }
 
 /// An active pair's lubrication coefficient and normal (see [`NeighbourList::pair_lubrication`]).
@@ -194,6 +198,7 @@ impl NeighbourList {
             pair_load: Vec::new(),
             pair_load_active: Vec::new(),
             pair_lubrication: Vec::new(),
+            generation: 0,
         }
     }
 
@@ -201,6 +206,7 @@ impl NeighbourList {
     /// [`NeighbourList::pair_ends`] (after a rebuild, a resume, or a change of the records' flags outside
     /// the pair pass).
     pub(crate) fn sync_pair_idle(&mut self) {
+        self.generation += 1;
         self.pair_idle.clear();
         self.pair_idle.extend(self.pairs.iter().map(|p| p.idle));
         self.pair_ends.clear();

@@ -32,6 +32,51 @@ const MIN_PIECE_PAIRS: usize = 4 * MIN_PAR_LEN;
 /// Pieces per worker thread: more than one, so that a slow piece does not hold the others up.
 const PIECES_PER_THREAD: usize = 4;
 
+/// Above this share of crossing pairs, the force walk loses to the gather schedule
+/// ([`World::pairs_then_gather`]): on 2 threads, with the particles in a random order (about half the
+/// pairs cross), the walk took 1.3 times as long as the gather at 31,470 particles; in Morton order
+/// (a few per cent cross) it took 0.55 times as long (README, "Performance").
+const MAX_CROSSING_SHARE: f64 = 0.25;
+
+/// How the force pass and `V` run for the current list and thread count: the pieces of the walk, or
+/// the gather schedule when too many pairs would cross them.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Schedule {
+    /// The list's generation and the thread count it was made for.
+    key: Option<(u64, usize)>,
+    pub(super) pieces: Vec<Piece>,
+    /// The walk (else the gather schedule).
+    pub(super) walk: bool,
+}
+
+impl World {
+    /// Makes the schedule again if the list or the thread count changed since it was made.
+    pub(super) fn refresh_schedule(&mut self) {
+        let nl = &self.neighbours;
+        let key = (nl.generation, rayon::current_num_threads());
+        if self.schedule.key == Some(key) {
+            return;
+        }
+        let pieces = pieces(&nl.row_start, key.1);
+        let crossing: usize = pieces
+            .iter()
+            .map(|c| {
+                let end = c.particles.end as u32;
+                nl.pair_ends[c.pairs.clone()]
+                    .iter()
+                    .filter(|e| e.1 >= end)
+                    .count()
+            })
+            .sum();
+        let walk = crossing as f64 <= MAX_CROSSING_SHARE * nl.pairs.len() as f64;
+        self.schedule = Schedule {
+            key: Some(key),
+            pieces,
+            walk,
+        };
+    }
+}
+
 /// One piece of the pass: particles `particles` and the pairs `pairs` whose `i` they hold.
 #[derive(Clone, Debug, PartialEq)]
 pub(super) struct Piece {
@@ -134,10 +179,27 @@ impl World {
         kick: Option<f64>,
         done: &mut impl FnMut(Phase),
     ) {
+        self.refresh_schedule();
+        if !self.schedule.walk {
+            self.pairs_then_gather(increment_dt_s, kick, done);
+            return;
+        }
+        let pieces = std::mem::take(&mut self.schedule.pieces);
+        self.walk_pieces(&pieces, increment_dt_s, kick, done);
+        self.schedule.pieces = pieces;
+    }
+
+    /// The force walk over `pieces` (see the module doc).
+    fn walk_pieces(
+        &mut self,
+        pieces: &[Piece],
+        increment_dt_s: f64,
+        kick: Option<f64>,
+        done: &mut impl FnMut(Phase),
+    ) {
         let nl = &mut self.neighbours;
         debug_assert!(nl.pair_idle.len() == nl.pairs.len() && nl.pair_ends.len() == nl.pairs.len());
         debug_assert_eq!(nl.row_start.len(), self.particles.len() + 1);
-        let pieces = pieces(&nl.row_start, rayon::current_num_threads());
         let pair_lens = || pieces.iter().map(|c| c.pairs.len());
         let works: Vec<Option<&mut [StepWork]>> = match self.ledger.as_deref_mut() {
             Some(l) => {
@@ -171,9 +233,10 @@ impl World {
                 lubrication,
             })
             .collect();
+        let law = self.law;
         let p = &mut self.particles;
         let shared = Shared {
-            law: &self.law,
+            law: &law,
             bodies: Bodies {
                 pos_m: &p.pos_m,
                 radius_m: &p.radius_m,
@@ -193,7 +256,7 @@ impl World {
                 .zip(cut(&mut nl.pair_load_active, pair_lens()))
                 .for_each(|((part, load), active)| crossing_pairs(&shared, part, load, active));
         }
-        done(Phase::PairForces);
+        done(Phase::CrossingPairs);
 
         let inputs = SumInputs {
             mass_kg: &p.mass_kg,
@@ -230,7 +293,7 @@ impl World {
             .into_par_iter()
             .zip(sums.collect::<Vec<_>>())
             .for_each(|(mut part, mut sums)| walk(&shared, &inputs, &mut part, &mut sums));
-        done(Phase::Gather);
+        done(Phase::PairWalk);
     }
 }
 

@@ -13,14 +13,14 @@
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use super::forces::{cut, pieces};
+use super::forces::{Piece, cut};
 use super::{MIN_PAR_LEN, World};
 use crate::engine::neighbour::PairLubrication;
 
 /// A bridge's lubrication force along the normal and its impulse `J n` on i, with the reduced
 /// coefficient `c/(1 + max(s_i, s_j))` (see the module doc of `engine::world`).
 #[inline(always)]
-fn bridge_impulse(
+pub(super) fn bridge_impulse(
     l: &PairLubrication,
     (vel_i, vel_j): (&Vector3<f64>, &Vector3<f64>),
     (s_i, s_j): (f64, f64),
@@ -44,12 +44,23 @@ impl World {
     /// first one's would be overwritten before anyone reads it).
     pub(super) fn lubrication_operator(&mut self, tau_s: f64, record: bool) {
         self.plane_lubrication(tau_s);
+        self.refresh_schedule();
+        if !self.schedule.walk {
+            self.impulses_then_apply(tau_s, record);
+            return;
+        }
+        let pieces = std::mem::take(&mut self.schedule.pieces);
+        self.walk_lubrication(&pieces, tau_s, record);
+        self.schedule.pieces = pieces;
+    }
+
+    /// [`World::lubrication_operator`]'s pairs in the walk over `pieces` (see the module doc).
+    fn walk_lubrication(&mut self, pieces: &[Piece], tau_s: f64, record: bool) {
         let nl = &mut self.neighbours;
         let p = &mut self.particles;
         let load = &self.scratch.viscous_load;
         let inv_mass = &p.inv_mass_per_kg;
         let s = |k: usize| tau_s * load[k] * inv_mass[k];
-        let pieces = pieces(&nl.row_start, rayon::current_num_threads());
         let pair_lens = || pieces.iter().map(|c| c.pairs.len());
         let ends = &nl.pair_ends;
         let mut pairs = cut(&mut nl.pairs, pair_lens());
@@ -62,7 +73,7 @@ impl World {
                 .par_iter_mut()
                 .zip(cut(&mut nl.pair_impulse, pair_lens()))
                 .zip(cut(&mut nl.pair_load_active, pair_lens()))
-                .zip(&pieces)
+                .zip(pieces)
                 .for_each(|(((pairs, impulse), active), piece)| {
                     let end = piece.particles.end as u32;
                     for (q, pair) in pairs.iter_mut().enumerate() {
@@ -97,7 +108,7 @@ impl World {
             .into_par_iter()
             .zip(cut(&mut p.vel_m_s, particle_lens()))
             .zip(sums)
-            .zip(&pieces)
+            .zip(pieces)
             .for_each(|(((pairs, vel), sum), piece)| {
                 let (a, b) = (piece.particles.start, piece.particles.end);
                 // The crossing bridges' impulses on their j, a prefix of each incidence list. An idle

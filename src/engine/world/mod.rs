@@ -36,18 +36,22 @@
 //! `LubricationScheme::Explicit` evaluates the same term as an ordinary force instead, for comparison.
 //!
 //! # Determinism
-//! Every parallel loop writes disjoint data: pair forces into their own pair record, plane forces into their
-//! particle's slot, and then each particle sums gravity, its pairs (in increasing pair index) and the planes
-//! (in order), so a run gives the same bits on any number of threads.
+//! Every parallel loop writes disjoint data: plane forces into their particle's slot, pair forces into
+//! their own pair record, each piece of the force walk into its own particles (`forces`), and each
+//! particle sums gravity, its pairs (in increasing pair index) and the planes (in order) whatever the
+//! pieces, so a run gives the same bits on any number of threads.
 //!
 //! # Files
 //! This file holds the state, its construction and checks, and what the stages ask of it; `step` the
-//! time step (kick–drift, pair and plane forces, the gather); `lubrication` the operator `V(τ)`;
+//! time step (kick–drift, plane forces, the pair and plane kernels); `forces` the walk that evaluates
+//! the pairs and sums each particle's forces; `lubrication` the operator `V(τ)`; `order` the
+//! particles' order in memory;
 //! `plane` the planes and their contact slots; `health` the numerical-failure check; `energy` the
 //! stored energies; `ledger` the work of each dissipative mechanism, when asked for.
 
 mod energy;
 mod forces;
+mod gather;
 mod health;
 mod ledger;
 mod lubrication;
@@ -232,12 +236,13 @@ pub enum Phase {
     KickDrift,
     /// A rebuild of the neighbour list (only in the steps that need one).
     Neighbours,
-    /// Pair forces (contacts, springs, bridges), one record per pair.
-    PairForces,
     /// Particle–plane forces.
     PlaneForces,
-    /// Each particle's sum of gravity, its pairs and the planes, and its second half kick.
-    Gather,
+    /// The pairs that cross from one piece of the force walk into a later one (none on one thread).
+    CrossingPairs,
+    /// The force walk: every other pair's force, each particle's sum of gravity, its pairs and the
+    /// planes, and its second half kick.
+    PairWalk,
 }
 
 impl Phase {
@@ -246,9 +251,9 @@ impl Phase {
         Phase::Lubrication,
         Phase::KickDrift,
         Phase::Neighbours,
-        Phase::PairForces,
         Phase::PlaneForces,
-        Phase::Gather,
+        Phase::CrossingPairs,
+        Phase::PairWalk,
     ];
 
     /// A snake_case name (for tables and JSON).
@@ -257,9 +262,9 @@ impl Phase {
             Phase::Lubrication => "lubrication",
             Phase::KickDrift => "kick_drift",
             Phase::Neighbours => "neighbour_rebuild",
-            Phase::PairForces => "pair_forces",
             Phase::PlaneForces => "plane_forces",
-            Phase::Gather => "gather_kick",
+            Phase::CrossingPairs => "crossing_pairs",
+            Phase::PairWalk => "pair_walk_sums_kick",
         }
     }
 }
@@ -292,6 +297,9 @@ pub struct World {
     place_of_given: Vec<u32>,
     /// Each particle's sum of impulses inside the lubrication operator (scratch; not saved).
     impulse_sum: Vec<Vector3<f64>>,
+    /// How the force pass and the lubrication operator run (`forces`; made again when the list or
+    /// the thread count changes; not saved).
+    schedule: forces::Schedule,
 }
 
 /// What the pair and plane kernels read of the particles (positions, radii, and the predicted and
@@ -480,6 +488,7 @@ impl World {
             given_index: Vec::new(),
             place_of_given: Vec::new(),
             impulse_sum: vec![Vector3::zeros(); n],
+            schedule: forces::Schedule::default(),
         };
         world
             .neighbours
@@ -543,6 +552,7 @@ impl World {
         world.time_s = state.time_s;
         world.steps = state.steps;
         world.neighbours = state.neighbours;
+        world.schedule = forces::Schedule::default();
         // A pair with a bridge is never idle (the pair pass skips idle pairs unread); a saved state
         // always keeps this, and a damaged one must not make a bridge vanish.
         for pair in &mut world.neighbours.pairs {

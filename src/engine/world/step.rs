@@ -1,5 +1,5 @@
-//! The time step: the half kick and drift, the pair and plane forces, the gather with the final kick
-//! (see the module doc of `engine::world` and ARCHITECTURE.md).
+//! The time step: the half kick and drift, the plane forces, and the pair and plane kernels that the
+//! force walk (`forces`) calls (see the module doc of `engine::world` and ARCHITECTURE.md).
 
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -71,7 +71,7 @@ impl World {
     }
 
     /// Ends the ledger's step: the pairs' and planes' work into the totals, and the background damping
-    /// at the predicted velocities the gather used.
+    /// at the predicted velocities the force walk used.
     fn close_ledger_step(&mut self) {
         let ledger = self.ledger.as_mut().expect("closed with the ledger open");
         ledger.close_step();
