@@ -12,7 +12,6 @@
 use nalgebra::Vector3;
 
 use super::World;
-use crate::engine::neighbour::Pair;
 use crate::engine::particles::Particles;
 
 /// Bits of each axis in a Morton key (3 × 21 = 63).
@@ -137,22 +136,14 @@ impl World {
             permuted(&self.given_index, order)
         };
         self.set_given_index(given);
-        // The pairs under their new particle indices, sorted again; the rebuild keeps their histories.
-        let mut pairs: Vec<Pair> = self
-            .neighbours
-            .pairs
-            .iter()
-            .map(|p| {
-                let (a, b) = (place_of[p.i as usize], place_of[p.j as usize]);
-                Pair {
-                    i: a.min(b),
-                    j: a.max(b),
-                    ..*p
-                }
-            })
-            .collect();
+        // The pairs under their new particle indices, sorted again in place (no second list beside
+        // the rebuild's); the rebuild keeps their histories.
+        let pairs = &mut self.neighbours.pairs;
+        for p in pairs.iter_mut() {
+            let (a, b) = (place_of[p.i as usize], place_of[p.j as usize]);
+            (p.i, p.j) = (a.min(b), a.max(b));
+        }
         pairs.sort_unstable_by_key(|p| (p.i, p.j));
-        self.neighbours.pairs = pairs;
         self.neighbours
             .rebuild(&self.particles.pos_m, &self.particles.radius_m);
         for st in &mut self.plane_state {

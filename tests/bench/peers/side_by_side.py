@@ -193,8 +193,11 @@ def run_peers(source, work, fmt, t, wet, only, keep):
         keep((code, t, wet), dict(p, source=source, code=code, threads=t, wet=wet))
 
 
+AGGLO_ARGS = []  # more arguments of `agglo bench` (--agglo-args)
+
+
 def agglo_bench(agglo, source, threads, steps, dry, placed, data=None):
-    cmd = [agglo, "--threads", str(threads), "bench", "--steps", str(steps), "--json"]
+    cmd = [agglo, "--threads", str(threads), "bench", "--steps", str(steps), "--json", *AGGLO_ARGS]
     if source.endswith(".csv"):
         cmd += ["--agglomerate-csv", source]
     else:
@@ -220,9 +223,12 @@ def main():
     ap.add_argument("--agglo", default=os.environ.get("AGGLO", "target/release/agglo"))
     ap.add_argument("--out", default="/tmp/agglo-peers/results.json")
     ap.add_argument("--only", default="agglo,lammps,liggghts", help="codes to run")
+    ap.add_argument("--agglo-args", default="",
+                    help="more arguments of agglo bench, e.g. '--particle-order morton --store DIR'")
     ap.add_argument("--repeat", type=int, default=2,
                     help="runs of each measurement, interleaved; the fastest is kept (the host is shared)")
     args = ap.parse_args()
+    AGGLO_ARGS.extend(args.agglo_args.split())
     ensure_peers()
     threads = [int(t) for t in args.threads.split(",")]
     only = set(args.only.split(","))
