@@ -45,6 +45,8 @@ pub(super) struct Schedule {
     /// The list's generation and the thread count it was made for.
     key: Option<(u64, usize)>,
     pub(super) pieces: Vec<Piece>,
+    /// Each piece's crossing pairs, by their place in the piece's pairs (kept for the walk only).
+    pub(super) crossing: Vec<Vec<u32>>,
     /// The walk (else the gather schedule).
     pub(super) walk: bool,
 }
@@ -58,20 +60,25 @@ impl World {
             return;
         }
         let pieces = pieces(&nl.row_start, key.1);
-        let crossing: usize = pieces
+        let mut crossing: Vec<Vec<u32>> = pieces
             .iter()
             .map(|c| {
                 let end = c.particles.end as u32;
-                nl.pair_ends[c.pairs.clone()]
-                    .iter()
-                    .filter(|e| e.1 >= end)
-                    .count()
+                let ends = &nl.pair_ends[c.pairs.clone()];
+                (0..ends.len() as u32)
+                    .filter(|&q| ends[q as usize].1 >= end)
+                    .collect()
             })
-            .sum();
-        let walk = crossing as f64 <= MAX_CROSSING_SHARE * nl.pairs.len() as f64;
+            .collect();
+        let count: usize = crossing.iter().map(Vec::len).sum();
+        let walk = count as f64 <= MAX_CROSSING_SHARE * nl.pairs.len() as f64;
+        if !walk {
+            crossing.clear();
+        }
         self.schedule = Schedule {
             key: Some(key),
             pieces,
+            crossing,
             walk,
         };
     }
@@ -185,14 +192,16 @@ impl World {
             return;
         }
         let pieces = std::mem::take(&mut self.schedule.pieces);
-        self.walk_pieces(&pieces, increment_dt_s, kick, done);
-        self.schedule.pieces = pieces;
+        let crossing = std::mem::take(&mut self.schedule.crossing);
+        self.walk_pieces(&pieces, &crossing, increment_dt_s, kick, done);
+        (self.schedule.pieces, self.schedule.crossing) = (pieces, crossing);
     }
 
-    /// The force walk over `pieces` (see the module doc).
+    /// The force walk over `pieces`, whose crossing pairs are `crossing` (see the module doc).
     fn walk_pieces(
         &mut self,
         pieces: &[Piece],
+        crossing: &[Vec<u32>],
         increment_dt_s: f64,
         kick: Option<f64>,
         done: &mut impl FnMut(Phase),
@@ -254,7 +263,10 @@ impl World {
                 .par_iter_mut()
                 .zip(cut(&mut nl.pair_load, pair_lens()))
                 .zip(cut(&mut nl.pair_load_active, pair_lens()))
-                .for_each(|((part, load), active)| crossing_pairs(&shared, part, load, active));
+                .zip(crossing)
+                .for_each(|(((part, load), active), list)| {
+                    crossing_pairs(&shared, part, list, load, active)
+                });
         }
         done(Phase::CrossingPairs);
 
@@ -313,21 +325,19 @@ fn evaluate(
     }
 }
 
-/// A piece's crossing pairs: evaluated into their records, and what their `j` takes into `load`
-/// (`active`: whether it takes anything).
+/// A piece's crossing pairs (`list`, by their place in the piece's pairs): evaluated into their
+/// records, and what their `j` takes into `load` (`active`: whether it takes anything).
 fn crossing_pairs(
     shared: &Shared,
     part: &mut PiecePairs,
+    list: &[u32],
     load: &mut [PairLoad],
     active: &mut [bool],
 ) {
-    let end = part.piece.particles.end as u32;
     let first = part.piece.pairs.start;
-    for q in 0..part.pairs.len() {
+    for &q in list {
+        let q = q as usize;
         let ends = shared.ends[first + q];
-        if ends.1 < end {
-            continue;
-        }
         let work = part.work.as_deref_mut().map(|w| &mut w[q]);
         evaluate(shared, &mut part.pairs[q], &mut part.idle[q], ends, work);
         active[q] = !part.idle[q];

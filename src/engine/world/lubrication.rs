@@ -50,12 +50,20 @@ impl World {
             return;
         }
         let pieces = std::mem::take(&mut self.schedule.pieces);
-        self.walk_lubrication(&pieces, tau_s, record);
-        self.schedule.pieces = pieces;
+        let crossing = std::mem::take(&mut self.schedule.crossing);
+        self.walk_lubrication(&pieces, &crossing, tau_s, record);
+        (self.schedule.pieces, self.schedule.crossing) = (pieces, crossing);
     }
 
-    /// [`World::lubrication_operator`]'s pairs in the walk over `pieces` (see the module doc).
-    fn walk_lubrication(&mut self, pieces: &[Piece], tau_s: f64, record: bool) {
+    /// [`World::lubrication_operator`]'s pairs in the walk over `pieces`, whose crossing pairs are
+    /// `crossing` (see the module doc).
+    fn walk_lubrication(
+        &mut self,
+        pieces: &[Piece],
+        crossing: &[Vec<u32>],
+        tau_s: f64,
+        record: bool,
+    ) {
         let nl = &mut self.neighbours;
         let p = &mut self.particles;
         let load = &self.scratch.viscous_load;
@@ -74,14 +82,13 @@ impl World {
                 .zip(cut(&mut nl.pair_impulse, pair_lens()))
                 .zip(cut(&mut nl.pair_load_active, pair_lens()))
                 .zip(pieces)
-                .for_each(|(((pairs, impulse), active), piece)| {
-                    let end = piece.particles.end as u32;
-                    for (q, pair) in pairs.iter_mut().enumerate() {
+                .zip(crossing)
+                .for_each(|((((pairs, impulse), active), piece), list)| {
+                    for &q in list {
+                        let q = q as usize;
                         let idx = piece.pairs.start + q;
                         let (i, j) = ends[idx];
-                        if j < end {
-                            continue;
-                        }
+                        let pair = &mut pairs[q];
                         active[q] = !idle[idx];
                         if active[q] {
                             let (i, j) = (i as usize, j as usize);
