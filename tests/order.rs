@@ -18,27 +18,9 @@ fn shuffled_ball() -> (Snapshot, agglo::engine::WorldParams, f64) {
     let s = w.export_state(&ids);
     let n = s.particles.len();
     // Place k of the shuffled agglomerate holds particle (k · 389) mod n (389 is prime to 600).
-    let from: Vec<usize> = (0..n).map(|k| k * 389 % n).collect();
-    let mut to = vec![0u32; n];
-    for (k, &f) in from.iter().enumerate() {
-        to[f] = k as u32;
-    }
-    let particles = from.iter().map(|&f| s.particles[f]).collect();
-    let mut pairs: Vec<PairRecord> = s
-        .pairs
-        .iter()
-        .map(|p| {
-            let (a, b) = (to[p.i as usize], to[p.j as usize]);
-            PairRecord {
-                i: a.min(b),
-                j: a.max(b),
-                ..*p
-            }
-        })
-        .collect();
-    pairs.sort_by_key(|p| (p.i, p.j));
+    let shuffled = s.reordered(&(0..n).map(|k| k * 389 % n).collect::<Vec<_>>());
     let mean_d = 2.0 * w.particles.radius_m.iter().sum::<f64>() / n as f64;
-    (Snapshot { particles, pairs }, params, mean_d)
+    (shuffled, params, mean_d)
 }
 
 /// The impact of the agglomerate in `order`, with the frames it handed out.

@@ -50,6 +50,34 @@ pub struct Snapshot {
 }
 
 impl Snapshot {
+    /// The same agglomerate with its particles in another order: place `k` holds particle
+    /// `from[k]` (a permutation of the particles), the pairs renumbered and sorted again.
+    pub fn reordered(&self, from: &[usize]) -> Snapshot {
+        assert_eq!(from.len(), self.particles.len(), "one place per particle");
+        let mut to = vec![u32::MAX; from.len()];
+        for (k, &f) in from.iter().enumerate() {
+            assert!(to[f] == u32::MAX, "particle {f} given two places");
+            to[f] = k as u32;
+        }
+        let mut pairs: Vec<PairRecord> = self
+            .pairs
+            .iter()
+            .map(|p| {
+                let (a, b) = (to[p.i as usize], to[p.j as usize]);
+                PairRecord {
+                    i: a.min(b),
+                    j: a.max(b),
+                    ..*p
+                }
+            })
+            .collect();
+        pairs.sort_by_key(|p| (p.i, p.j));
+        Snapshot {
+            particles: from.iter().map(|&f| self.particles[f]).collect(),
+            pairs,
+        }
+    }
+
     /// The particles as specs for `World::new`.
     pub fn specs(&self) -> Vec<ParticleSpec> {
         self.particles

@@ -201,7 +201,7 @@ impl World {
 
 #[cfg(test)]
 mod tests {
-    use crate::engine::{PairRecord, Snapshot, World};
+    use crate::engine::World;
     use crate::validate::scenes::wet_params;
     use crate::validate::wet::wet_ball;
 
@@ -214,28 +214,7 @@ mod tests {
         let ids: Vec<u64> = (0..ball.particles.len() as u64).collect();
         let s = ball.export_state(&ids);
         let n = s.particles.len();
-        let from: Vec<usize> = (0..n).map(|k| k * 389 % n).collect();
-        let mut to = vec![0u32; n];
-        for (k, &f) in from.iter().enumerate() {
-            to[f] = k as u32;
-        }
-        let mut pairs: Vec<PairRecord> = s
-            .pairs
-            .iter()
-            .map(|p| {
-                let (a, b) = (to[p.i as usize], to[p.j as usize]);
-                PairRecord {
-                    i: a.min(b),
-                    j: a.max(b),
-                    ..*p
-                }
-            })
-            .collect();
-        pairs.sort_by_key(|p| (p.i, p.j));
-        let shuffled = Snapshot {
-            particles: from.iter().map(|&f| s.particles[f]).collect(),
-            pairs,
-        };
+        let shuffled = s.reordered(&(0..n).map(|k| k * 389 % n).collect::<Vec<_>>());
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
