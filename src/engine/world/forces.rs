@@ -396,11 +396,9 @@ fn walk(shared: &Shared, inputs: &SumInputs, part: &mut PiecePairs, sums: &mut P
         }
         sums.force_n[k - a] = fk;
         sums.torque_n_m[k - a] = tk;
-        sums.viscous_load[k - a] = if lubricated {
-            d
-        } else {
-            sums.viscous_load[k - a]
-        };
+        if lubricated {
+            sums.viscous_load[k - a] = d;
+        }
     }
     for q in 0..part.pairs.len() {
         let ends = shared.ends[pairs.start + q];
