@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
+use agglo::scene::impact::LubricationHalves;
 use agglo::stages::Agglomerate;
 use agglo::store::Store;
 
@@ -40,6 +41,10 @@ pub struct BenchArgs {
     /// The particles' order in memory (default: the pipeline's `impact.particle_order`, else `input`).
     #[arg(long, value_name = "ORDER", value_parser = ["input", "morton"])]
     particle_order: Option<String>,
+    /// The implicit lubrication's halves between steps (default: the pipeline's
+    /// `impact.lubrication_halves`, else `separate`).
+    #[arg(long, value_name = "HALVES", value_parser = ["separate", "merged"])]
+    lubrication_halves: Option<String>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     json: bool,
@@ -126,6 +131,11 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     match args.particle_order.as_deref() {
         Some("morton") => impact.particle_order = agglo::scene::impact::ParticleOrder::Morton,
         Some(_) => impact.particle_order = agglo::scene::impact::ParticleOrder::Input,
+        None => {}
+    }
+    match args.lubrication_halves.as_deref() {
+        Some("merged") => impact.lubrication_halves = LubricationHalves::Merged,
+        Some(_) => impact.lubrication_halves = LubricationHalves::Separate,
         None => {}
     }
     if args.dry {

@@ -4,7 +4,7 @@
 use agglo::engine::{Snapshot, World};
 use agglo::measure::Sample;
 use agglo::scene::impact::{
-    ImpactCheckpoint, ImpactParams, ImpactRun, ParticleOrder, impact_resumable,
+    ImpactCheckpoint, ImpactParams, ImpactRun, LubricationHalves, ParticleOrder, impact_resumable,
 };
 use agglo::scene::{Checkpoints, NoCheckpoints, SinkError};
 use agglo::validate::scenes::wet_params;
@@ -49,10 +49,10 @@ struct Scene {
 }
 
 fn scene() -> Scene {
-    scene_in(ParticleOrder::Input)
+    scene_in(ParticleOrder::Input, LubricationHalves::Separate)
 }
 
-fn scene_in(particle_order: ParticleOrder) -> Scene {
+fn scene_in(particle_order: ParticleOrder, lubrication_halves: LubricationHalves) -> Scene {
     let world = wet_params(37.12, 1.0);
     let w: World = wet::wet_ball(150, 0.003, &world);
     let ids: Vec<u64> = (0..w.particles.len() as u64).collect();
@@ -66,6 +66,7 @@ fn scene_in(particle_order: ParticleOrder) -> Scene {
             sample_every_steps: 50,
             frame_every_steps: 400,
             particle_order,
+            lubrication_halves,
             ..ImpactParams::default()
         },
         mean_d_m,
@@ -127,16 +128,22 @@ fn sample_bits(samples: &[Sample]) -> Vec<u64> {
 
 #[test]
 fn an_impact_resumed_from_any_checkpoint_finishes_bit_for_bit_as_an_uninterrupted_one() {
-    resumes_bit_for_bit(ParticleOrder::Input);
+    resumes_bit_for_bit(ParticleOrder::Input, LubricationHalves::Separate);
 }
 
 #[test]
 fn an_impact_in_morton_order_resumes_bit_for_bit_too() {
-    resumes_bit_for_bit(ParticleOrder::Morton);
+    resumes_bit_for_bit(ParticleOrder::Morton, LubricationHalves::Separate);
 }
 
-fn resumes_bit_for_bit(order: ParticleOrder) {
-    let s = scene_in(order);
+#[test]
+fn an_impact_with_its_lubrication_halves_merged_resumes_bit_for_bit_too() {
+    // Its checkpoints fall between steps whose halves are merged, with the second half pending.
+    resumes_bit_for_bit(ParticleOrder::Morton, LubricationHalves::Merged);
+}
+
+fn resumes_bit_for_bit(order: ParticleOrder, halves: LubricationHalves) {
+    let s = scene_in(order, halves);
     let (whole, whole_frames) = in_pool(2, || run(&s, None, &mut NoCheckpoints));
     assert!(
         whole.steps > 3000,

@@ -44,14 +44,15 @@
 //! # Files
 //! This file holds the state, its construction and checks, and what the stages ask of it; `step` the
 //! time step (kick–drift, plane forces, the pair and plane kernels); `forces` the walk that evaluates
-//! the pairs and sums each particle's forces; `lubrication` the operator `V(τ)`; `order` the
-//! particles' order in memory;
+//! the pairs and sums each particle's forces; `lubrication` the operator `V(τ)`; `halves` its two
+//! halves merged between steps, when asked for; `order` the particles' order in memory;
 //! `plane` the planes and their contact slots; `health` the numerical-failure check; `energy` the
 //! stored energies; `ledger` the work of each dissipative mechanism, when asked for.
 
 mod energy;
 mod forces;
 mod gather;
+mod halves;
 mod health;
 mod ledger;
 mod lubrication;
@@ -152,6 +153,10 @@ pub struct WorldState {
     /// The given index of each place in the columns (empty: the given order; see `order`).
     #[serde(default)]
     given_index: Vec<u32>,
+    /// The lubrication halves merged between steps, and whether the last step's second half is
+    /// still to come (see `halves`).
+    #[serde(default)]
+    halves: halves::Halves,
 }
 
 impl WorldState {
@@ -300,6 +305,9 @@ pub struct World {
     /// How the force pass and the lubrication operator run (`forces`; made again when the list or
     /// the thread count changes; not saved).
     schedule: forces::Schedule,
+    /// Whether the lubrication halves are merged between steps, and whether one is pending
+    /// (`halves`).
+    halves: halves::Halves,
 }
 
 /// What the pair and plane kernels read of the particles (positions, radii, and the predicted and
@@ -488,6 +496,7 @@ impl World {
             given_index: Vec::new(),
             place_of_given: Vec::new(),
             impulse_sum: vec![Vector3::zeros(); n],
+            halves: halves::Halves::default(),
             schedule: forces::Schedule::default(),
         };
         world
@@ -511,6 +520,7 @@ impl World {
             scratch: self.scratch.clone(),
             ledger: self.dissipation(),
             given_index: self.given_index.clone(),
+            halves: self.halves,
         }
     }
 
@@ -563,6 +573,7 @@ impl World {
         world.neighbours.sync_pair_idle();
         world.scratch = state.scratch;
         world.set_given_index(state.given_index);
+        world.halves = state.halves;
         if let Some(totals) = state.ledger {
             world.open_ledger();
             world.ledger.as_mut().expect("just opened").totals = totals;

@@ -25,6 +25,9 @@ impl World {
         let lubrication = self.implicit_lubrication.then_some(half);
         let booked = self.ledger.is_some();
         if let Some(tau) = lubrication {
+            // With the halves merged, the last step's second half rides with this one's first.
+            let tau = if self.halves.pending { 2.0 * tau } else { tau };
+            self.halves.pending = false;
             self.lubrication(tau, booked, false);
             done(Phase::Lubrication);
         }
@@ -38,8 +41,12 @@ impl World {
         }
         self.compute_forces(self.dt_s, Some(half), &mut done);
         if let Some(tau) = lubrication {
-            self.lubrication(tau, booked, true);
-            done(Phase::Lubrication);
+            if self.halves.merged {
+                self.halves.pending = true;
+            } else {
+                self.lubrication(tau, booked, true);
+                done(Phase::Lubrication);
+            }
         }
         if booked {
             self.close_ledger_step();
@@ -51,7 +58,7 @@ impl World {
     /// The operator `V(τ)` (`record`: into the pair records too, see
     /// [`World::lubrication_operator`]); with `booked` (the ledger open), booking the kinetic energy it
     /// takes as the lubrication's work (particles in index order).
-    fn lubrication(&mut self, tau_s: f64, booked: bool, record: bool) {
+    pub(super) fn lubrication(&mut self, tau_s: f64, booked: bool, record: bool) {
         if !booked {
             self.lubrication_operator(tau_s, record);
             return;

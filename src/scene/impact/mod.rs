@@ -25,7 +25,7 @@ use crate::physics::ParamError;
 mod params;
 mod place;
 
-pub use params::{Approach, ImpactParams, ParticleColour, ParticleOrder};
+pub use params::{Approach, ImpactParams, LubricationHalves, ParticleColour, ParticleOrder};
 pub use place::{Placement, place};
 
 /// The result of an impact.
@@ -311,6 +311,65 @@ fn measure_context(
         .ok_or(ImpactError::Flat)
 }
 
+/// What the loop looks at after a step: a sample, and a frame (with the time of first contact).
+struct Looks {
+    sample: bool,
+    frame_t0: Option<f64>,
+}
+
+impl Looks {
+    /// What is due after `steps` steps, sampling every `sample_every` steps and, from the first
+    /// contact `(t0, s0)` on, framing every `frame_every`; `None` if nothing is.
+    fn due(
+        steps: u64,
+        sample_every: u64,
+        contact: Option<(f64, u64)>,
+        frame_every: Option<u64>,
+    ) -> Option<Looks> {
+        let frame_t0 = match (contact, frame_every) {
+            (Some((t0, s0)), Some(every)) if (steps - s0).is_multiple_of(every) => Some(t0),
+            _ => None,
+        };
+        let sample = steps.is_multiple_of(sample_every);
+        (sample || frame_t0.is_some()).then_some(Looks { sample, frame_t0 })
+    }
+}
+
+/// The sample and the frame that `chores` ask for, taken from the world as the step leaves it
+/// (`World::settled`): the sample into `raw`, its measures' row and budget row into `rows` and
+/// `budget_rows`, the frame handed to `frames`.
+#[allow(clippy::too_many_arguments)]
+fn look(
+    w: &mut World,
+    chores: Looks,
+    params: &ImpactParams,
+    mean_d_m: f64,
+    measures: &Option<MeasureContext>,
+    (raw, rows, budget_rows): (&mut Vec<Sample>, &mut Vec<Vec<f64>>, &mut Vec<BudgetRow>),
+    meter: &mut dyn LoopMeter,
+    frames: &mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>,
+) -> Result<(), ImpactError> {
+    w.settled(|w| {
+        if chores.sample {
+            meter.begin(Chore::Sample);
+            raw.push(take_sample(w, params, 0.0, mean_d_m));
+            if let Some(ctx) = measures {
+                rows.push(
+                    variants::measure(w, ctx).unwrap_or_else(|| vec![f64::NAN; ctx.names().len()]),
+                );
+            }
+            if let Some(row) = budget::row(w) {
+                budget_rows.push(row);
+            }
+            meter.end(Chore::Sample, w);
+        }
+        if let Some(t0) = chores.frame_t0 {
+            frames(w, &take_sample(w, params, t0, mean_d_m)).map_err(ImpactError::Sink)?;
+        }
+        Ok(())
+    })
+}
+
 /// [`impact_resumable`] with `meter` stepping the world and told of the loop's chores.
 #[allow(clippy::too_many_arguments)]
 pub fn impact_metered(
@@ -381,24 +440,13 @@ pub fn impact_metered(
             w.check_health(domain, available_j * ENERGY_BLOW_UP_FACTOR)?;
             meter.end(Chore::Health, &w);
         }
-        if w.steps() % params.sample_every_steps == 0 {
-            meter.begin(Chore::Sample);
-            raw.push(take_sample(&w, params, 0.0, mean_d_m));
-            if let Some(ctx) = &measures {
-                rows.push(
-                    variants::measure(&w, ctx).unwrap_or_else(|| vec![f64::NAN; ctx.names().len()]),
-                );
-            }
-            if let Some(row) = budget::row(&w) {
-                budget_rows.push(row);
-            }
-            meter.end(Chore::Sample, &w);
-        }
-        if let (Some((t0, s0)), Some(every)) = (t_contact, frame_every)
-            && (w.steps() - s0) % every == 0
+        if let Some(chores) =
+            Looks::due(w.steps(), params.sample_every_steps, t_contact, frame_every)
         {
-            let s = take_sample(&w, params, t0, mean_d_m);
-            frames(&w, &s).map_err(ImpactError::Sink)?;
+            let readings = (&mut raw, &mut rows, &mut budget_rows);
+            look(
+                &mut w, chores, params, mean_d_m, &measures, readings, meter, frames,
+            )?;
         }
         meter.step(&mut w);
         if t_contact.is_none() {
@@ -429,6 +477,7 @@ pub fn impact_metered(
             }
         }
     }
+    w.settle();
     let t0 = t_contact.map_or(0.0, |(t, _)| t);
     let mut samples = Vec::with_capacity(raw.len());
     for mut s in raw {

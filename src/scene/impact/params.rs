@@ -56,6 +56,27 @@ impl ParticleOrder {
     }
 }
 
+/// How the two halves of the implicit lubrication operator meet between steps (a numerical choice:
+/// see `engine::world::halves`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LubricationHalves {
+    /// `V(Δt/2)` at the end of each step and again at the start of the next (the default, which
+    /// every committed study used).
+    #[default]
+    Separate,
+    /// One `V(Δt)` between steps: a pass of the operator less per step. Samples and frames see the
+    /// world with the last half applied, so they change nothing of the run.
+    Merged,
+}
+
+impl LubricationHalves {
+    /// True for the default, which is left out of the parameters (and so of the keys).
+    pub fn is_separate(&self) -> bool {
+        *self == LubricationHalves::Separate
+    }
+}
+
 /// Parameters of the impact stage.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -106,6 +127,11 @@ pub struct ImpactParams {
     /// (and so of the keys) when `input`, so that the impacts made before it existed keep their keys.
     #[serde(skip_serializing_if = "ParticleOrder::is_input")]
     pub particle_order: ParticleOrder,
+    /// The implicit lubrication's halves between steps: `separate` (the default) or `merged`. Left
+    /// out of the parameters (and so of the keys) when `separate`. Without implicit lubrication (dry,
+    /// η = 0, or the explicit scheme) there are no halves, and `merged` changes nothing.
+    #[serde(skip_serializing_if = "LubricationHalves::is_separate")]
+    pub lubrication_halves: LubricationHalves,
 }
 
 impl Default for ImpactParams {
@@ -126,6 +152,7 @@ impl Default for ImpactParams {
             budget: false,
             lubrication_scheme: None,
             particle_order: ParticleOrder::Input,
+            lubrication_halves: LubricationHalves::Separate,
         }
     }
 }

@@ -4,7 +4,7 @@
 
 use nalgebra::Vector3;
 
-use super::{Approach, ImpactError, ImpactParams, ParticleOrder};
+use super::{Approach, ImpactError, ImpactParams, LubricationHalves, ParticleOrder};
 use crate::engine::{Plane, Snapshot, World, WorldParams};
 use crate::physics::ParamError;
 
@@ -85,6 +85,9 @@ pub fn place(
     w.restore_pairs(&agglomerate.pairs);
     if params.particle_order == ParticleOrder::Morton {
         w.order_by_locality();
+    }
+    if params.lubrication_halves == LubricationHalves::Merged {
+        w.merge_lubrication_halves();
     }
     // The domain and the energy available, from the placed agglomerate (before any resume).
     let p = &w.particles;
