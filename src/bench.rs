@@ -122,13 +122,14 @@ impl LoopMeter for Clock {
         });
     }
 
-    fn stop(&mut self, w: &World) -> bool {
+    fn stop(&mut self, w: &mut World) -> bool {
         self.started(w);
         let done = w.steps() - self.first_step.unwrap_or(0) >= self.steps;
         if done && self.end.is_none() {
             self.wall = self.start.map_or(Duration::ZERO, |s| s.elapsed());
             self.builds = w.neighbour_builds() - self.builds_before;
-            self.end = Some(take_sample(w, &self.params, 0.0, self.mean_d_m));
+            let (params, mean_d_m) = (&self.params, self.mean_d_m);
+            self.end = Some(w.settled(|w| take_sample(w, params, 0.0, mean_d_m)));
         }
         done
     }

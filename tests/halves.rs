@@ -40,10 +40,6 @@ fn run(eta_pa_s: f64, p: &ImpactParams, threads: usize) -> (ImpactRun, Vec<u64>)
     let (a, world, mean_d) = ball(eta_pa_s);
     let mut frame_steps = Vec::new();
     let mut sink = |w: &World, _: &Sample| -> Result<(), SinkError> {
-        assert!(
-            !w.lubrication_half_pending(),
-            "a frame sees the world settled"
-        );
         frame_steps.push(w.steps());
         Ok(())
     };
@@ -204,4 +200,67 @@ fn a_merged_run_gives_the_same_bits_on_any_number_of_threads() {
             serde_json::to_string(&other.final_state).unwrap()
         );
     }
+}
+
+/// Every velocity's bits.
+fn velocity_bits(w: &World) -> Vec<u64> {
+    w.particles
+        .vel_m_s
+        .iter()
+        .flat_map(|v| [v.x, v.y, v.z].map(f64::to_bits))
+        .collect()
+}
+
+#[test]
+fn a_merged_step_settled_is_a_separate_step_bit_for_bit_and_a_look_leaves_no_trace() {
+    let params = wet_params(37.12, 1.0);
+    let mut separate: World = wet::wet_ball(600, 0.003, &params);
+    separate.open_ledger();
+    let mut merged = separate.clone();
+    merged.merge_lubrication_halves();
+    separate.step();
+    merged.step();
+    assert!(merged.lubrication_half_pending());
+    let lubrication = |w: &World| w.dissipation().unwrap().lubrication_j.to_bits();
+
+    // A look sees the separate step's velocities and ledger, and leaves the merged run as it was.
+    let mut looked = merged.clone();
+    let (seen, seen_lubrication) = looked.settled(|w| (velocity_bits(w), lubrication(w)));
+    assert_eq!(seen, velocity_bits(&separate), "the settled velocities");
+    assert_eq!(
+        seen_lubrication,
+        lubrication(&separate),
+        "the settled ledger"
+    );
+    assert_ne!(
+        seen,
+        velocity_bits(&merged),
+        "the pending half changes the velocities"
+    );
+    assert!(looked.lubrication_half_pending());
+    assert_eq!(velocity_bits(&looked), velocity_bits(&merged));
+    assert_eq!(lubrication(&looked), lubrication(&merged));
+    for _ in 0..3 {
+        looked.step();
+        merged.step();
+    }
+    assert_eq!(
+        velocity_bits(&looked),
+        velocity_bits(&merged),
+        "after the look, three steps"
+    );
+    assert_eq!(lubrication(&looked), lubrication(&merged));
+
+    // Settled for good, the first step is the separate one.
+    let mut first = {
+        let mut w: World = wet::wet_ball(600, 0.003, &params);
+        w.open_ledger();
+        w.merge_lubrication_halves();
+        w
+    };
+    first.step();
+    first.settle();
+    assert!(!first.lubrication_half_pending());
+    assert_eq!(velocity_bits(&first), velocity_bits(&separate));
+    assert_eq!(lubrication(&first), lubrication(&separate));
 }

@@ -60,7 +60,9 @@ pub struct Pair {
     pub normal_force_n: f64,
     /// Capillary force \[N\] along the normal on i (negative: attractive), 0 without a bridge.
     pub cohesion_force_n: f64,
-    /// Lubrication force \[N\] along the normal on i in the last step, 0 without a bridge.
+    /// Lubrication force \[N\] along the normal on i in the last step, 0 without a bridge (with the
+    /// lubrication halves merged, as the last look at the world left it: see `engine::world::halves`).
+    /// No step reads it.
     pub lubrication_force_n: f64,
     /// Unit normal from j to i at the last force evaluation (set while a bridge or contact exists).
     pub normal: Vector3<f64>,

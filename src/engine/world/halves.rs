@@ -46,9 +46,9 @@ impl World {
     }
 
     /// Applies the pending lubrication half for good, if there is one: the velocities are then as
-    /// the unmerged scheme leaves them at the end of a step, the pair records hold the lubrication
-    /// forces of the merged operator from the velocities before it (see the module doc), and the next
-    /// step starts with a half.
+    /// the unmerged scheme leaves them at the end of a step, the pair records and plane slots hold the
+    /// lubrication forces of the merged operator from the velocities before it (see the module doc),
+    /// and the next step starts with a half.
     pub fn settle(&mut self) {
         if self.halves.pending {
             self.halves.pending = false;
@@ -57,15 +57,25 @@ impl World {
             let vel_m_s = self.particles.vel_m_s.clone();
             self.lubrication_operator(self.dt_s, true);
             self.particles.vel_m_s = vel_m_s;
+            let planes: Vec<Vec<f64>> = self
+                .plane_state
+                .iter()
+                .map(|st| st.lubrication_force_n.clone())
+                .collect();
             let booked = self.ledger.is_some();
             self.lubrication(0.5 * self.dt_s, booked, false);
+            // The half wrote its own plane forces over the merged operator's.
+            for (st, f) in self.plane_state.iter_mut().zip(planes) {
+                st.lubrication_force_n = f;
+            }
         }
     }
 
     /// Calls `look` with the world settled ([`World::settle`]), then takes the half back: the
-    /// velocities and the ledger's totals are restored bit for bit, and what else the half wrote
-    /// (the lubrication forces of the records and the operator's scratch) no step reads before writing
-    /// it again. Without a pending half, `look` sees the world as it is.
+    /// velocities and the ledger's totals are restored bit for bit; what else it wrote, no step reads
+    /// (the lubrication forces of the pair records) or reads before writing it again (the plane slots'
+    /// lubrication forces, the operator's scratch). Without a pending half, `look` sees the world as
+    /// it is.
     pub fn settled<R>(&mut self, look: impl FnOnce(&World) -> R) -> R {
         if !self.halves.pending {
             return look(self);

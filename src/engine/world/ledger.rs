@@ -17,8 +17,9 @@
 //!   rule of LAMMPS `gran/hooke/history`) changes its energy without work of the particles: booked as
 //!   `W_rescale`, negative when it fills the spring (see `physics::TangentialSpringCoulomb::work_j`);
 //! - lubrication: with the implicit scheme, the kinetic energy each particle loses in the two operators
-//!   `V(Δt/2)` of the step (they change no position, so this is exactly their work); with the explicit
-//!   one, `c ḣ² Δt`;
+//!   `V(Δt/2)` of the step, or in the one `V(Δt)` between steps with the halves merged (`halves`: the
+//!   pending half is booked when it runs); they change no position, so this is exactly their work; with
+//!   the explicit one, `c ḣ² Δt`;
 //! - bridge rupture: the capillary energy is counted from contact (`E_cap = Σ U(h) − U(0)`, the work
 //!   done stretching each bridge, see `energy`), so a bridge that breaks loses `U(δ_max) − U(0) =
 //!   κRλ(1 − e^{−δ_max/λ})`;

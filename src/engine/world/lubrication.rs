@@ -41,7 +41,8 @@ impl World {
     /// operator, with each particle's viscous load as the last force evaluation left it, then each
     /// particle applies its own (see the module doc). With `record`, each bridge's lubrication force
     /// also goes into its pair record (the second operator of a step: what the step leaves there; the
-    /// first one's would be overwritten before anyone reads it).
+    /// first one's would be overwritten before anyone reads it; with the halves merged, only a look at
+    /// the world records, see `halves`).
     pub(super) fn lubrication_operator(&mut self, tau_s: f64, record: bool) {
         self.plane_lubrication(tau_s);
         self.refresh_schedule();

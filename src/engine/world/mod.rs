@@ -235,7 +235,8 @@ impl WorldState {
 /// The phases of a time step (see ARCHITECTURE.md), as [`World::step_observed`] reports their ends.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Phase {
-    /// The implicit lubrication operator `V(Δt/2)` (twice per step, with bridges and η > 0).
+    /// The implicit lubrication operator: `V(Δt/2)` twice per step, with bridges and η > 0, or one
+    /// `V(Δt)` with the halves merged (`halves`).
     Lubrication,
     /// Half kick and drift, predicted velocities.
     KickDrift,
@@ -793,7 +794,9 @@ impl World {
             .sum()
     }
 
-    /// The force on particle i of pair `pair` in the last step \[N\]: contact, cohesion and lubrication.
+    /// The force on particle i of pair `pair` in the last step \[N\]: contact, cohesion and lubrication
+    /// (with the lubrication halves merged, the lubrication as the last look at the world left it:
+    /// see `halves`).
     pub fn pair_force_on_i_n(&self, pair: &Pair) -> Vector3<f64> {
         if self.implicit_lubrication {
             pair.force_on_i_n + pair.normal * pair.lubrication_force_n

@@ -285,8 +285,9 @@ pub trait LoopMeter {
     fn step(&mut self, w: &mut World) {
         w.step();
     }
-    /// Whether to end the impact now, before the next step's chores (never, for the impact stage).
-    fn stop(&mut self, _w: &World) -> bool {
+    /// Whether to end the impact now, before the next step's chores (never, for the impact stage). A
+    /// meter that reads the world there sees it through [`World::settled`].
+    fn stop(&mut self, _w: &mut World) -> bool {
         false
     }
 }
@@ -349,9 +350,12 @@ fn look(
     meter: &mut dyn LoopMeter,
     frames: &mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>,
 ) -> Result<(), ImpactError> {
+    if chores.sample {
+        // The sample's time includes the settling of a pending lubrication half.
+        meter.begin(Chore::Sample);
+    }
     w.settled(|w| {
         if chores.sample {
-            meter.begin(Chore::Sample);
             raw.push(take_sample(w, params, 0.0, mean_d_m));
             if let Some(ctx) = measures {
                 rows.push(
@@ -429,7 +433,7 @@ pub fn impact_metered(
             };
             checkpoints.save(&cp).map_err(ImpactError::Checkpoint)?;
         }
-        if meter.stop(&w) {
+        if meter.stop(&mut w) {
             break;
         }
         if w.steps() >= params.max_steps {
