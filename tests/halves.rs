@@ -10,6 +10,8 @@ use agglo::scene::impact::{ImpactParams, ImpactRun, LubricationHalves, impact};
 use agglo::validate::scenes::wet_params;
 use agglo::validate::wet;
 
+mod common;
+
 /// A wet FCC ball of 600 particles at viscosity `eta` [Pa s], as an agglomerate.
 fn ball(eta_pa_s: f64) -> (agglo::engine::Snapshot, WorldParams, f64) {
     let params = wet_params(37.12, eta_pa_s);
@@ -49,24 +51,6 @@ fn run(eta_pa_s: f64, p: &ImpactParams, threads: usize) -> (ImpactRun, Vec<u64>)
         .unwrap()
         .install(|| impact(&a, &world, p, mean_d, &mut sink, &mut |_| {}).unwrap());
     (r, frame_steps)
-}
-
-/// Every f64 of a sample, as bits.
-fn bits(s: &Sample) -> Vec<u64> {
-    [
-        s.t_s,
-        s.sigma_xx_pa,
-        s.sigma_yy_pa,
-        s.sigma_zz_pa,
-        s.sigma_t_pa,
-        s.v_a_m3,
-        s.kinetic_energy_j,
-        s.plane_force_n,
-        s.com_z_m,
-        s.com_vz_m_s,
-    ]
-    .map(f64::to_bits)
-    .to_vec()
 }
 
 /// The impact of the ball at η = 1 Pa s with `halves` at time step `dt_s` (sampled every 1 µs).
@@ -169,7 +153,12 @@ fn looking_at_a_merged_run_changes_nothing_of_it() {
             .zip(rows)
             .enumerate()
             .filter(|(k, _)| (*k as u64 * every).is_multiple_of(350))
-            .map(|(_, (s, b))| (bits(s), b.dissipation.lubrication_j.to_bits()))
+            .map(|(_, (s, b))| {
+                (
+                    common::sample_bits(s),
+                    b.dissipation.lubrication_j.to_bits(),
+                )
+            })
             .collect()
     };
     let (a, b) = (at(&often, 50), at(&seldom, 70));
@@ -191,8 +180,8 @@ fn a_merged_run_gives_the_same_bits_on_any_number_of_threads() {
         assert!(
             one.samples
                 .iter()
-                .map(bits)
-                .eq(other.samples.iter().map(bits)),
+                .map(common::sample_bits)
+                .eq(other.samples.iter().map(common::sample_bits)),
             "{threads} threads"
         );
         assert_eq!(

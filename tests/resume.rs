@@ -99,31 +99,7 @@ fn run(
 }
 
 fn sample_bits(samples: &[Sample]) -> Vec<u64> {
-    samples
-        .iter()
-        .flat_map(|s| {
-            [
-                s.t_s,
-                s.d_p,
-                s.sigma_xx_pa,
-                s.sigma_yy_pa,
-                s.sigma_zz_pa,
-                s.sigma_t_pa,
-                s.v_a_m3,
-                s.kinetic_energy_j,
-                s.plane_force_n,
-                s.com_z_m,
-                s.com_vz_m_s,
-            ]
-            .map(f64::to_bits)
-            .into_iter()
-            .chain([
-                s.n_bridges as u64,
-                s.n_tensile_bridges as u64,
-                s.n_contacts as u64,
-            ])
-        })
-        .collect()
+    samples.iter().flat_map(common::sample_bits).collect()
 }
 
 #[test]

@@ -136,3 +136,29 @@ pub fn snapshot(root: &Path) -> std::collections::BTreeMap<PathBuf, Option<(u64,
     }
     out
 }
+
+/// Every value of an impact's sample, as bits (its floats' and its counts): two runs that agree on
+/// these agree bit for bit.
+pub fn sample_bits(s: &agglo::measure::Sample) -> Vec<u64> {
+    [
+        s.t_s,
+        s.d_p,
+        s.sigma_xx_pa,
+        s.sigma_yy_pa,
+        s.sigma_zz_pa,
+        s.sigma_t_pa,
+        s.v_a_m3,
+        s.kinetic_energy_j,
+        s.plane_force_n,
+        s.com_z_m,
+        s.com_vz_m_s,
+    ]
+    .map(f64::to_bits)
+    .into_iter()
+    .chain([
+        s.n_bridges as u64,
+        s.n_tensile_bridges as u64,
+        s.n_contacts as u64,
+    ])
+    .collect()
+}
