@@ -30,6 +30,26 @@ pub struct PairHistory {
     pub bridge: BridgeState,
 }
 
+impl PairHistory {
+    /// True if every field is +0, bit for bit: the history of a new pair.
+    fn is_blank(&self) -> bool {
+        let (t, b) = (&self.tangential_displacement_m, &self.bridge);
+        let c = &b.capillary;
+        [
+            t.x,
+            t.y,
+            t.z,
+            c.volume_m3,
+            c.rupture_distance_m,
+            c.falloff_m,
+            c.force_scale_n,
+            b.lubrication_prefactor_n_s,
+        ]
+        .iter()
+        .all(|v| v.to_bits() == 0)
+    }
+}
+
 /// One listed pair `(i, j)`, `i < j`: its history and the forces of the last step. The fields the
 /// force walk adds to the particles (the force, the torques and the lubrication coefficient) come
 /// first, together (`repr(C)`); an idle pair is not read at all (its flag and ends are also kept as
@@ -370,26 +390,62 @@ impl NeighbourList {
             .collect();
 
         // Sorted merge: new pairs in (i, j) order, history taken from the old list where it matches.
+        // Only the histories that are not blank are kept from the old list, which is let go before
+        // the new one is made: 72 bytes a pair with a contact or a bridge beside the new list, instead
+        // of the whole old list (208 bytes a pair).
+        let kept: Vec<((u32, u32), PairHistory)> = std::mem::take(&mut self.pairs)
+            .into_iter()
+            .filter(|p| !p.history.is_blank())
+            .map(|p| ((p.i, p.j), p.history))
+            .collect();
         let total: usize = new_neighbours.iter().map(Vec::len).sum();
         let mut pairs = Vec::with_capacity(total);
-        let mut old = self.pairs.iter().peekable();
+        let mut old = kept.iter().peekable();
         for (i, js) in new_neighbours.iter().enumerate() {
             for &j in js {
                 let key = (i as u32, j);
-                while old.peek().is_some_and(|p| (p.i, p.j) < key) {
+                while old.peek().is_some_and(|(k, _)| *k < key) {
                     old.next();
                 }
                 let mut pair = Pair::new(key.0, key.1);
-                if let Some(p) = old.peek()
-                    && (p.i, p.j) == key
+                if let Some((k, history)) = old.peek()
+                    && *k == key
                 {
-                    pair.history = p.history;
+                    pair.history = *history;
                 }
                 pairs.push(pair);
             }
         }
+        drop(kept);
         self.pairs = pairs;
+        self.reference_pos_m = pos_m.to_vec();
+        self.index();
+        self.grown_m = 0.0;
+        self.builds += 1;
+    }
 
+    /// Renumbers the particles: the particle at `order[k]` moves to place `k` (`place_of` is the
+    /// inverse permutation). Every pair keeps its record under its new indices, sorted again in place,
+    /// and the reference positions follow, so the list stays exactly as valid as it was, without a
+    /// rebuild and without a second list beside the first (at 31,470 particles that list is 23 MB).
+    pub(crate) fn renumber(&mut self, order: &[u32], place_of: &[u32]) {
+        debug_assert_eq!(order.len(), self.reference_pos_m.len());
+        for p in &mut self.pairs {
+            let (a, b) = (place_of[p.i as usize], place_of[p.j as usize]);
+            (p.i, p.j) = (a.min(b), a.max(b));
+        }
+        self.pairs.sort_unstable_by_key(|p| (p.i, p.j));
+        self.reference_pos_m = order
+            .iter()
+            .map(|&old| self.reference_pos_m[old as usize])
+            .collect();
+        self.index();
+    }
+
+    /// The incidence lists and the dense columns of the pairs, from the pair records (sorted by
+    /// `(i, j)`) and the reference positions (one per particle).
+    fn index(&mut self) {
+        let n = self.reference_pos_m.len();
         // Incidence lists (CSR), each in increasing pair index.
         let mut counts = vec![0u32; n + 1];
         for p in &self.pairs {
@@ -410,10 +466,7 @@ impl NeighbourList {
         }
         self.incident_offsets = counts;
         self.incident = incident;
-        self.reference_pos_m = pos_m.to_vec();
         self.sync_pair_idle();
-        self.grown_m = 0.0;
-        self.builds += 1;
     }
 }
 
@@ -454,6 +507,54 @@ mod tests {
         let got: Vec<_> = list.pairs.iter().map(|p| (p.i, p.j)).collect();
         assert_eq!(got, brute(&pos, &r, 1.5e-4));
         assert!(!got.is_empty());
+    }
+
+    #[test]
+    fn a_renumbered_list_is_the_list_of_the_renumbered_particles() {
+        let mut s = 11;
+        let pos: Vec<_> = (0..400)
+            .map(|_| Vector3::new(lcg(&mut s), lcg(&mut s), lcg(&mut s)) * 0.01)
+            .collect();
+        let r: Vec<_> = (0..400).map(|_| 3e-4 + 3e-4 * lcg(&mut s)).collect();
+        let mut list = NeighbourList::new(1e-4, 5e-5);
+        list.rebuild(&pos, &r);
+        // Mark each pair's history by its ends, to follow it.
+        for p in &mut list.pairs {
+            p.history.tangential_displacement_m = Vector3::new(f64::from(p.i), f64::from(p.j), 1.0);
+        }
+        // Place k takes particle (k · 7) mod 400 (7 is prime to 400).
+        let order: Vec<u32> = (0..400u32).map(|k| k * 7 % 400).collect();
+        let mut place_of = vec![0u32; 400];
+        for (k, &old) in order.iter().enumerate() {
+            place_of[old as usize] = k as u32;
+        }
+        let builds = list.builds;
+        list.renumber(&order, &place_of);
+        assert_eq!(list.builds, builds, "no rebuild");
+        let moved: Vec<_> = order.iter().map(|&o| pos[o as usize]).collect();
+        let radii: Vec<_> = order.iter().map(|&o| r[o as usize]).collect();
+        let mut fresh = NeighbourList::new(1e-4, 5e-5);
+        fresh.rebuild(&moved, &radii);
+        let ends = |l: &NeighbourList| l.pairs.iter().map(|p| (p.i, p.j)).collect::<Vec<_>>();
+        assert_eq!(ends(&list), ends(&fresh));
+        assert_eq!(list.incident, fresh.incident);
+        assert_eq!(list.incident_offsets, fresh.incident_offsets);
+        assert_eq!(list.row_start, fresh.row_start);
+        assert_eq!(list.reference_pos_m, fresh.reference_pos_m);
+        // Every history went with its pair.
+        for p in &list.pairs {
+            let h = p.history.tangential_displacement_m;
+            let (a, b) = (place_of[h.x as usize], place_of[h.y as usize]);
+            assert_eq!((p.i, p.j), (a.min(b), a.max(b)));
+        }
+    }
+
+    #[test]
+    fn only_a_history_of_positive_zeros_is_blank() {
+        let mut h = PairHistory::default();
+        assert!(h.is_blank());
+        h.tangential_displacement_m.y = -0.0;
+        assert!(!h.is_blank(), "−0 is kept, bit for bit");
     }
 
     #[test]

@@ -102,7 +102,7 @@ impl World {
     }
 
     /// Moves the particle at `order[k]` to place `k` in every column, slot and pair (`order` a
-    /// permutation of the particles), then rebuilds the neighbour list and recomputes the forces.
+    /// permutation of the particles), renumbers the neighbour list and recomputes the forces.
     fn permute(&mut self, order: &[u32]) {
         let n = self.particles.len();
         debug_assert_eq!(order.len(), n);
@@ -136,16 +136,8 @@ impl World {
             permuted(&self.given_index, order)
         };
         self.set_given_index(given);
-        // The pairs under their new particle indices, sorted again in place (no second list beside
-        // the rebuild's); the rebuild keeps their histories.
-        let pairs = &mut self.neighbours.pairs;
-        for p in pairs.iter_mut() {
-            let (a, b) = (place_of[p.i as usize], place_of[p.j as usize]);
-            (p.i, p.j) = (a.min(b), a.max(b));
-        }
-        pairs.sort_unstable_by_key(|p| (p.i, p.j));
-        self.neighbours
-            .rebuild(&self.particles.pos_m, &self.particles.radius_m);
+        // The pairs under their new particle indices, the list as valid as before (no rebuild).
+        self.neighbours.renumber(order, &place_of);
         for st in &mut self.plane_state {
             st.candidates = (0..n as u32).collect();
         }
