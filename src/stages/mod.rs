@@ -388,23 +388,7 @@ pub fn impact(
             (None, None)
         };
         write_state(&dir.join(STATE), &r.final_state)?;
-        let mut w = csv::Writer::from_path(dir.join(TIMESERIES))?;
-        for s in &r.samples {
-            w.serialize(s)?;
-        }
-        w.flush()?;
-        if let Some((names, rows)) = &r.measures {
-            let mut w = csv::Writer::from_path(dir.join(MEASURES))?;
-            let mut header = vec!["t_s".to_owned(), "d_p".to_owned()];
-            header.extend(names.iter().cloned());
-            w.write_record(&header)?;
-            for (s, row) in r.samples.iter().zip(rows) {
-                let mut record = vec![s.t_s.to_string(), s.d_p.to_string()];
-                record.extend(row.iter().map(f64::to_string));
-                w.write_record(&record)?;
-            }
-            w.flush()?;
-        }
+        write_series(dir, &r)?;
         let budget = r
             .budget
             .as_ref()
@@ -431,6 +415,28 @@ pub fn impact(
         .to_manifest())
     })?;
     Ok(Outcome { artefact, built })
+}
+
+/// The impact's `timeseries.csv` and, when it took them, its `measures.csv` into `dir`.
+fn write_series(dir: &std::path::Path, r: &scene::impact::ImpactRun) -> anyhow::Result<()> {
+    let mut w = csv::Writer::from_path(dir.join(TIMESERIES))?;
+    for s in &r.samples {
+        w.serialize(s)?;
+    }
+    w.flush()?;
+    if let Some((names, rows)) = &r.measures {
+        let mut w = csv::Writer::from_path(dir.join(MEASURES))?;
+        let mut header = vec!["t_s".to_owned(), "d_p".to_owned()];
+        header.extend(names.iter().cloned());
+        w.write_record(&header)?;
+        for (s, row) in r.samples.iter().zip(rows) {
+            let mut record = vec![s.t_s.to_string(), s.d_p.to_string()];
+            record.extend(row.iter().map(f64::to_string));
+            w.write_record(&record)?;
+        }
+        w.flush()?;
+    }
+    Ok(())
 }
 
 /// The columns of `budget.csv` after `t_s`, `d_p`, the stored energies and the works (each named as
