@@ -30,7 +30,8 @@ use agglo::engine::{ParticleRecord, Snapshot};
 use agglo::record::Frame;
 use agglo::record::mcap::McapRecorder;
 use agglo::record::rrd::{RecordingIdentity, RrdRecorder};
-use agglo::scene::impact::{ImpactParams, impact};
+use agglo::scene::impact::{Frames, ImpactParams, impact};
+use agglo::scene::run::Drivers;
 use agglo::validate::scenes::{fcc_ball, wet_params};
 
 /// Runs of each configuration; the fastest counts (the others were slowed by the machine).
@@ -152,29 +153,25 @@ fn main() -> anyhow::Result<()> {
                 RrdRecorder::create(&rrd_path, &identity, p.colour_particles_by, p.v0_m_s)
             })
             .transpose()?;
-        let r = impact(
-            &wetted.state,
-            &world,
-            &p,
-            d,
-            &mut |w, s| {
-                if mcap.is_some() || rrd.is_some() {
-                    let t0 = Instant::now();
-                    let frame = Frame::of(w, w.steps(), s);
-                    if let Some(m) = mcap.as_mut() {
-                        m.frame(&frame)?;
-                    }
-                    let t1 = Instant::now();
-                    if let Some(r) = rrd.as_mut() {
-                        r.frame(&frame)?;
-                    }
-                    mcap_secs += (t1 - t0).as_secs_f64();
-                    rrd_secs += t1.elapsed().as_secs_f64();
+        let mut sink = |w: &agglo::engine::World, s: &agglo::measure::Sample| {
+            if mcap.is_some() || rrd.is_some() {
+                let t0 = Instant::now();
+                let frame = Frame::of(w, w.steps(), s);
+                if let Some(m) = mcap.as_mut() {
+                    m.frame(&frame)?;
                 }
-                Ok(())
-            },
-            &mut |_| {},
-        )?;
+                let t1 = Instant::now();
+                if let Some(r) = rrd.as_mut() {
+                    r.frame(&frame)?;
+                }
+                mcap_secs += (t1 - t0).as_secs_f64();
+                rrd_secs += t1.elapsed().as_secs_f64();
+            }
+            Ok(())
+        };
+        let mut frames = Frames::of(&p, &mut sink);
+        let drivers = Drivers::default().with(&mut frames);
+        let r = impact(&wetted.state, &world, &p, d, None, drivers)?;
         let summary = mcap.map(|m| m.finish()).transpose()?;
         let rrd_summary = rrd.map(|r| r.finish()).transpose()?;
         let secs = start.elapsed().as_secs_f64();

@@ -1,22 +1,26 @@
 //! `agglo bench`: the impact's time step timed phase by phase (the engine reads no clock; it reports the
 //! end of each phase through [`World::step_observed`] and this module reads the clock there).
 //!
-//! The run is the impact stage's own loop ([`impact_metered`]): the agglomerate placed by
+//! The run is the impact stage's own loop ([`impact`]): the agglomerate placed by
 //! [`crate::scene::impact::place`] (ballistic approach, gravity, the plane), with the time-series
 //! sample (`σ` of eq. 1–2 with its convex hull, energies) every `sample_every_steps` and the health
-//! check every [`crate::scene::impact::HEALTH_EVERY_STEPS`], for a fixed number of steps, without
-//! frames or checkpoints.
+//! check every [`HEALTH_EVERY_STEPS`], for a fixed number of steps, without frames or checkpoints.
+//! The clock is a set of the loop's operations (`Until`, `Lap`, `Stepper`): it reads the time
+//! between the loop's slots, and steps the world itself to read the step's phases.
 
+use std::cell::RefCell;
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
-use crate::engine::{Phase, Snapshot, World, WorldParams};
+#[cfg(doc)]
+use crate::engine::World;
+use crate::engine::{Phase, Snapshot, WorldParams};
 use crate::measure::Sample;
-use crate::scene::NoCheckpoints;
 use crate::scene::impact::{
-    Chore, ImpactError, ImpactParams, LoopMeter, impact_metered, take_sample,
+    HEALTH_EVERY_STEPS, Impact, ImpactError, ImpactParams, impact, take_sample,
 };
+use crate::scene::run::{Drivers, Flow, Operation, Slot, Trigger};
 
 /// What a benchmark measured.
 #[derive(Clone, Debug, Serialize)]
@@ -61,15 +65,16 @@ pub struct BenchReport {
 }
 
 /// The bench's clock on the impact loop: the step's phases (through [`World::step_observed`]), the
-/// sampling and the health check, from the first chore of the loop (placement excluded) to `steps`
-/// steps later.
+/// sampling and the health check, from the loop's first turn (placement excluded) to `steps` steps
+/// later. It reads the loop through the operations below, which share it.
 struct Clock {
     steps: u64,
     first_step: Option<u64>,
     start: Option<Instant>,
     wall: Duration,
     phase_time: [Duration; Phase::ALL.len()],
-    chore_start: Instant,
+    /// The last lap, and the slot whose time runs since.
+    lap: (Instant, Option<Slot>),
     sampling: Duration,
     health: Duration,
     pairs: usize,
@@ -79,64 +84,110 @@ struct Clock {
     builds_before: u64,
     builds: u64,
     end: Option<Sample>,
-    params: ImpactParams,
-    mean_d_m: f64,
 }
 
 impl Clock {
-    fn started(&mut self, w: &World) {
-        if self.start.is_none() {
-            self.first_step = Some(w.steps());
-            self.builds_before = w.neighbour_builds();
-            self.start = Some(Instant::now());
+    /// Books the time since the last lap to the slot then open, and opens `slot`.
+    fn lap(&mut self, slot: Option<Slot>) {
+        let now = Instant::now();
+        let t = now - self.lap.0;
+        match self.lap.1 {
+            Some(Slot::Health) => self.health += t,
+            Some(Slot::Sample) => self.sampling += t,
+            _ => {}
         }
+        self.lap = (now, slot);
     }
 }
 
-impl LoopMeter for Clock {
-    fn begin(&mut self, _: Chore) {
-        self.chore_start = Instant::now();
-    }
+/// Starts the clock at the loop's first turn and stops the run `steps` steps later, with its last
+/// sample (read settled).
+struct Until<'a>(&'a RefCell<Clock>);
 
-    fn end(&mut self, chore: Chore, w: &World) {
-        let t = self.chore_start.elapsed();
-        match chore {
-            Chore::Health => self.health += t,
-            Chore::Sample => {
-                self.sampling += t;
-                self.pairs += w.pairs().len();
-                self.contacts += w.contact_count();
-                self.bridges += w.bridge_count();
-                self.samples += 1;
-            }
+impl Operation<Impact> for Until<'_> {
+    fn slot(&self) -> Slot {
+        Slot::Stop
+    }
+    fn trigger(&self) -> Trigger {
+        Trigger::Every(1)
+    }
+    fn run(&mut self, c: &mut Impact) -> Result<Flow, ImpactError> {
+        let clock = &mut *self.0.borrow_mut();
+        let w = &mut c.world;
+        if clock.start.is_none() {
+            clock.first_step = Some(w.steps());
+            clock.builds_before = w.neighbour_builds();
+            clock.start = Some(Instant::now());
         }
+        if w.steps() - clock.first_step.unwrap_or(0) < clock.steps {
+            return Ok(Flow::Go);
+        }
+        clock.wall = clock.start.map_or(Duration::ZERO, |s| s.elapsed());
+        clock.builds = w.neighbour_builds() - clock.builds_before;
+        let (params, mean_d_m) = (&c.params, c.mean_d_m);
+        clock.end = Some(w.settled(|w| take_sample(w, params, 0.0, mean_d_m)));
+        Ok(Flow::Stop)
     }
+}
 
-    fn step(&mut self, w: &mut World) {
+/// A lap of the clock at the start of its slot (health, sample, frame): the time until the next lap
+/// is the slot's chore's, if it runs now. At the frame slot, just after a sample, it counts the pairs.
+struct Lap<'a>(Slot, &'a RefCell<Clock>);
+
+impl Operation<Impact> for Lap<'_> {
+    fn slot(&self) -> Slot {
+        self.0
+    }
+    fn trigger(&self) -> Trigger {
+        Trigger::Every(1)
+    }
+    fn run(&mut self, c: &mut Impact) -> Result<Flow, ImpactError> {
+        let clock = &mut *self.1.borrow_mut();
+        let steps = c.world.steps();
+        let sampled = steps.is_multiple_of(c.params.sample_every_steps);
+        let chore = match self.0 {
+            Slot::Health => steps.is_multiple_of(HEALTH_EVERY_STEPS),
+            Slot::Sample => sampled,
+            _ => false,
+        };
+        clock.lap(chore.then_some(self.0));
+        if self.0 == Slot::Frame && sampled {
+            let w = &c.world;
+            clock.pairs += w.pairs().len();
+            clock.contacts += w.contact_count();
+            clock.bridges += w.bridge_count();
+            clock.samples += 1;
+        }
+        Ok(Flow::Go)
+    }
+}
+
+/// The step, timed phase by phase.
+struct Stepper<'a>(&'a RefCell<Clock>);
+
+impl Operation<Impact> for Stepper<'_> {
+    fn slot(&self) -> Slot {
+        Slot::Step
+    }
+    fn trigger(&self) -> Trigger {
+        Trigger::Every(1)
+    }
+    fn run(&mut self, c: &mut Impact) -> Result<Flow, ImpactError> {
+        let clock = &mut *self.0.borrow_mut();
+        clock.lap(None);
         let mut mark = Instant::now();
-        let phase_time = &mut self.phase_time;
-        w.step_observed(|phase| {
+        let phase_time = &mut clock.phase_time;
+        c.world.step_observed(|phase| {
             let now = Instant::now();
             phase_time[phase as usize] += now - mark;
             mark = now;
         });
-    }
-
-    fn stop(&mut self, w: &mut World) -> bool {
-        self.started(w);
-        let done = w.steps() - self.first_step.unwrap_or(0) >= self.steps;
-        if done && self.end.is_none() {
-            self.wall = self.start.map_or(Duration::ZERO, |s| s.elapsed());
-            self.builds = w.neighbour_builds() - self.builds_before;
-            let (params, mean_d_m) = (&self.params, self.mean_d_m);
-            self.end = Some(w.settled(|w| take_sample(w, params, 0.0, mean_d_m)));
-        }
-        done
+        Ok(Flow::Go)
     }
 }
 
 /// Runs `steps` steps of the impact of `agglomerate` with `world` (bridges or not) and `params`: the
-/// impact stage's own loop ([`impact_metered`]) without frames or checkpoints, timed by a clock of its own.
+/// impact stage's own loop ([`impact`]) without frames or checkpoints, timed by a clock of its own.
 pub fn run(
     agglomerate: &Snapshot,
     world: &WorldParams,
@@ -151,13 +202,13 @@ pub fn run(
         frame_every_steps: 0,
         ..*params
     };
-    let mut clock = Clock {
+    let clock = RefCell::new(Clock {
         steps,
         first_step: None,
         start: None,
         wall: Duration::ZERO,
         phase_time: [Duration::ZERO; Phase::ALL.len()],
-        chore_start: Instant::now(),
+        lap: (Instant::now(), None),
         sampling: Duration::ZERO,
         health: Duration::ZERO,
         pairs: 0,
@@ -167,20 +218,15 @@ pub fn run(
         builds_before: 0,
         builds: 0,
         end: None,
-        params,
-        mean_d_m,
-    };
-    let run = impact_metered(
-        agglomerate,
-        world,
-        &params,
-        mean_d_m,
-        &mut |_, _| Ok(()),
-        None,
-        &mut NoCheckpoints,
-        &mut |_| {},
-        &mut clock,
-    )?;
+    });
+    let (mut until, mut stepper) = (Until(&clock), Stepper(&clock));
+    let mut laps = [Slot::Health, Slot::Sample, Slot::Frame].map(|s| Lap(s, &clock));
+    let mut drivers = Drivers::default().with(&mut until).with(&mut stepper);
+    for lap in &mut laps {
+        drivers = drivers.with(lap);
+    }
+    let run = impact(agglomerate, world, &params, mean_d_m, None, drivers)?;
+    let clock = clock.into_inner();
     let n = run.final_state.particles.len();
     let end = clock.end.expect("the clock stopped the run");
     let wall = clock.wall.as_secs_f64();

@@ -6,7 +6,8 @@
 use agglo::engine::{World, WorldParams};
 use agglo::measure::Sample;
 use agglo::scene::SinkError;
-use agglo::scene::impact::{ImpactParams, ImpactRun, LubricationHalves, impact};
+use agglo::scene::impact::{Frames, ImpactParams, ImpactRun, LubricationHalves, impact};
+use agglo::scene::run::Drivers;
 use agglo::validate::scenes::wet_params;
 use agglo::validate::wet;
 
@@ -49,7 +50,11 @@ fn run(eta_pa_s: f64, p: &ImpactParams, threads: usize) -> (ImpactRun, Vec<u64>)
         .num_threads(threads)
         .build()
         .unwrap()
-        .install(|| impact(&a, &world, p, mean_d, &mut sink, &mut |_| {}).unwrap());
+        .install(|| {
+            let mut frames = Frames::of(p, &mut sink);
+            let drivers = Drivers::default().with(&mut frames);
+            impact(&a, &world, p, mean_d, None, drivers).unwrap()
+        });
     (r, frame_steps)
 }
 

@@ -6,7 +6,8 @@ use agglo::engine::{PairRecord, Snapshot, World};
 use agglo::measure::Sample;
 use agglo::record::Frame;
 use agglo::scene::SinkError;
-use agglo::scene::impact::{ImpactParams, ImpactRun, ParticleOrder, impact};
+use agglo::scene::impact::{Frames, ImpactParams, ImpactRun, ParticleOrder, impact};
+use agglo::scene::run::Drivers;
 use agglo::validate::scenes::wet_params;
 use agglo::validate::wet;
 
@@ -44,7 +45,9 @@ fn run(
         reordered |= (0..w.particles.len()).any(|k| w.given_index(k) != k);
         Ok(())
     };
-    let r = impact(agglomerate, world, &params, mean_d, &mut sink, &mut |_| {}).unwrap();
+    let mut framing = Frames::of(&params, &mut sink);
+    let drivers = Drivers::default().with(&mut framing);
+    let r = impact(agglomerate, world, &params, mean_d, None, drivers).unwrap();
     (r, frames, reordered)
 }
 

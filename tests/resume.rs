@@ -4,8 +4,9 @@
 use agglo::engine::{Snapshot, World};
 use agglo::measure::Sample;
 use agglo::scene::impact::{
-    ImpactCheckpoint, ImpactParams, ImpactRun, LubricationHalves, ParticleOrder, impact_resumable,
+    Frames, ImpactCheckpoint, ImpactParams, ImpactRun, LubricationHalves, ParticleOrder, impact,
 };
+use agglo::scene::run::Drivers;
 use agglo::scene::{Checkpoints, NoCheckpoints, SinkError};
 use agglo::validate::scenes::wet_params;
 use agglo::validate::wet;
@@ -84,15 +85,15 @@ fn run(
         frame_steps.push(w.steps());
         Ok(())
     };
-    let r = impact_resumable(
+    let mut frames = Frames::of(&s.params, &mut frames);
+    let drivers = Drivers::default().saving(checkpoints).with(&mut frames);
+    let r = impact(
         &s.agglomerate,
         &s.world,
         &s.params,
         s.mean_d_m,
-        &mut frames,
         resume,
-        checkpoints,
-        &mut |_| {},
+        drivers,
     )
     .unwrap();
     (r, frame_steps)
@@ -194,16 +195,13 @@ fn a_checkpoint_of_other_particles_is_refused() {
     let cp = at.saved.pop().unwrap();
     let mut other = scene();
     other.agglomerate.particles.pop();
-    let mut frames = |_: &World, _: &Sample| -> Result<(), SinkError> { Ok(()) };
-    let e = impact_resumable(
+    let e = impact(
         &other.agglomerate,
         &other.world,
         &other.params,
         other.mean_d_m,
-        &mut frames,
         Some(cp),
-        &mut NoCheckpoints,
-        &mut |_| {},
+        Drivers::default(),
     )
     .unwrap_err();
     assert!(
@@ -468,30 +466,30 @@ fn json_of(s: &Snapshot) -> String {
 
 #[test]
 fn a_packing_and_a_relaxation_resumed_at_their_checks_finish_bit_for_bit() {
-    use agglo::scene::extract::{ExtractParams, extract_resumable};
-    use agglo::scene::pack::{PackParams, pack_resumable};
+    use agglo::scene::extract::{ExtractParams, extract};
+    use agglo::scene::pack::{PackParams, pack};
     use agglo::scene::wet::WetParams;
 
-    let pack = PackParams {
+    let params = PackParams {
         n_particles: 200,
         pressure_tolerance: 0.1,
         ..PackParams::default()
     };
-    let whole = in_pool(2, || {
-        pack_resumable(&pack, None, &mut NoCheckpoints, &mut |_| {})
-    })
-    .unwrap();
-    let checks = whole.steps / pack.check_every_steps;
+    let whole = in_pool(2, || pack(&params, None, Drivers::default())).unwrap();
+    let checks = whole.steps / params.check_every_steps;
     assert!(checks >= 6, "{checks} checks: too short a test");
     let mut at = AtCalls::new(vec![1, checks as usize / 2, checks as usize - 2]);
-    let saving = in_pool(1, || pack_resumable(&pack, None, &mut at, &mut |_| {})).unwrap();
+    let saving = in_pool(1, || {
+        pack(&params, None, Drivers::default().saving(&mut at))
+    })
+    .unwrap();
     assert!(json_of(&saving.state) == json_of(&whole.state));
     assert_eq!(at.saved.len(), 3);
     for cp in at.saved {
         for threads in [1, 2] {
             let steps = cp.steps();
             let r = in_pool(threads, || {
-                pack_resumable(&pack, Some(cp.clone()), &mut NoCheckpoints, &mut |_| {})
+                pack(&params, Some(cp.clone()), Drivers::default())
             })
             .unwrap();
             assert!(
@@ -505,11 +503,11 @@ fn a_packing_and_a_relaxation_resumed_at_their_checks_finish_bit_for_bit() {
     // The relaxation of a 40-particle agglomerate cut from that packing, wetted.
     let mean_d = whole.mean_diameter_m;
     let bridge = WetParams::default()
-        .bridge_params(mean_d, pack.d_min_m)
+        .bridge_params(mean_d, params.d_min_m)
         .unwrap();
     let world = agglo::engine::WorldParams {
-        contact: pack.contact,
-        density_kg_m3: pack.density_kg_m3,
+        contact: params.contact,
+        density_kg_m3: params.density_kg_m3,
         ..agglo::engine::WorldParams::default()
     };
     let wetted = agglo::scene::wet::wet(&whole.state, &world, bridge).unwrap();
@@ -517,7 +515,7 @@ fn a_packing_and_a_relaxation_resumed_at_their_checks_finish_bit_for_bit() {
         bridges: Some(bridge),
         ..world
     };
-    let extract = ExtractParams {
+    let relax = ExtractParams {
         n_particles: 40,
         wall_margin_per_d_max: 0.0,
         check_every_steps: 1000,
@@ -526,28 +524,22 @@ fn a_packing_and_a_relaxation_resumed_at_their_checks_finish_bit_for_bit() {
         ..ExtractParams::default()
     };
     let (lo, hi) = (whole.box_lo_m[0], whole.box_hi_m[0]);
-    let run = |resume, checkpoints: &mut dyn Checkpoints<_>| {
-        extract_resumable(
-            &wetted.state,
-            lo,
-            hi,
-            &world,
-            &extract,
-            resume,
-            checkpoints,
-            &mut |_| {},
-        )
-        .unwrap()
+    let run = |resume, checkpoints: Option<&mut dyn Checkpoints<_>>| {
+        let drivers = match checkpoints {
+            Some(c) => Drivers::default().saving(c),
+            None => Drivers::default(),
+        };
+        extract(&wetted.state, lo, hi, &world, &relax, resume, drivers).unwrap()
     };
-    let relaxed = in_pool(2, || run(None, &mut NoCheckpoints));
-    let checks = relaxed.steps / extract.check_every_steps;
+    let relaxed = in_pool(2, || run(None, None));
+    let checks = relaxed.steps / relax.check_every_steps;
     assert!(checks >= 4, "{checks} checks: too short a test");
     let mut at = AtCalls::new(vec![1, checks as usize - 2]);
-    let _ = in_pool(1, || run(None, &mut at));
+    let _ = in_pool(1, || run(None, Some(&mut at)));
     assert_eq!(at.saved.len(), 2);
     for cp in at.saved {
         for threads in [1, 2] {
-            let r = in_pool(threads, || run(Some(cp.clone()), &mut NoCheckpoints));
+            let r = in_pool(threads, || run(Some(cp.clone()), None));
             assert!(
                 json_of(&r.state) == json_of(&relaxed.state)
                     && r.sigma_t_pa.to_bits() == relaxed.sigma_t_pa.to_bits(),

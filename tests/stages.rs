@@ -4,6 +4,7 @@
 
 use agglo::engine::{World, WorldParams};
 use agglo::scene::extract::{ExtractError, ExtractParams, extract, probe};
+use agglo::scene::run::Drivers;
 use agglo::scene::wet::{WetParams, wet};
 use agglo::validate::scenes::fcc_ball;
 
@@ -89,13 +90,22 @@ fn extracted(n: usize) -> (agglo::scene::extract::Extracted, WorldParams) {
         n_particles: n,
         ..ExtractParams::default()
     };
-    let e = extract(&wetted.state, lo, hi, &world, &params, &mut |_| {}).unwrap();
+    let e = extract(
+        &wetted.state,
+        lo,
+        hi,
+        &world,
+        &params,
+        None,
+        Drivers::default(),
+    )
+    .unwrap();
     (e, world)
 }
 
 #[test]
 fn impact_raises_the_tensile_stress_and_full_drop_agrees_with_ballistic() {
-    use agglo::scene::impact::{Approach, ImpactParams, impact};
+    use agglo::scene::impact::{Approach, Frames, ImpactParams, impact};
     rayon::ThreadPoolBuilder::new()
         .num_threads(2)
         .build()
@@ -113,18 +123,13 @@ fn impact_raises_the_tensile_stress_and_full_drop_agrees_with_ballistic() {
                     ..ImpactParams::default()
                 };
                 let mut seen = 0usize;
-                let r = impact(
-                    &agg,
-                    &world,
-                    &p,
-                    0.6e-3,
-                    &mut |_, _| {
-                        seen += 1;
-                        Ok(())
-                    },
-                    &mut |_| {},
-                )
-                .unwrap();
+                let mut count = |_: &_, _: &_| {
+                    seen += 1;
+                    Ok(())
+                };
+                let mut frames = Frames::of(&p, &mut count);
+                let drivers = Drivers::default().with(&mut frames);
+                let r = impact(&agg, &world, &p, 0.6e-3, None, drivers).unwrap();
                 // A frame at first contact and every `frame_every_steps` after it.
                 let after_contact = ((r.steps as f64) - r.contact_time_s / p.time_step_s).round();
                 let expected = (after_contact / p.frame_every_steps as f64).ceil() as usize;
@@ -216,15 +221,7 @@ fn every_reading_of_the_tensile_stress_comes_with_the_samples_and_the_default_is
         },
         ..ImpactParams::default()
     };
-    let r = impact(
-        &e.state,
-        &world,
-        &p,
-        0.6e-3,
-        &mut |_, _| Ok(()),
-        &mut |_| {},
-    )
-    .unwrap();
+    let r = impact(&e.state, &world, &p, 0.6e-3, None, Drivers::default()).unwrap();
     let (names, rows) = r.measures.as_ref().expect("measures asked for");
     assert_eq!(rows.len(), r.samples.len());
     let col = |name: &str| names.iter().position(|n| n == name).unwrap();

@@ -9,10 +9,10 @@ use std::collections::BTreeMap;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use super::{Checkpoints, NoCheckpoints, Progress, SinkError, Tick};
-use crate::engine::{
-    Divergence, EngineError, PairRecord, Snapshot, World, WorldParams, WorldState,
-};
+use super::Tick;
+use super::impact::ENERGY_BLOW_UP_FACTOR;
+use super::run::{self, Cadence, Checkpoint, Computation, Drivers, LoopError, Trigger};
+use crate::engine::{Divergence, PairRecord, Snapshot, World, WorldParams};
 use crate::measure::stress::{StressParams, sample};
 use crate::physics::ParamError;
 use crate::physics::params::{require_non_negative, require_positive};
@@ -106,18 +106,9 @@ impl ExtractParams {
 /// Why extraction failed.
 #[derive(Debug, thiserror::Error)]
 pub enum ExtractError {
-    /// A parameter is out of range.
+    /// A parameter, the engine's set-up, a checkpoint or the numerics failed.
     #[error(transparent)]
-    Param(#[from] ParamError),
-    /// The engine refused the set-up.
-    #[error(transparent)]
-    Engine(#[from] EngineError),
-    /// Saving a checkpoint failed.
-    #[error("saving a checkpoint")]
-    Checkpoint(#[source] SinkError),
-    /// The simulation went numerically wrong.
-    #[error(transparent)]
-    Diverged(#[from] Divergence),
+    Loop(LoopError),
     /// The probe reaches the cuboid's boundary layer.
     #[error(
         "extract.n_particles = {n}: the probe (radius {probe_m:.3e} m) reaches within \
@@ -148,6 +139,8 @@ pub enum ExtractError {
         ratio: f64,
     },
 }
+
+from_loop_errors!(ExtractError);
 
 /// The relaxed agglomerate.
 #[derive(Clone, Debug)]
@@ -231,56 +224,99 @@ pub fn probe(
     Ok((Snapshot { particles, pairs }, probe_m))
 }
 
-/// Extracts and relaxes (see the module doc). `world` must carry the bridge parameters.
+/// What a relaxation carries between two checks besides its world. With the world it is the
+/// relaxation's [`ExtractCheckpoint`].
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ExtractState {
+    /// σ_t at the last check \[Pa\] (NaN before the first).
+    last_sigma: f64,
+    /// Checks in a row at rest.
+    calm: u32,
+    /// The translational kinetic energy over the capillary energy at the last check.
+    ratio: f64,
+}
+
+/// The state of a relaxation between two checks; [`extract`] continues from it exactly.
+pub type ExtractCheckpoint = Checkpoint<ExtractState>;
+
+/// A running relaxation, as the loop of [`super::run`] drives it: it steps in blocks of
+/// `extract.check_every_steps` and checks for rest after each.
+pub struct Relaxation {
+    world: World,
+    state: ExtractState,
+    params: ExtractParams,
+    domain: (Vector3<f64>, Vector3<f64>),
+    available_j: f64,
+}
+
+impl Computation for Relaxation {
+    type State = ExtractState;
+    type Error = ExtractError;
+
+    fn world(&self) -> &World {
+        &self.world
+    }
+    fn state(&self) -> &ExtractState {
+        &self.state
+    }
+    fn cadence(&self) -> Cadence {
+        let every = Trigger::every(self.params.check_every_steps);
+        Cadence {
+            health: every,
+            progress: every,
+        }
+    }
+    fn check_health(&self) -> Result<(), Divergence> {
+        self.world
+            .check_health(self.domain, ENERGY_BLOW_UP_FACTOR * self.available_j)
+    }
+    fn out_of_steps(&self) -> Option<ExtractError> {
+        (self.world.steps() >= self.params.max_steps).then_some(ExtractError::NotRelaxed {
+            steps: self.world.steps(),
+            ratio: self.state.ratio,
+        })
+    }
+    fn step(&mut self) {
+        let w = &mut self.world;
+        w.run(self.params.check_every_steps);
+        let sigma = sample(w, &StressParams::default()).map_or(0.0, |s| s.sigma_t_pa());
+        let cap = w.capillary_energy_j().abs();
+        let s = &mut self.state;
+        s.ratio = w.particles.translational_kinetic_energy_j() / cap.max(f64::MIN_POSITIVE);
+        let steady = (sigma - s.last_sigma).abs() <= self.params.stress_tolerance * sigma.abs();
+        s.calm = if s.ratio <= self.params.kinetic_tolerance && steady {
+            s.calm + 1
+        } else {
+            0
+        };
+        s.last_sigma = sigma;
+    }
+    fn ended(&self) -> bool {
+        self.state.calm >= 2
+    }
+    fn tick(&self) -> Tick {
+        Tick {
+            steps: self.world.steps(),
+            fraction: None,
+            detail: format!(
+                "kinetic/capillary {:.1e} → {:.0e}, σ_t {:.3e} Pa",
+                self.state.ratio, self.params.kinetic_tolerance, self.state.last_sigma
+            ),
+        }
+    }
+}
+
+/// Extracts and relaxes (see the module doc), from `resume` if given (saved by an earlier run of the
+/// same extraction: bit for bit as an uninterrupted run). `world` must carry the bridge parameters;
+/// `drivers`: the checkpoint writer and the progress callback.
 pub fn extract(
     cuboid: &Snapshot,
     lo_m: f64,
     hi_m: f64,
     world: &WorldParams,
     params: &ExtractParams,
-    progress: Progress,
-) -> Result<Extracted, ExtractError> {
-    extract_resumable(
-        cuboid,
-        lo_m,
-        hi_m,
-        world,
-        params,
-        None,
-        &mut NoCheckpoints,
-        progress,
-    )
-}
-
-/// The state of a relaxation between two checks.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct ExtractCheckpoint {
-    /// The world.
-    pub world: WorldState,
-    last_sigma: f64,
-    calm: u32,
-    ratio: f64,
-}
-
-impl ExtractCheckpoint {
-    /// Steps done when it was saved.
-    pub fn steps(&self) -> u64 {
-        self.world.steps()
-    }
-}
-
-/// [`extract`] continued from `resume` (saved by an earlier run of the same extraction through
-/// `checkpoints`), bit for bit as an uninterrupted run.
-#[allow(clippy::too_many_arguments)]
-pub fn extract_resumable(
-    cuboid: &Snapshot,
-    lo_m: f64,
-    hi_m: f64,
-    world: &WorldParams,
-    params: &ExtractParams,
     resume: Option<ExtractCheckpoint>,
-    checkpoints: &mut dyn Checkpoints<ExtractCheckpoint>,
-    progress: Progress,
+    drivers: Drivers<'_, Relaxation>,
 ) -> Result<Extracted, ExtractError> {
     params.validate()?;
     let (state, probe_m) = probe(
@@ -297,10 +333,6 @@ pub fn extract_resumable(
     };
     let mut w = World::new(&wp, &state.specs(), &[])?;
     w.restore_pairs(&state.pairs);
-    let stress = StressParams::default();
-    let mut last_sigma = f64::NAN;
-    let mut calm = 0;
-    let mut ratio = f64::NAN;
     // The domain (a hundred probe radii around the probe's centre) and the energy available (the
     // capillary and kinetic energy at the start, which the relaxation only drains).
     let centre = w.particles.centre_of_mass_m();
@@ -308,58 +340,37 @@ pub fn extract_resumable(
     let domain = (centre - reach, centre + reach);
     let available_j =
         w.particles.kinetic_energy_j() + w.capillary_energy_j().abs() + w.elastic_energy_j();
-    if let Some(cp) = resume {
-        w = World::resume(&wp, cp.world)?;
-        (last_sigma, calm, ratio) = (cp.last_sigma, cp.calm, cp.ratio);
-    }
-    while w.steps() < params.max_steps {
-        if checkpoints.due(w.steps()) {
-            let cp = ExtractCheckpoint {
-                world: w.save_state(),
-                last_sigma,
-                calm,
-                ratio,
-            };
-            checkpoints.save(&cp).map_err(ExtractError::Checkpoint)?;
-        }
-        w.check_health(domain, 10.0 * available_j)?;
-        w.run(params.check_every_steps);
-        let sigma = sample(&w, &stress).map_or(0.0, |s| s.sigma_t_pa());
-        let cap = w.capillary_energy_j().abs();
-        ratio = w.particles.translational_kinetic_energy_j() / cap.max(f64::MIN_POSITIVE);
-        progress(&Tick {
-            steps: w.steps(),
-            fraction: None,
-            detail: format!(
-                "kinetic/capillary {ratio:.1e} → {:.0e}, σ_t {sigma:.3e} Pa",
-                params.kinetic_tolerance
-            ),
-        });
-        let steady = (sigma - last_sigma).abs() <= params.stress_tolerance * sigma.abs();
-        calm = if ratio <= params.kinetic_tolerance && steady {
-            calm + 1
-        } else {
-            0
-        };
-        last_sigma = sigma;
-        if calm >= 2 {
-            let ids: Vec<u64> = state.particles.iter().map(|p| p.id).collect();
-            let com = w.particles.centre_of_mass_m();
-            let radius_m = (0..w.particles.len())
-                .map(|k| (w.particles.pos_m[k] - com).norm() + w.particles.radius_m[k])
-                .fold(0.0, f64::max);
-            return Ok(Extracted {
-                state: w.export_state(&ids),
-                probe_radius_m: probe_m,
-                radius_m,
-                sigma_t_pa: sigma,
-                bridges_per_particle: 2.0 * w.bridge_count() as f64 / w.particles.len() as f64,
-                steps: w.steps(),
-            });
-        }
-    }
-    Err(ExtractError::NotRelaxed {
+    let (w, relaxed) = match resume {
+        Some(cp) => (World::resume(&wp, cp.world)?, cp.state),
+        None => (
+            w,
+            ExtractState {
+                last_sigma: f64::NAN,
+                calm: 0,
+                ratio: f64::NAN,
+            },
+        ),
+    };
+    let mut c = Relaxation {
+        world: w,
+        state: relaxed,
+        params: *params,
+        domain,
+        available_j,
+    };
+    run::run(&mut c, Vec::new(), drivers)?;
+    let w = &c.world;
+    let ids: Vec<u64> = state.particles.iter().map(|p| p.id).collect();
+    let com = w.particles.centre_of_mass_m();
+    let radius_m = (0..w.particles.len())
+        .map(|k| (w.particles.pos_m[k] - com).norm() + w.particles.radius_m[k])
+        .fold(0.0, f64::max);
+    Ok(Extracted {
+        state: w.export_state(&ids),
+        probe_radius_m: probe_m,
+        radius_m,
+        sigma_t_pa: c.state.last_sigma,
+        bridges_per_particle: 2.0 * w.bridge_count() as f64 / w.particles.len() as f64,
         steps: w.steps(),
-        ratio,
     })
 }

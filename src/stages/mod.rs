@@ -8,6 +8,7 @@ use serde_json::Value;
 
 use crate::engine::WorldParams;
 use crate::io::state::{read_state, write_state};
+use crate::scene::run::Drivers;
 use crate::scene::{self, Progress};
 use crate::store::{Artefact, KeyInputs, Store};
 
@@ -138,22 +139,20 @@ pub fn pack(
     progress: Progress,
 ) -> anyhow::Result<Outcome> {
     let (artefact, built) = store.get_or_build(key, threads(), |dir| {
-        use scene::pack::{PackCheckpoint, PackError, pack_resumable};
+        use scene::pack::{PackCheckpoint, PackError, pack};
         let r = resume::run_in_slot(
             store,
             key,
             progress,
             PackCheckpoint::steps,
-            |e| {
-                matches!(
-                    e,
-                    PackError::Engine(crate::engine::EngineError::BadState { .. })
-                )
-            },
+            |e| matches!(e, PackError::Loop(e) if resume::is_bad_state(e)),
             |slot, saved, progress| {
                 let at = saved.as_ref().map(|s| s.state.steps());
                 let mut checkpoints = slot.writer(run, at, Box::new(|| Ok(0)));
-                pack_resumable(params, saved.map(|s| s.state), &mut checkpoints, progress)
+                let drivers = Drivers::default()
+                    .saving(&mut checkpoints)
+                    .reporting(progress);
+                pack(params, saved.map(|s| s.state), drivers)
             },
         )?;
         write_state(&dir.join(STATE), &r.state)?;
@@ -225,33 +224,22 @@ pub fn extract(
         let w = WetSummary::of(wetted)?;
         let world = w.world;
         let state = read_state(&wetted.file(STATE))?;
-        use scene::extract::{ExtractCheckpoint, ExtractError, extract_resumable};
+        use scene::extract::{ExtractCheckpoint, ExtractError, extract};
         let (lo, hi) = (w.box_lo_m, w.box_hi_m);
         let e = resume::run_in_slot(
             store,
             key,
             progress,
             ExtractCheckpoint::steps,
-            |e| {
-                matches!(
-                    e,
-                    ExtractError::Engine(crate::engine::EngineError::BadState { .. })
-                )
-            },
+            |e| matches!(e, ExtractError::Loop(e) if resume::is_bad_state(e)),
             |slot, saved, progress| {
                 let at = saved.as_ref().map(|s| s.state.steps());
                 let mut checkpoints = slot.writer(run, at, Box::new(|| Ok(0)));
+                let drivers = Drivers::default()
+                    .saving(&mut checkpoints)
+                    .reporting(progress);
                 let saved = saved.map(|s| s.state);
-                extract_resumable(
-                    &state,
-                    lo,
-                    hi,
-                    &world,
-                    params,
-                    saved,
-                    &mut checkpoints,
-                    progress,
-                )
+                extract(&state, lo, hi, &world, params, saved, drivers)
             },
         )?;
         write_state(&dir.join(STATE), &e.state)?;
@@ -292,7 +280,7 @@ pub fn impact(
         let recording =
             cfg!(any(feature = "mcap", feature = "rerun")) && params.frame_every_steps > 0;
         let slot = resume::Slot::of(store, key);
-        use scene::impact::{ImpactCheckpoint, ImpactError, impact_resumable};
+        use scene::impact::{Frames, ImpactCheckpoint, ImpactError, impact};
         let r = resume::run_in_slot(
             store,
             key,
@@ -301,10 +289,10 @@ pub fn impact(
             |e: &anyhow::Error| {
                 matches!(
                     e.downcast_ref::<ImpactError>(),
-                    Some(
-                        ImpactError::ForeignCheckpoint(_)
-                            | ImpactError::Engine(crate::engine::EngineError::BadState { .. })
-                    )
+                    Some(ImpactError::ForeignCheckpoint(_))
+                ) || matches!(
+                    e.downcast_ref::<ImpactError>(),
+                    Some(ImpactError::Loop(e)) if resume::is_bad_state(e)
                 )
             },
             |slot, saved, progress| -> anyhow::Result<_> {
@@ -352,15 +340,18 @@ pub fn impact(
                     Ok(())
                 };
                 let mut checkpoints = slot.writer(run, at, Box::new(|| log.borrow_mut().sync()));
-                let r = impact_resumable(
+                let mut frames = Frames::of(params, &mut frames);
+                let drivers = Drivers::default()
+                    .saving(&mut checkpoints)
+                    .reporting(progress)
+                    .with(&mut frames);
+                let r = impact(
                     &state,
                     &world,
                     params,
                     mean_d,
-                    &mut frames,
                     saved.map(|s| s.state),
-                    &mut checkpoints,
-                    progress,
+                    drivers,
                 )?;
                 drop(checkpoints);
                 log.borrow_mut().sync()?;

@@ -251,6 +251,15 @@ impl<S: Serialize + DeserializeOwned> Checkpoints<S> for FileCheckpoints<'_> {
     }
 }
 
+/// Whether a long computation's error says that its checkpoint held a state the engine refused (so
+/// that it starts afresh).
+pub fn is_bad_state(e: &crate::scene::run::LoopError) -> bool {
+    matches!(
+        e,
+        crate::scene::run::LoopError::Engine(crate::engine::EngineError::BadState { .. })
+    )
+}
+
 /// Runs a resumable computation in the checkpoint slot of `key`: from its saved checkpoint if there is
 /// a usable one, and afresh if that checkpoint does not fit (`foreign` says which errors mean so).
 /// `run` gets the slot, the saved checkpoint (if any) and the progress callback, and makes its own

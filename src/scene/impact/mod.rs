@@ -14,13 +14,15 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Checkpoints, NoCheckpoints, Progress, Tick};
-use crate::engine::{Divergence, EngineError, Snapshot, World, WorldParams, WorldState};
+use super::Tick;
+use super::run::{
+    self, Cadence, Checkpoint, Computation, Drivers, Flow, LoopError, Operation, Slot, Trigger,
+};
+use crate::engine::{Divergence, Snapshot, World, WorldParams};
 use crate::measure::Sample;
 use crate::measure::budget::{self, BudgetRow, Fragments};
 use crate::measure::stress::{StressParams, sample};
 use crate::measure::variants::{self, MeasureContext};
-use crate::physics::ParamError;
 
 mod params;
 mod place;
@@ -93,12 +95,9 @@ impl ImpactBudget {
 /// Why an impact failed.
 #[derive(Debug, thiserror::Error)]
 pub enum ImpactError {
-    /// A parameter is out of range.
+    /// A parameter, the engine's set-up, a checkpoint or the numerics failed.
     #[error(transparent)]
-    Param(#[from] ParamError),
-    /// The engine refused the set-up.
-    #[error(transparent)]
-    Engine(#[from] EngineError),
+    Loop(LoopError),
     /// The step budget ran out.
     #[error(
         "impact.max_steps = {0} reached before D_p = impact.duration_d_p; raise impact.max_steps"
@@ -107,12 +106,6 @@ pub enum ImpactError {
     /// A recording sink failed.
     #[error("recording a frame")]
     Sink(#[source] SinkError),
-    /// Saving a checkpoint failed.
-    #[error("saving a checkpoint")]
-    Checkpoint(#[source] SinkError),
-    /// The simulation went numerically wrong.
-    #[error(transparent)]
-    Diverged(#[from] Divergence),
     /// The agglomerate's centres span no volume, so the measures have none.
     #[error(
         "impact.stress.measures (or compressive): the agglomerate's centres span no volume (fewer than four particles, or flat)"
@@ -122,6 +115,8 @@ pub enum ImpactError {
     #[error("the checkpoint at step {0} does not fit this impact (other particles or planes)")]
     ForeignCheckpoint(u64),
 }
+
+from_loop_errors!(ImpactError);
 
 /// The time-series sample of `w` (times from `t_contact`; `mean_d` is `<d>`).
 pub fn take_sample(w: &World, params: &ImpactParams, t_contact: f64, mean_d: f64) -> Sample {
@@ -159,30 +154,25 @@ pub fn take_sample(w: &World, params: &ImpactParams, t_contact: f64, mean_d: f64
 
 pub use super::SinkError;
 
-/// The state of an impact between two steps: the world, the time series so far and the time of the
-/// first contact. [`impact_resumable`] continues from it exactly.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct ImpactCheckpoint {
-    /// The world.
-    pub world: WorldState,
+/// What an impact carries between steps besides its world: the time series so far, the first
+/// contact and the readings that go with the samples. With the world it is the impact's
+/// [`ImpactCheckpoint`].
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct ImpactState {
     /// The samples so far (times from the start of the run).
     samples: Vec<Sample>,
     /// Time and step of the first contact.
     contact: Option<(f64, u64)>,
-    /// Step of the last progress report.
-    last_report: u64,
     /// The rows of the measures so far (with `impact.stress.measures`).
     measures: Vec<Vec<f64>>,
-    /// The budget rows so far and the counts at first contact (with `impact.budget`).
-    budget: (Vec<BudgetRow>, Option<(u64, u64, usize)>),
+    /// The budget rows so far (with `impact.budget`).
+    budget: Vec<BudgetRow>,
+    /// The ledger's bridge counts and the bridges at first contact: `(broken, formed, bridges)`.
+    at_contact: Option<(u64, u64, usize)>,
 }
 
-impl ImpactCheckpoint {
-    /// Steps done when it was saved.
-    pub fn steps(&self) -> u64 {
-        self.world.steps()
-    }
-}
+/// The state of an impact between two steps; [`impact`] continues from it exactly.
+pub type ImpactCheckpoint = Checkpoint<ImpactState>;
 
 /// The last fraction of an impact's window in which a peak of σ_t means that σ_t was still rising when
 /// the run ended: the peak is then a lower bound of the agglomerate's, and `impact.duration_d_p` too
@@ -206,96 +196,177 @@ pub fn peak_at_window_end(samples: &[Sample], duration_d_p: f64) -> Option<f64> 
     (last.d_p - peak.d_p <= PEAK_AT_END_FRACTION * duration_d_p).then_some(peak.d_p)
 }
 
-/// Runs the impact (see the module doc). `mean_d_m` is the sample's `<d>`; `frames` receives the frames.
-pub fn impact(
-    agglomerate: &Snapshot,
-    world: &WorldParams,
-    params: &ImpactParams,
-    mean_d_m: f64,
-    frames: &mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>,
-    progress: Progress,
-) -> Result<ImpactRun, ImpactError> {
-    let no_checkpoints = &mut NoCheckpoints;
-    impact_metered(
-        agglomerate,
-        world,
-        params,
-        mean_d_m,
-        frames,
-        None,
-        no_checkpoints,
-        progress,
-        &mut Unmetered,
-    )
-}
-
 /// How often the impact checks its particles for numerical failure (a NaN, a particle leaving the
 /// domain, a kinetic-energy blow-up) \[steps\].
 pub const HEALTH_EVERY_STEPS: u64 = 100;
+
+/// How often, from first contact on, the impact reports its progress \[steps\].
+pub const PROGRESS_EVERY_STEPS: u64 = 1000;
 
 /// Kinetic energy above this multiple of the energy available (the arrival kinetic energy, the drop's
 /// potential energy and every bridge's capillary energy) is a blow-up.
 pub const ENERGY_BLOW_UP_FACTOR: f64 = 10.0;
 
-/// [`impact`] continued from `resume` (a state handed to `checkpoints` by an earlier run of the same
-/// impact), saving its state to `checkpoints` when they are due. The result is bit for bit that of an
-/// uninterrupted run. Frames before the checkpoint are not handed to `frames` again.
-#[allow(clippy::too_many_arguments)]
-pub fn impact_resumable(
-    agglomerate: &Snapshot,
-    world: &WorldParams,
-    params: &ImpactParams,
-    mean_d_m: f64,
-    frames: &mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>,
-    resume: Option<ImpactCheckpoint>,
-    checkpoints: &mut dyn Checkpoints<ImpactCheckpoint>,
-    progress: Progress,
-) -> Result<ImpactRun, ImpactError> {
-    impact_metered(
-        agglomerate,
-        world,
-        params,
-        mean_d_m,
-        frames,
-        resume,
-        checkpoints,
-        progress,
-        &mut Unmetered,
-    )
+/// A running impact, as the loop of [`super::run`] drives it.
+pub struct Impact {
+    /// The world.
+    pub world: World,
+    state: ImpactState,
+    /// The impact's parameters.
+    pub params: ImpactParams,
+    /// `<d>` \[m\].
+    pub mean_d_m: f64,
+    domain: (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>),
+    available_j: f64,
+    /// The time from first contact at which it ends \[s\].
+    end_t: f64,
+    /// The context of the measures' readings (with `impact.stress.measures`).
+    measures: Option<MeasureContext>,
 }
 
-/// What the impact loop does besides stepping, as a [`LoopMeter`] sees it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Chore {
-    /// [`World::check_health`], every [`HEALTH_EVERY_STEPS`].
-    Health,
-    /// A time-series sample (σ of eq. 1–2 with its convex hull, energies), every
-    /// `impact.sample_every_steps`.
-    Sample,
-}
+impl Computation for Impact {
+    type State = ImpactState;
+    type Error = ImpactError;
 
-/// How the impact loop steps and what it says on the way: the one loop of [`impact_resumable`], which
-/// `agglo bench` (module `bench`) runs with a meter that reads the clock (the loop reads none).
-pub trait LoopMeter {
-    /// The loop starts `chore`.
-    fn begin(&mut self, _chore: Chore) {}
-    /// The loop has done `chore` on `w`.
-    fn end(&mut self, _chore: Chore, _w: &World) {}
-    /// One step of `w` ([`World::step`]; a meter may step with [`World::step_observed`]).
-    fn step(&mut self, w: &mut World) {
-        w.step();
+    fn world(&self) -> &World {
+        &self.world
     }
-    /// Whether to end the impact now, before the next step's chores (never, for the impact stage). A
-    /// meter that reads the world there sees it through [`World::settled`].
-    fn stop(&mut self, _w: &mut World) -> bool {
-        false
+    fn state(&self) -> &ImpactState {
+        &self.state
+    }
+    fn cadence(&self) -> Cadence {
+        Cadence {
+            health: Trigger::Every(HEALTH_EVERY_STEPS),
+            progress: Trigger::EveryFromContact(PROGRESS_EVERY_STEPS),
+        }
+    }
+    fn check_health(&self) -> Result<(), Divergence> {
+        self.world
+            .check_health(self.domain, self.available_j * ENERGY_BLOW_UP_FACTOR)
+    }
+    fn out_of_steps(&self) -> Option<ImpactError> {
+        (self.world.steps() >= self.params.max_steps)
+            .then_some(ImpactError::TooLong(self.params.max_steps))
+    }
+    fn step(&mut self) {
+        self.world.step();
+    }
+    fn after_step(&mut self) {
+        if self.state.contact.is_none() {
+            let w = &self.world;
+            let p = &w.particles;
+            if (0..p.len()).any(|k| p.pos_m[k].z < p.radius_m[k]) {
+                self.state.contact = Some((w.time_s(), w.steps()));
+                self.state.at_contact = w
+                    .dissipation()
+                    .map(|d| (d.bridges_broken, d.bridges_formed, w.bridge_count()));
+            }
+        }
+    }
+    fn contact_step(&self) -> Option<u64> {
+        self.state.contact.map(|(_, s)| s)
+    }
+    fn ended(&self) -> bool {
+        self.state
+            .contact
+            .is_some_and(|(t0, _)| self.world.time_s() - t0 >= self.end_t)
+    }
+    fn tick(&self) -> Tick {
+        let t0 = self.state.contact.map_or(0.0, |(t, _)| t);
+        let f = (self.world.time_s() - t0) / self.end_t;
+        Tick {
+            steps: self.world.steps(),
+            fraction: Some(f),
+            detail: format!(
+                "D_p {:.3} of {}",
+                f * self.params.duration_d_p,
+                self.params.duration_d_p
+            ),
+        }
     }
 }
 
-/// The impact stage's meter: steps, never stops early.
-pub struct Unmetered;
+/// The impact's time-series sample (σ of eq. 1–2 with its convex hull, energies), with its measures'
+/// and budget's rows, every `impact.sample_every_steps`, read from the world as the step leaves it
+/// ([`World::settled`]).
+pub struct Sampling(Trigger);
 
-impl LoopMeter for Unmetered {}
+impl Sampling {
+    /// On the cadence of `params`.
+    pub fn of(params: &ImpactParams) -> Sampling {
+        Sampling(Trigger::every(params.sample_every_steps))
+    }
+}
+
+impl Operation<Impact> for Sampling {
+    fn slot(&self) -> Slot {
+        Slot::Sample
+    }
+    fn trigger(&self) -> Trigger {
+        self.0
+    }
+    fn run(&mut self, c: &mut Impact) -> Result<Flow, ImpactError> {
+        let Impact {
+            world,
+            state,
+            params,
+            mean_d_m,
+            measures,
+            ..
+        } = c;
+        world.settled(|w| {
+            state.samples.push(take_sample(w, params, 0.0, *mean_d_m));
+            if let Some(ctx) = measures {
+                state.measures.push(
+                    variants::measure(w, ctx).unwrap_or_else(|| vec![f64::NAN; ctx.names().len()]),
+                );
+            }
+            if let Some(row) = budget::row(w) {
+                state.budget.push(row);
+            }
+        });
+        Ok(Flow::Go)
+    }
+}
+
+/// Where the impact's frames go: the world, as the step leaves it, and its sample (times from first
+/// contact), every [`ImpactParams::frame_every_steps`] from first contact on.
+pub type FrameSink<'a> = &'a mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>;
+
+/// The frames of an impact, handed to a sink (the stage driver's frame log); a sink's error stops the
+/// run.
+pub struct Frames<'a> {
+    trigger: Trigger,
+    sink: FrameSink<'a>,
+}
+
+impl<'a> Frames<'a> {
+    /// Frames on the cadence of `params` into `sink`.
+    pub fn of(params: &ImpactParams, sink: FrameSink<'a>) -> Frames<'a> {
+        Frames {
+            trigger: Trigger::every_from_contact(params.frame_every_steps),
+            sink,
+        }
+    }
+}
+
+impl Operation<Impact> for Frames<'_> {
+    fn slot(&self) -> Slot {
+        Slot::Frame
+    }
+    fn trigger(&self) -> Trigger {
+        self.trigger
+    }
+    fn run(&mut self, c: &mut Impact) -> Result<Flow, ImpactError> {
+        let t0 = c.state.contact.map_or(0.0, |(t, _)| t);
+        let (params, mean_d_m) = (&c.params, c.mean_d_m);
+        let sink = &mut self.sink;
+        c.world
+            .settled(|w| sink(w, &take_sample(w, params, t0, mean_d_m)))
+            .map_err(ImpactError::Sink)?;
+        Ok(Flow::Go)
+    }
+}
 
 /// The context of the readings of `measures.csv` for the placed world `w`, if `stress` asks for them
 /// (`measures`, or `compressive`, which adds its readings to them).
@@ -312,80 +383,18 @@ fn measure_context(
         .ok_or(ImpactError::Flat)
 }
 
-/// What the loop looks at after a step: a sample, and a frame (with the time of first contact).
-struct Looks {
-    sample: bool,
-    frame_t0: Option<f64>,
-}
-
-impl Looks {
-    /// What is due after `steps` steps, sampling every `sample_every` steps and, from the first
-    /// contact `(t0, s0)` on, framing every `frame_every`; `None` if nothing is.
-    fn due(
-        steps: u64,
-        sample_every: u64,
-        contact: Option<(f64, u64)>,
-        frame_every: Option<u64>,
-    ) -> Option<Looks> {
-        let frame_t0 = match (contact, frame_every) {
-            (Some((t0, s0)), Some(every)) if (steps - s0).is_multiple_of(every) => Some(t0),
-            _ => None,
-        };
-        let sample = steps.is_multiple_of(sample_every);
-        (sample || frame_t0.is_some()).then_some(Looks { sample, frame_t0 })
-    }
-}
-
-/// The sample and the frame that `chores` ask for, taken from the world as the step leaves it
-/// (`World::settled`): the sample into `raw`, its measures' row and budget row into `rows` and
-/// `budget_rows`, the frame handed to `frames`.
-#[allow(clippy::too_many_arguments)]
-fn look(
-    w: &mut World,
-    chores: Looks,
-    params: &ImpactParams,
-    mean_d_m: f64,
-    measures: &Option<MeasureContext>,
-    (raw, rows, budget_rows): (&mut Vec<Sample>, &mut Vec<Vec<f64>>, &mut Vec<BudgetRow>),
-    meter: &mut dyn LoopMeter,
-    frames: &mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>,
-) -> Result<(), ImpactError> {
-    if chores.sample {
-        // The sample's time includes the settling of a pending lubrication half.
-        meter.begin(Chore::Sample);
-    }
-    w.settled(|w| {
-        if chores.sample {
-            raw.push(take_sample(w, params, 0.0, mean_d_m));
-            if let Some(ctx) = measures {
-                rows.push(
-                    variants::measure(w, ctx).unwrap_or_else(|| vec![f64::NAN; ctx.names().len()]),
-                );
-            }
-            if let Some(row) = budget::row(w) {
-                budget_rows.push(row);
-            }
-            meter.end(Chore::Sample, w);
-        }
-        if let Some(t0) = chores.frame_t0 {
-            frames(w, &take_sample(w, params, t0, mean_d_m)).map_err(ImpactError::Sink)?;
-        }
-        Ok(())
-    })
-}
-
-/// [`impact_resumable`] with `meter` stepping the world and told of the loop's chores.
-#[allow(clippy::too_many_arguments)]
-pub fn impact_metered(
+/// Runs the impact (see the module doc), from `resume` if given (a state an earlier run of the same
+/// impact handed to its checkpoint writer: the result is then bit for bit that of an uninterrupted
+/// run, and frames before the checkpoint are not made again). `mean_d_m` is the sample's `<d>`;
+/// `drivers` are the checkpoint writer, the progress callback and further operations ([`Frames`],
+/// `agglo bench`'s clock).
+pub fn impact(
     agglomerate: &Snapshot,
     world: &WorldParams,
     params: &ImpactParams,
     mean_d_m: f64,
-    frames: &mut dyn FnMut(&World, &Sample) -> Result<(), SinkError>,
     resume: Option<ImpactCheckpoint>,
-    checkpoints: &mut dyn Checkpoints<ImpactCheckpoint>,
-    progress: Progress,
-    meter: &mut dyn LoopMeter,
+    drivers: Drivers<'_, Impact>,
 ) -> Result<ImpactRun, ImpactError> {
     let Placement {
         world: mut w,
@@ -397,94 +406,44 @@ pub fn impact_metered(
         available_j,
     } = place(agglomerate, world, params)?;
     let v0 = params.v0_m_s;
-
-    let mut raw: Vec<Sample> = Vec::new();
-    let mut t_contact: Option<(f64, u64)> = None;
-    let mut last_report = 0;
     // The measures' context is the placed agglomerate's, resumed or not.
     let measures = measure_context(&w, mean_d_m, &params.stress)?;
-    let mut rows: Vec<Vec<f64>> = Vec::new();
     // The budget's ledger opens at the placement (a resumed world brings its own).
-    let mut budget_rows: Vec<BudgetRow> = Vec::new();
-    let mut at_contact: Option<(u64, u64, usize)> = None;
     if params.budget {
         w.open_ledger();
     }
-    if let Some(cp) = resume {
-        let steps = cp.steps();
-        if cp.world.particle_count() != w.particles.len() {
-            return Err(ImpactError::ForeignCheckpoint(steps));
-        }
-        w = World::resume(&wp, cp.world)?;
-        (raw, t_contact, last_report, rows) = (cp.samples, cp.contact, cp.last_report, cp.measures);
-        (budget_rows, at_contact) = cp.budget;
-    }
-    let end_t = params.duration_d_p * mean_d_m / v0;
-    let frame_every = (params.frame_every_steps > 0).then_some(params.frame_every_steps);
-    loop {
-        if checkpoints.due(w.steps()) {
-            let cp = ImpactCheckpoint {
-                world: w.save_state(),
-                samples: raw.clone(),
-                contact: t_contact,
-                last_report,
-                measures: rows.clone(),
-                budget: (budget_rows.clone(), at_contact),
-            };
-            checkpoints.save(&cp).map_err(ImpactError::Checkpoint)?;
-        }
-        if meter.stop(&mut w) {
-            break;
-        }
-        if w.steps() >= params.max_steps {
-            return Err(ImpactError::TooLong(params.max_steps));
-        }
-        if w.steps() % HEALTH_EVERY_STEPS == 0 {
-            meter.begin(Chore::Health);
-            w.check_health(domain, available_j * ENERGY_BLOW_UP_FACTOR)?;
-            meter.end(Chore::Health, &w);
-        }
-        if let Some(chores) =
-            Looks::due(w.steps(), params.sample_every_steps, t_contact, frame_every)
-        {
-            let readings = (&mut raw, &mut rows, &mut budget_rows);
-            look(
-                &mut w, chores, params, mean_d_m, &measures, readings, meter, frames,
-            )?;
-        }
-        meter.step(&mut w);
-        if t_contact.is_none() {
-            let p = &w.particles;
-            if (0..p.len()).any(|k| p.pos_m[k].z < p.radius_m[k]) {
-                t_contact = Some((w.time_s(), w.steps()));
-                at_contact = w
-                    .dissipation()
-                    .map(|d| (d.bridges_broken, d.bridges_formed, w.bridge_count()));
+    let state = match resume {
+        Some(cp) => {
+            if cp.world.particle_count() != w.particles.len() {
+                return Err(ImpactError::ForeignCheckpoint(cp.steps()));
             }
+            w = World::resume(&wp, cp.world)?;
+            cp.state
         }
-        if let Some((t0, _)) = t_contact {
-            if w.time_s() - t0 >= end_t {
-                break;
-            }
-            if w.steps() >= last_report + 1000 {
-                last_report = w.steps();
-                let f = (w.time_s() - t0) / end_t;
-                progress(&Tick {
-                    steps: w.steps(),
-                    fraction: Some(f),
-                    detail: format!(
-                        "D_p {:.3} of {}",
-                        f * params.duration_d_p,
-                        params.duration_d_p
-                    ),
-                });
-            }
-        }
-    }
+        None => ImpactState::default(),
+    };
+    let mut c = Impact {
+        world: w,
+        state,
+        params: *params,
+        mean_d_m,
+        domain,
+        available_j,
+        end_t: params.duration_d_p * mean_d_m / v0,
+        measures,
+    };
+    let mut sampling = Sampling::of(params);
+    run::run(&mut c, vec![&mut sampling], drivers)?;
+    let Impact {
+        world: mut w,
+        state,
+        measures,
+        ..
+    } = c;
     w.settle();
-    let t0 = t_contact.map_or(0.0, |(t, _)| t);
-    let mut samples = Vec::with_capacity(raw.len());
-    for mut s in raw {
+    let t0 = state.contact.map_or(0.0, |(t, _)| t);
+    let mut samples = Vec::with_capacity(state.samples.len());
+    for mut s in state.samples {
         s.t_s -= t0;
         s.d_p = v0 * s.t_s / mean_d_m;
         samples.push(s);
@@ -506,10 +465,10 @@ pub fn impact_metered(
         t_peak_s,
         steps: w.steps(),
         contact_time_s: t0,
-        measures: measures.map(|ctx| (ctx.names(), rows)),
+        measures: measures.map(|ctx| (ctx.names(), state.measures)),
         budget: params.budget.then(|| ImpactBudget {
-            rows: budget_rows,
-            at_contact,
+            rows: state.budget,
+            at_contact: state.at_contact,
             fragments: budget::fragments(&w),
         }),
         final_state: w.export_state(

@@ -27,10 +27,9 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::{Checkpoints, NoCheckpoints, Progress, SinkError, Tick};
-use crate::engine::{
-    Divergence, EngineError, ParticleSpec, Plane, Snapshot, World, WorldParams, WorldState,
-};
+use super::Tick;
+use super::run::{self, Cadence, Checkpoint, Computation, Drivers, LoopError, Trigger};
+use crate::engine::{Divergence, ParticleSpec, Plane, Snapshot, World, WorldParams};
 use crate::physics::ContactParams;
 use crate::physics::params::{ParamError, require_positive};
 
@@ -239,18 +238,9 @@ impl PackParams {
 /// Why packing failed.
 #[derive(Debug, thiserror::Error)]
 pub enum PackError {
-    /// A parameter is out of range.
+    /// A parameter, the engine's set-up, a checkpoint or the numerics failed.
     #[error(transparent)]
-    Param(#[from] ParamError),
-    /// The engine refused the set-up.
-    #[error(transparent)]
-    Engine(#[from] EngineError),
-    /// Saving a checkpoint failed.
-    #[error("saving a checkpoint")]
-    Checkpoint(#[source] SinkError),
-    /// The simulation went numerically wrong.
-    #[error(transparent)]
-    Diverged(#[from] Divergence),
+    Loop(LoopError),
     /// Random placement found no free spot.
     #[error(
         "could not place particle {index} of {n} without overlap at packing fraction {phi}; lower \
@@ -280,6 +270,8 @@ pub enum PackError {
         kinetic_j: f64,
     },
 }
+
+from_loop_errors!(PackError);
 
 /// The packed cuboid.
 #[derive(Clone, Debug)]
@@ -401,38 +393,146 @@ const SERVO_INTEGRAL_STEPS: f64 = 4000.0;
 /// exceed the target for a step).
 const SMOOTHING_STEPS: f64 = 200.0;
 
-/// Packs a cuboid (see the module doc). Deterministic for a given `params` (any thread count).
-pub fn pack(params: &PackParams, progress: Progress) -> Result<Packing, PackError> {
-    pack_resumable(params, None, &mut NoCheckpoints, progress)
-}
-
-/// The state of a packing between two checks: the world and the servo's.
+/// What a packing carries between two checks besides its world: the servo's state. With the world it
+/// is the packing's [`PackCheckpoint`].
 #[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct PackCheckpoint {
-    /// The world.
-    pub world: WorldState,
+pub struct PackState {
+    /// The radii's scale against the true diameters.
     scale: f64,
+    /// The wall pressure smoothed over [`SMOOTHING_STEPS`] \[Pa\].
     smoothed: f64,
+    /// The servo's integral of the relative pressure error \[steps\].
     integral: f64,
+    /// Whether the walls felt at least a fifth of the target over the last interval.
     jammed: bool,
+    /// Checks in a row on target and calm.
     calm_checks: u32,
+    /// The mean wall pressure over the last interval \[Pa\].
     pressure: f64,
 }
 
-impl PackCheckpoint {
-    /// Steps done when it was saved.
-    pub fn steps(&self) -> u64 {
-        self.world.steps()
+/// The state of a packing between two checks; [`pack`] continues from it exactly.
+pub type PackCheckpoint = Checkpoint<PackState>;
+
+/// A running packing, as the loop of [`super::run`] drives it: it steps in blocks of
+/// `pack.check_every_steps`, the servo acting at each step, and checks for equilibrium after each.
+pub struct Pack {
+    world: World,
+    state: PackState,
+    params: PackParams,
+    /// A wall's area at full size \[m²\].
+    area: f64,
+    /// The servo's gain (its strain scale over [`SERVO_TIME_STEPS`]).
+    servo_gain: f64,
+    domain: (Vector3<f64>, Vector3<f64>),
+}
+
+impl Pack {
+    /// The mean pressure on the six walls \[Pa\].
+    fn wall_pressure(&self) -> f64 {
+        let world = &self.world;
+        (0..6)
+            .map(|k| world.force_on_plane_n(k).dot(&-world.planes()[k].normal))
+            .sum::<f64>()
+            / (6.0 * self.area)
     }
 }
 
-/// [`pack`] continued from `resume` (saved by an earlier run of the same packing through
-/// `checkpoints`, between two checks), bit for bit as an uninterrupted run.
-pub fn pack_resumable(
+impl Computation for Pack {
+    type State = PackState;
+    type Error = PackError;
+
+    fn world(&self) -> &World {
+        &self.world
+    }
+    fn state(&self) -> &PackState {
+        &self.state
+    }
+    fn cadence(&self) -> Cadence {
+        let every = Trigger::every(self.params.check_every_steps);
+        Cadence {
+            health: every,
+            progress: every,
+        }
+    }
+    fn check_health(&self) -> Result<(), Divergence> {
+        // Growth puts kinetic energy in, the background damping takes it out: no energy bound here.
+        self.world.check_health(self.domain, f64::INFINITY)
+    }
+    fn out_of_steps(&self) -> Option<PackError> {
+        (self.world.steps() >= self.params.max_steps).then(|| PackError::NotConverged {
+            steps: self.world.steps(),
+            pressure_pa: self.state.pressure,
+            target_pa: self.params.confining_pressure_pa,
+            kinetic_j: self.world.particles.kinetic_energy_j(),
+        })
+    }
+    fn step(&mut self) {
+        let params = &self.params;
+        let target = params.confining_pressure_pa;
+        let steps = params.check_every_steps;
+        let mut force_sum = 0.0;
+        for _ in 0..steps {
+            let s = &mut self.state;
+            // Growth rate: the set rate through the loose gas; while the walls felt at least a fifth of
+            // the target over the last interval, a proportional-integral servo on the smoothed
+            // pressure, never faster than the set rate (no integration while saturated).
+            let rate = if s.jammed {
+                let error = 1.0 - s.smoothed / target;
+                let rate = self.servo_gain * s.scale * (error + s.integral / SERVO_INTEGRAL_STEPS);
+                if rate.abs() < params.growth_per_step {
+                    // Bounded: the integral term only removes the proportional servo's lag behind the
+                    // creep (a tenth of the target); a larger one drives the packing into flow.
+                    let bound = 0.1 * SERVO_INTEGRAL_STEPS;
+                    s.integral = (s.integral + error).clamp(-bound, bound);
+                }
+                rate.clamp(-params.growth_per_step, params.growth_per_step)
+            } else {
+                s.integral = 0.0;
+                params.growth_per_step
+            };
+            self.world.grow_radii(1.0 + rate);
+            s.scale *= 1.0 + rate;
+            self.world.step();
+            let p = self.wall_pressure();
+            let s = &mut self.state;
+            s.smoothed += (p - s.smoothed) / SMOOTHING_STEPS;
+            force_sum += p;
+        }
+        let s = &mut self.state;
+        s.pressure = force_sum / steps as f64;
+        s.jammed = s.pressure >= 0.2 * target;
+        let kinetic = self.world.particles.kinetic_energy_j();
+        let on_target = (s.pressure - target).abs() <= params.pressure_tolerance * target;
+        let calm = kinetic <= params.kinetic_tolerance * self.world.elastic_energy_j();
+        s.calm_checks = if on_target && calm {
+            s.calm_checks + 1
+        } else {
+            0
+        };
+    }
+    fn ended(&self) -> bool {
+        self.state.calm_checks >= 2
+    }
+    fn tick(&self) -> Tick {
+        Tick {
+            steps: self.world.steps(),
+            fraction: None,
+            detail: format!(
+                "P {:.3e} Pa → {:.1e} Pa",
+                self.state.pressure, self.params.confining_pressure_pa
+            ),
+        }
+    }
+}
+
+/// Packs a cuboid (see the module doc), from `resume` if given (saved by an earlier run of the same
+/// packing, between two checks: bit for bit as an uninterrupted run). Deterministic for a given
+/// `params` (any thread count). `drivers`: the checkpoint writer and the progress callback.
+pub fn pack(
     params: &PackParams,
     resume: Option<PackCheckpoint>,
-    checkpoints: &mut dyn Checkpoints<PackCheckpoint>,
-    progress: Progress,
+    drivers: Drivers<'_, Pack>,
 ) -> Result<Packing, PackError> {
     params.validate()?;
     let mut rng = ChaCha8Rng::seed_from_u64(params.seed);
@@ -444,7 +544,7 @@ pub fn pack_resumable(
         .map(|x| std::f64::consts::PI / 6.0 * x * x * x)
         .sum();
     let side = (solid / params.guess_packing_fraction).cbrt();
-    let mut scale = (params.initial_packing_fraction / params.guess_packing_fraction).cbrt();
+    let scale = (params.initial_packing_fraction / params.guess_packing_fraction).cbrt();
     let small: Vec<f64> = d.iter().map(|x| x * scale).collect();
     let pos = place_at_random(&small, side, &mut rng, params.initial_packing_fraction)?;
     let specs: Vec<ParticleSpec> = pos
@@ -452,117 +552,55 @@ pub fn pack_resumable(
         .zip(&small)
         .map(|(x, &dk)| ParticleSpec::at_rest(*x, dk))
         .collect();
-    let mut world = World::new(&params.world_params(), &specs, &walls(0.0, side))?;
+    let world = World::new(&params.world_params(), &specs, &walls(0.0, side))?;
     let target = params.confining_pressure_pa;
-    let area = side * side;
-    let centre = Vector3::repeat(0.5 * side);
-    let wall_pressure = |world: &World| {
-        (0..6)
-            .map(|k| world.force_on_plane_n(k).dot(&-world.planes()[k].normal))
-            .sum::<f64>()
-            / (6.0 * area)
-    };
     // The servo's strain scale: the strain that carries an affine isotropic packing from jamming to the
     // target, P = Z φ k_n ε / (π <d>) at Z = 4. Real packings are softer (non-affine relaxation), which
     // only makes the servo slower, never unstable.
     let eps_star = std::f64::consts::PI * mean_d * target
         / (4.0 * params.guess_packing_fraction * params.contact.normal_stiffness_n_per_m);
-    let servo_gain = eps_star / SERVO_TIME_STEPS;
-    let mut smoothed = 0.0;
-    // The servo's integral of the relative pressure error [steps]: the packing creeps (it keeps
-    // compacting at constant size), which a proportional servo alone would follow with a lag.
-    let mut integral = 0.0;
-    let mut jammed = false;
-    let mut calm_checks = 0;
-    let mut pressure = 0.0;
-    let steps = params.check_every_steps;
-    if let Some(cp) = resume {
-        world = World::resume(&params.world_params(), cp.world)?;
-        (scale, smoothed, integral, jammed, calm_checks, pressure) = (
-            cp.scale,
-            cp.smoothed,
-            cp.integral,
-            cp.jammed,
-            cp.calm_checks,
-            cp.pressure,
-        );
-    }
     // The domain: the box and a margin of a few largest diameters (walls are soft).
     let d_max = d.iter().copied().fold(0.0, f64::max);
     let domain = (
         Vector3::repeat(-4.0 * d_max),
         Vector3::repeat(side + 4.0 * d_max),
     );
-    while world.steps() < params.max_steps {
-        if checkpoints.due(world.steps()) {
-            let cp = PackCheckpoint {
-                world: world.save_state(),
+    let (world, state) = match resume {
+        Some(cp) => (World::resume(&params.world_params(), cp.world)?, cp.state),
+        None => (
+            world,
+            PackState {
                 scale,
-                smoothed,
-                integral,
-                jammed,
-                calm_checks,
-                pressure,
-            };
-            checkpoints.save(&cp).map_err(PackError::Checkpoint)?;
-        }
-        // Growth puts kinetic energy in, the background damping takes it out: no energy bound here.
-        world.check_health(domain, f64::INFINITY)?;
-        let mut force_sum = 0.0;
-        for _ in 0..steps {
-            // Growth rate: the set rate through the loose gas; while the walls felt at least a fifth of
-            // the target over the last interval, a proportional-integral servo on the smoothed
-            // pressure, never faster than the set rate (no integration while saturated).
-            let rate = if jammed {
-                let error = 1.0 - smoothed / target;
-                let rate = servo_gain * scale * (error + integral / SERVO_INTEGRAL_STEPS);
-                if rate.abs() < params.growth_per_step {
-                    // Bounded: the integral term only removes the proportional servo's lag behind the
-                    // creep (a tenth of the target); a larger one drives the packing into flow.
-                    let bound = 0.1 * SERVO_INTEGRAL_STEPS;
-                    integral = (integral + error).clamp(-bound, bound);
-                }
-                rate.clamp(-params.growth_per_step, params.growth_per_step)
-            } else {
-                integral = 0.0;
-                params.growth_per_step
-            };
-            world.grow_radii(1.0 + rate);
-            scale *= 1.0 + rate;
-            world.step();
-            let p = wall_pressure(&world);
-            smoothed += (p - smoothed) / SMOOTHING_STEPS;
-            force_sum += p;
-        }
-        pressure = force_sum / steps as f64;
-        jammed = pressure >= 0.2 * target;
-        let kinetic = world.particles.kinetic_energy_j();
-        progress(&Tick {
-            steps: world.steps(),
-            fraction: None,
-            detail: format!("P {pressure:.3e} Pa → {target:.1e} Pa"),
-        });
-        let on_target = (pressure - target).abs() <= params.pressure_tolerance * target;
-        let calm = kinetic <= params.kinetic_tolerance * world.elastic_energy_j();
-        calm_checks = if on_target && calm {
-            calm_checks + 1
-        } else {
-            0
-        };
-        if calm_checks >= 2 {
-            // Back to the true diameters: scale everything by 1/scale about the box centre.
-            world.scale_sizes(1.0 / scale, centre, 1.0 / scale);
-            let lo = centre.x - 0.5 * side / scale;
-            let hi = centre.x + 0.5 * side / scale;
-            return Ok(finish(&world, lo, hi, solid, mean_d, pressure));
-        }
-    }
-    Err(PackError::NotConverged {
-        steps: world.steps(),
-        pressure_pa: pressure,
-        target_pa: target,
-        kinetic_j: world.particles.kinetic_energy_j(),
-    })
+                smoothed: 0.0,
+                // The servo's integral of the relative pressure error [steps]: the packing creeps (it
+                // keeps compacting at constant size), which a proportional servo alone would follow
+                // with a lag.
+                integral: 0.0,
+                jammed: false,
+                calm_checks: 0,
+                pressure: 0.0,
+            },
+        ),
+    };
+    let mut c = Pack {
+        world,
+        state,
+        params: params.clone(),
+        area: side * side,
+        servo_gain: eps_star / SERVO_TIME_STEPS,
+        domain,
+    };
+    run::run(&mut c, Vec::new(), drivers)?;
+    let Pack {
+        mut world, state, ..
+    } = c;
+    // Back to the true diameters: scale everything by 1/scale about the box centre.
+    let centre = Vector3::repeat(0.5 * side);
+    let scale = state.scale;
+    world.scale_sizes(1.0 / scale, centre, 1.0 / scale);
+    let lo = centre.x - 0.5 * side / scale;
+    let hi = centre.x + 0.5 * side / scale;
+    Ok(finish(&world, lo, hi, solid, mean_d, state.pressure))
 }
 
 fn finish(world: &World, lo: f64, hi: f64, solid: f64, mean_d: f64, pressure: f64) -> Packing {

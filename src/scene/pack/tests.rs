@@ -33,7 +33,7 @@ fn a_small_cuboid_reaches_static_equilibrium_at_the_target_pressure() {
         .num_threads(2)
         .build()
         .unwrap()
-        .install(|| pack(&p, &mut |_| {}))
+        .install(|| pack(&p, None, Drivers::default()))
         .unwrap();
     let target = p.confining_pressure_pa;
     assert!(
