@@ -2,6 +2,8 @@
 //! status, verify, collect garbage, publish, link the results for people), as library functions that
 //! `main` calls. `main` only parses the command line, sets up the thread pool and prints errors.
 
+mod bench;
+pub mod cli;
 pub mod executor;
 mod export;
 mod inspect;

@@ -1,4 +1,5 @@
-//! `agglo bench`: times the impact's step on an agglomerate from the store or a CSV file.
+//! `agglo bench`'s command: the agglomerate from the store or a file, the run ([`crate::bench`]), the
+//! table or JSON it prints.
 
 use std::io::Write;
 use std::path::PathBuf;
@@ -6,11 +7,11 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
-use agglo::scene::impact::LubricationHalves;
-use agglo::stages::Agglomerate;
-use agglo::store::Store;
+use crate::scene::impact::LubricationHalves;
+use crate::stages::Agglomerate;
+use crate::store::Store;
 
-use agglo::runner::{UsageError, load_pipeline, store_root};
+use crate::runner::{UsageError, load_pipeline, store_root};
 
 /// The options of `agglo bench`.
 #[derive(clap::Args, Debug, Clone)]
@@ -58,7 +59,7 @@ pub struct BenchArgs {
     write_lammps_data: Option<PathBuf>,
 }
 
-fn source(args: &BenchArgs) -> anyhow::Result<(Agglomerate, agglo::scene::impact::ImpactParams)> {
+fn source(args: &BenchArgs) -> anyhow::Result<(Agglomerate, crate::scene::impact::ImpactParams)> {
     match (&args.pipeline, &args.agglomerate_csv) {
         (Some(p), _) => {
             let loaded = load_pipeline(p)?;
@@ -77,7 +78,7 @@ fn source(args: &BenchArgs) -> anyhow::Result<(Agglomerate, agglo::scene::impact
                 let steps: Vec<String> = case
                     .stages
                     .iter()
-                    .take_while(|s| s.stage != agglo::stage::Stage::Impact)
+                    .take_while(|s| s.stage != crate::stage::Stage::Impact)
                     .map(|s| format!("agglo {} {} --case {}", s.stage, p.display(), args.case))
                     .collect();
                 return Err(UsageError(format!(
@@ -90,13 +91,13 @@ fn source(args: &BenchArgs) -> anyhow::Result<(Agglomerate, agglo::scene::impact
                 ))
                 .into());
             };
-            Ok((agglo::stages::agglomerate_of(&a)?, case.params.impact))
+            Ok((crate::stages::agglomerate_of(&a)?, case.params.impact))
         }
         (None, Some(csv)) => {
             let bytes = std::fs::read(csv)
                 .map_err(|e| UsageError(format!("{}: {e}", csv.display())))?;
-            let params = agglo::pipeline::StageParams::default();
-            let (a, _) = agglo::stages::agglomerate_from_csv(&bytes, csv, &params)?;
+            let params = crate::pipeline::StageParams::default();
+            let (a, _) = crate::stages::agglomerate_from_csv(&bytes, csv, &params)?;
             Ok((a, params.impact))
         }
         (None, None) => Err(UsageError(
@@ -129,8 +130,8 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         impact.v0_m_s = v0;
     }
     match args.particle_order.as_deref() {
-        Some("morton") => impact.particle_order = agglo::scene::impact::ParticleOrder::Morton,
-        Some(_) => impact.particle_order = agglo::scene::impact::ParticleOrder::Input,
+        Some("morton") => impact.particle_order = crate::scene::impact::ParticleOrder::Morton,
+        Some(_) => impact.particle_order = crate::scene::impact::ParticleOrder::Input,
         None => {}
     }
     match args.lubrication_halves.as_deref() {
@@ -145,7 +146,7 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         }
     }
     if args.write_csv.is_some() || args.write_lammps_data.is_some() {
-        let placed = agglo::scene::impact::place(&a.state, &a.world, &impact)?;
+        let placed = crate::scene::impact::place(&a.state, &a.world, &impact)?;
         // In the agglomerate's order, whatever `impact.particle_order`.
         let (w, p) = (&placed.world, &placed.world.particles);
         let ids: Vec<u64> = a.state.particles.iter().map(|r| r.id).collect();
@@ -154,28 +155,28 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
         if let Some(path) = &args.write_csv {
             let f = std::fs::File::create(path)
                 .with_context(|| format!("creating {}", path.display()))?;
-            agglo::io::csv::write_agglomerate(std::io::BufWriter::new(f), &ids, &pos, &d)
+            crate::io::csv::write_agglomerate(std::io::BufWriter::new(f), &ids, &pos, &d)
                 .with_context(|| format!("writing {}", path.display()))?;
         }
         if let Some(path) = &args.write_lammps_data {
-            let particles = agglo::io::csv::CsvParticles {
+            let particles = crate::io::csv::CsvParticles {
                 particles: pos
                     .iter()
                     .zip(&d)
-                    .map(|(x, &d)| agglo::engine::ParticleSpec::at_rest(*x, d))
+                    .map(|(x, &d)| crate::engine::ParticleSpec::at_rest(*x, d))
                     .collect(),
                 ids,
             };
-            let text = agglo::export::lammps::data(
+            let text = crate::export::lammps::data(
                 &particles,
                 a.world.density_kg_m3,
                 "agglo bench: the agglomerate as placed over the plane (SI units)",
             );
-            agglo::io::atomic::write(path, text.as_bytes())
+            crate::io::atomic::write(path, text.as_bytes())
                 .with_context(|| format!("writing {}", path.display()))?;
         }
     }
-    let mut r = agglo::bench::run(&a.state, &a.world, &impact, args.steps, a.mean_diameter_m)?;
+    let mut r = crate::bench::run(&a.state, &a.world, &impact, args.steps, a.mean_diameter_m)?;
     r.peak_rss_bytes = peak_rss_bytes();
     let mut out = std::io::stdout().lock();
     if args.json {
@@ -193,7 +194,7 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn print_table(out: &mut impl Write, r: &agglo::bench::BenchReport) -> std::io::Result<()> {
+fn print_table(out: &mut impl Write, r: &crate::bench::BenchReport) -> std::io::Result<()> {
     writeln!(
         out,
         "{} impact, {} particles, {} steps of {:e} s, {} thread{}",
