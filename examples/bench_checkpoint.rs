@@ -1,6 +1,6 @@
 //! Benchmark: what a checkpoint costs. A wet FCC ball of `N` particles (default 2,000 and 20,000) with
 //! bridges and a plane under it takes 200 steps; then its state is saved as the impact stage saves it
-//! (`World::save_state`, the postcard encoding, the file written beside its name, synced and renamed)
+//! (`World::checkpoint`, the postcard encoding, the file written beside its name, synced and renamed)
 //! and read back into a world (`checkpoint::read`, `World::resume`). Prints the bytes per particle, the
 //! time of each part (best of 3) and how many steps the whole save costs, on a 2-thread pool.
 //!
@@ -61,7 +61,7 @@ fn main() {
             w.run(100);
             let (step_s, ()) = best(|| w.run(20));
             let step_s = step_s / 20.0;
-            let (clone_s, state) = best(|| w.save_state());
+            let (clone_s, state) = best(|| w.checkpoint());
             let (write_s, ()) =
                 best(|| checkpoint::write::<WorldState>(&path, "bench", &state).unwrap());
             let bytes = std::fs::metadata(&path).unwrap().len();

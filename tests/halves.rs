@@ -19,7 +19,7 @@ fn ball(eta_pa_s: f64) -> (agglo::engine::Snapshot, WorldParams, f64) {
     let w: World = wet::wet_ball(600, 0.003, &params);
     let ids: Vec<u64> = (0..w.particles.len() as u64).collect();
     let mean_d = 2.0 * w.particles.radius_m.iter().sum::<f64>() / ids.len() as f64;
-    (w.export_state(&ids), params, mean_d)
+    (w.snapshot(&ids), params, mean_d)
 }
 
 fn params(

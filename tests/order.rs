@@ -16,7 +16,7 @@ fn shuffled_ball() -> (Snapshot, agglo::engine::WorldParams, f64) {
     let params = wet_params(37.12, 1.0);
     let w: World = wet::wet_ball(600, 0.003, &params);
     let ids: Vec<u64> = (0..w.particles.len() as u64).collect();
-    let s = w.export_state(&ids);
+    let s = w.snapshot(&ids);
     let n = s.particles.len();
     // Place k of the shuffled agglomerate holds particle (k · 389) mod n (389 is prime to 600).
     let shuffled = s.reordered(&(0..n).map(|k| k * 389 % n).collect::<Vec<_>>());
@@ -78,7 +78,7 @@ fn the_morton_order_puts_bridged_particles_near_each_other_in_memory() {
     assert!(given.iter().enumerate().all(|(k, &g)| k == g));
     let ids: Vec<u64> = a.particles.iter().map(|p| p.id).collect();
     assert_eq!(
-        w.export_state(&ids),
+        w.snapshot(&ids),
         a,
         "the exported state is the agglomerate as given"
     );

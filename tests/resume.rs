@@ -59,7 +59,7 @@ fn scene_in(particle_order: ParticleOrder, lubrication_halves: LubricationHalves
     let ids: Vec<u64> = (0..w.particles.len() as u64).collect();
     let mean_d_m = 2.0 * w.particles.radius_m.iter().sum::<f64>() / w.particles.len() as f64;
     Scene {
-        agglomerate: w.export_state(&ids),
+        agglomerate: w.snapshot(&ids),
         world,
         params: ImpactParams {
             v0_m_s: 2.0,

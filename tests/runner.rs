@@ -5,11 +5,11 @@ use std::cell::RefCell;
 use std::path::Path;
 use std::rc::Rc;
 
+use agglo::drivers::Outcome;
 use agglo::pipeline::Case;
 use agglo::runner::{Observer, Runner, StageObserver, load_pipeline};
 use agglo::scene::Tick;
 use agglo::stage::Stage;
-use agglo::stages::Outcome;
 use agglo::store::Store;
 
 /// What the observer saw: `case N`, `start <stage> <case_of>`, `tick <stage>`, `built <stage>`,
@@ -220,18 +220,18 @@ fn an_impact_with_every_measure_writes_them_beside_its_time_series_under_its_own
         })
         .unwrap();
     let impact = &report.artefacts[&(Stage::Impact, b.impact_key())];
-    let text = std::fs::read_to_string(impact.file(agglo::stages::MEASURES)).unwrap();
+    let text = std::fs::read_to_string(impact.file(agglo::drivers::MEASURES)).unwrap();
     let mut lines = text.lines();
     let header = lines.next().unwrap();
     assert!(
         header.starts_with("t_s,d_p,sigma_t_net_pull_pa,"),
         "{header}"
     );
-    let series = std::fs::read_to_string(impact.file(agglo::stages::TIMESERIES)).unwrap();
+    let series = std::fs::read_to_string(impact.file(agglo::drivers::TIMESERIES)).unwrap();
     assert_eq!(
         lines.count(),
         series.lines().count() - 1,
         "a row per sample"
     );
-    assert!(impact.manifest.files.contains_key(agglo::stages::MEASURES));
+    assert!(impact.manifest.files.contains_key(agglo::drivers::MEASURES));
 }

@@ -16,7 +16,7 @@ fn cuboid() -> (agglo::engine::Snapshot, f64, f64) {
         .iter()
         .map(|s| s.pos_m.abs().max() + 0.5 * s.diameter_m)
         .fold(0.0, f64::max);
-    (w.export_state(&ids), -half, half)
+    (w.snapshot(&ids), -half, half)
 }
 
 #[test]

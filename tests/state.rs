@@ -25,7 +25,7 @@ fn a_saved_wet_state_round_trips_and_restores_its_pairs() {
     let ids: Vec<u64> = (0..original.particles.len() as u64)
         .map(|k| 1000 + k)
         .collect();
-    let state = original.export_state(&ids);
+    let state = original.snapshot(&ids);
     assert!(state.pairs.iter().any(|p| p.bridge_volume_m3 > 0.0));
     assert!(
         state
@@ -46,7 +46,7 @@ fn a_saved_wet_state_round_trips_and_restores_its_pairs() {
     assert_eq!(n, state.pairs.len());
     assert_eq!(restored.bridge_count(), original.bridge_count());
     assert!(bits(&restored) == bits(&original));
-    let again = restored.export_state(&ids);
+    let again = restored.snapshot(&ids);
     assert_eq!(again.pairs.len(), state.pairs.len());
     for (a, b) in again.pairs.iter().zip(&state.pairs) {
         assert_eq!(

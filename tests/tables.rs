@@ -559,7 +559,7 @@ fn a_published_copy_is_small_verifies_and_reanalyses_to_the_same_tables() {
         let e = p.extension().map(|e| e.to_string_lossy().into_owned());
         matches!(e.as_deref(), Some("mcap" | "rrd"))
     }));
-    assert!(!copied.keys().any(|p| p.ends_with(agglo::stages::STATE)));
+    assert!(!copied.keys().any(|p| p.ends_with(agglo::drivers::STATE)));
     let omitted = |stage: &str| {
         copied
             .keys()
@@ -770,7 +770,7 @@ fn a_study_published_in_parts_goes_on_from_the_copy_to_the_same_tables() {
         ])
     );
     for d in &dirs {
-        let state = copied.contains_key(&d.join(agglo::stages::STATE));
+        let state = copied.contains_key(&d.join(agglo::drivers::STATE));
         let omitted = copied.contains_key(&d.join(agglo::store::OMITTED));
         assert_eq!(state, !d.starts_with("impact"), "{}", d.display());
         assert_eq!(omitted, d.starts_with("impact"), "{}", d.display());

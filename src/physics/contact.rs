@@ -18,14 +18,6 @@ pub struct ContactForce {
     pub tangential_n: Vector3<f64>,
 }
 
-impl ContactForce {
-    /// Total force on body i \[N\].
-    #[inline]
-    pub fn total_on_i(&self, normal: &Vector3<f64>) -> Vector3<f64> {
-        normal * self.normal_n + self.tangential_n
-    }
-}
-
 /// The energy one step dissipated in a contact \[J\].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ContactWork {

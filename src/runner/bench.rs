@@ -7,8 +7,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
+use crate::drivers::Agglomerate;
 use crate::scene::impact::LubricationHalves;
-use crate::stages::Agglomerate;
 use crate::store::Store;
 
 use crate::runner::{UsageError, load_pipeline, store_root};
@@ -91,13 +91,13 @@ fn source(args: &BenchArgs) -> anyhow::Result<(Agglomerate, crate::scene::impact
                 ))
                 .into());
             };
-            Ok((crate::stages::agglomerate_of(&a)?, case.params.impact))
+            Ok((crate::drivers::agglomerate_of(&a)?, case.params.impact))
         }
         (None, Some(csv)) => {
             let bytes = std::fs::read(csv)
                 .map_err(|e| UsageError(format!("{}: {e}", csv.display())))?;
             let params = crate::pipeline::StageParams::default();
-            let (a, _) = crate::stages::agglomerate_from_csv(&bytes, csv, &params)?;
+            let (a, _) = crate::drivers::agglomerate_from_csv(&bytes, csv, &params)?;
             Ok((a, params.impact))
         }
         (None, None) => Err(UsageError(

@@ -10,8 +10,8 @@ use clap::{Parser, Subcommand};
 
 use super::executor;
 use super::{PipelineArgs, UsageError, csv_info, execute, gc, publish, status, validate, verify};
+use crate::drivers::{RunContext, StopFlag};
 use crate::stage::Stage;
-use crate::stages::{RunContext, StopFlag};
 
 /// Discrete-element simulations of wet granular agglomerates hitting a plane
 /// (after T.-T. Vo, Phys. Rev. E 103, 042902, 2021).
@@ -324,7 +324,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         .into());
     }
     let context = RunContext {
-        checkpoints: crate::stages::CheckpointPolicy {
+        checkpoints: crate::drivers::CheckpointPolicy {
             every_steps: cli.checkpoint_steps,
             every: (cli.checkpoint_minutes > 0.0)
                 .then(|| std::time::Duration::from_secs_f64(60.0 * cli.checkpoint_minutes)),

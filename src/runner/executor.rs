@@ -9,8 +9,8 @@ use std::time::Duration;
 use anyhow::Context;
 
 use crate::cluster::{self, Slurm, SlurmOptions, Submission, SubmissionDir, TaskState};
+use crate::drivers::RunContext;
 use crate::stage::Stage;
-use crate::stages::RunContext;
 use crate::store::Store;
 
 use super::{PipelineArgs, UsageError, execute, load_pipeline, selected, store_root};

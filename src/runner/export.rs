@@ -7,9 +7,9 @@ use std::process::ExitCode;
 use anyhow::Context;
 
 use super::UsageError;
+use crate::drivers::summary::{AgglomerateSummary, Summary};
 use crate::export::Format;
 use crate::stage::Stage;
-use crate::stages::summary::{AgglomerateSummary, Summary};
 use crate::store::Artefact;
 
 /// The artefacts an export reads: the impact (if the target is one) and the agglomerate it started from.
@@ -80,7 +80,7 @@ pub fn export(
     let t = target(words, store)?;
     match format {
         Format::LammpsData => {
-            let state = crate::io::state::read_state(&t.agglomerate.file(crate::stages::STATE))?;
+            let state = crate::io::state::read_state(&t.agglomerate.file(crate::drivers::STATE))?;
             let summary = AgglomerateSummary::of(&t.agglomerate)?;
             let particles = crate::io::csv::CsvParticles {
                 ids: state.particles.iter().map(|p| p.id).collect(),

@@ -16,9 +16,9 @@ pub mod ui;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use crate::drivers::{Outcome, RunContext};
 use crate::pipeline::{Case, PipelineFile, Plan, Source};
 use crate::stage::Stage;
-use crate::stages::{Outcome, RunContext};
 use crate::store::{Artefact, KeyInputs, Store};
 use ui::Ui;
 
@@ -397,7 +397,7 @@ impl<'a> Runner<'a> {
             .iter()
             .map(|c| c.stages.iter().map(|k| (k.stage, k.key())).collect())
             .collect();
-        let o = crate::stages::analyze(
+        let o = crate::drivers::analyze(
             self.store,
             &plan.analyze,
             &file.stages.analyze,
@@ -502,21 +502,23 @@ pub fn run_stage(
     prev: Option<&Artefact>,
     run: &RunContext,
     progress: crate::scene::Progress,
-) -> anyhow::Result<crate::stages::Outcome> {
-    use crate::stages;
+) -> anyhow::Result<crate::drivers::Outcome> {
+    use crate::drivers;
     let p = &case.params;
     let input = || prev.ok_or_else(|| anyhow::anyhow!("{} has no input artefact", k.stage));
     Ok(match k.stage {
-        Stage::Pack => stages::pack(store, k, &p.pack, run, progress)?,
-        Stage::Wet => stages::wet(store, k, &p.wet, input()?)?,
-        Stage::Extract => stages::extract(store, k, &p.extract, input()?, run, progress)?,
+        Stage::Pack => drivers::pack(store, k, &p.pack, run, progress)?,
+        Stage::Wet => drivers::wet(store, k, &p.wet, input()?)?,
+        Stage::Extract => drivers::extract(store, k, &p.extract, input()?, run, progress)?,
         Stage::Import => {
             let Source::Csv { path, format, .. } = &case.source else {
                 anyhow::bail!("an import stage without an agglomerate file");
             };
-            stages::import(store, k, path, *format, p)?
+            drivers::import(store, k, path, *format, p)?
         }
-        Stage::Impact => stages::impact(store, k, &p.impact, input()?, &case.label, run, progress)?,
+        Stage::Impact => {
+            drivers::impact(store, k, &p.impact, input()?, &case.label, run, progress)?
+        }
         Stage::Analyze => anyhow::bail!("the analysis runs over every case, not for one"),
     })
 }

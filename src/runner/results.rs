@@ -107,9 +107,9 @@ pub fn publish(args: &PipelineArgs, to: &Path, partial: Option<f64>) -> anyhow::
 /// What the analysis does not read of an impact: the recordings and the final state (`agglo run` remakes
 /// them).
 const IMPACT_LEAVE_OUT: [&str; 3] = [
-    crate::stages::RECORDING_MCAP,
-    crate::stages::RECORDING_RRD,
-    crate::stages::STATE,
+    crate::drivers::RECORDING_MCAP,
+    crate::drivers::RECORDING_RRD,
+    crate::drivers::STATE,
 ];
 
 /// `agglo publish --partial`: a study published in parts, as they finish. Copies into `to/store` every
@@ -278,8 +278,8 @@ pub fn expose(
             }
             if k.stage == Stage::Impact {
                 for (file, ext) in [
-                    (crate::stages::RECORDING_MCAP, "mcap"),
-                    (crate::stages::RECORDING_RRD, "rrd"),
+                    (crate::drivers::RECORDING_MCAP, "mcap"),
+                    (crate::drivers::RECORDING_RRD, "rrd"),
                 ] {
                     let recording = target.join(file);
                     if recording.exists() {
@@ -299,7 +299,7 @@ pub fn expose(
     // The analysis's tables and figures (those this build makes: feature `tables`); the figures
     // (`fig*.svg`, `fig*.png`) in a folder of their own.
     for name in [
-        crate::stages::IMPACTS,
+        crate::drivers::IMPACTS,
         "timeseries.parquet",
         "runs.parquet",
         "fit.parquet",

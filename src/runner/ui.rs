@@ -10,10 +10,10 @@ use std::time::{Duration, Instant};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use super::{Observer, StageObserver};
+use crate::drivers::Outcome;
 use crate::pipeline::Case;
 use crate::scene::Tick;
 use crate::stage::Stage;
-use crate::stages::Outcome;
 
 /// Interval of the plain progress lines.
 const PLAIN_EVERY: Duration = Duration::from_secs(30);

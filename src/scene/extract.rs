@@ -366,7 +366,7 @@ pub fn extract(
         .map(|k| (w.particles.pos_m[k] - com).norm() + w.particles.radius_m[k])
         .fold(0.0, f64::max);
     Ok(Extracted {
-        state: w.export_state(&ids),
+        state: w.snapshot(&ids),
         probe_radius_m: probe_m,
         radius_m,
         sigma_t_pa: c.state.last_sigma,

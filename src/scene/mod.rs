@@ -1,5 +1,5 @@
 //! Scene builders and stage computations as pure functions: from parameters and states to states and
-//! measurements, no I/O (the stage drivers in `stages` load and commit artefacts). Long loops report
+//! measurements, no I/O (the stage drivers in `drivers` load and commit artefacts). Long loops report
 //! progress through a callback, and are driven by the one loop of [`run`].
 
 /// `From` each of [`run::LoopError`]'s sources for a scene error enum whose `Loop` variant holds it, so

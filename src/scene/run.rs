@@ -171,7 +171,7 @@ pub trait Computation {
     /// Its checkpoint now.
     fn checkpoint(&self) -> Checkpoint<Self::State> {
         Checkpoint {
-            world: self.world().save_state(),
+            world: self.world().checkpoint(),
             state: self.state().clone(),
         }
     }

@@ -116,7 +116,7 @@ pub fn wet(
     let bridges = w.wet();
     let ids: Vec<u64> = packing.particles.iter().map(|p| p.id).collect();
     Ok(Wetted {
-        state: w.export_state(&ids),
+        state: w.snapshot(&ids),
         bridges,
         bridges_per_particle: 2.0 * w.bridge_count() as f64 / w.particles.len() as f64,
     })

@@ -193,7 +193,7 @@ pub struct Manifest {
 }
 
 /// In a checkpoint folder: the time a resumable build has spent, written by its checkpoint writer
-/// ([`crate::stages::resume::Slot::writer`]). [`Store::get_or_build`] adds `before_s` to the run's own
+/// ([`crate::drivers::resume::Slot::writer`]). [`Store::get_or_build`] adds `before_s` to the run's own
 /// time, so that a manifest's `elapsed_s` counts every run the build was resumed across (each up to its
 /// last checkpoint: what the next one redid is counted once).
 pub const CHECKPOINT_TIME: &str = "time.json";

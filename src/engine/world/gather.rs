@@ -212,7 +212,7 @@ mod tests {
         let params = wet_params(37.12, 3.0);
         let ball = wet_ball(1500, 0.005, &params);
         let ids: Vec<u64> = (0..ball.particles.len() as u64).collect();
-        let s = ball.export_state(&ids);
+        let s = ball.snapshot(&ids);
         let n = s.particles.len();
         let shuffled = s.reordered(&(0..n).map(|k| k * 389 % n).collect::<Vec<_>>());
         rayon::ThreadPoolBuilder::new()

@@ -509,8 +509,9 @@ impl World {
         Ok(world)
     }
 
-    /// The world's complete dynamic state (a copy), to continue it later with [`World::resume`].
-    pub fn save_state(&self) -> WorldState {
+    /// The world's complete dynamic state (a copy): its checkpoint, to continue it later bit for bit
+    /// with [`World::resume`]. (A stage hands the next one a [`World::snapshot`] instead.)
+    pub fn checkpoint(&self) -> WorldState {
         WorldState {
             particles: self.particles.clone(),
             planes: self.planes.clone(),
@@ -540,7 +541,7 @@ impl World {
         self.ledger.as_ref().map(|l| l.totals)
     }
 
-    /// Rebuilds the world saved by [`World::save_state`]: `params` are checked as by [`World::new`]
+    /// Rebuilds the world saved by [`World::checkpoint`]: `params` are checked as by [`World::new`]
     /// (with the saved particles and planes), then every dynamic quantity is taken from `state`, so the
     /// next step is the one the saved world would have taken.
     pub fn resume(params: &WorldParams, state: WorldState) -> Result<World, EngineError> {
@@ -619,9 +620,10 @@ impl World {
         made
     }
 
-    /// The state of the particles and of every pair with a history, with particle ids `ids` (one per
-    /// particle, in the given order), in the given order whatever the order in memory.
-    pub fn export_state(&self, ids: &[u64]) -> Snapshot {
+    /// The hand-off to the next stage: the particles and every pair with a history, with particle ids
+    /// `ids` (one per particle, in the given order), in the given order whatever the order in memory.
+    /// (A checkpoint, to resume this world itself, is [`World::checkpoint`].)
+    pub fn snapshot(&self, ids: &[u64]) -> Snapshot {
         let p = &self.particles;
         let particles = self
             .in_given_order()
@@ -655,7 +657,7 @@ impl World {
         Snapshot { particles, pairs }
     }
 
-    /// Restores pair histories saved by [`World::export_state`] (particles by given index; bridges need
+    /// Restores pair histories saved by [`World::snapshot`] (particles by given index; bridges need
     /// a wet world) and
     /// recomputes the forces. Pairs no longer within range are skipped (they can hold neither a contact
     /// nor a bridge). Returns the number restored.
@@ -719,13 +721,6 @@ impl World {
         }
         // The largest R_i + R_j grew by 2 R_max (factor − 1); shrinking frees no skin.
         self.neighbours.note_growth(2.0 * r_max * (factor - 1.0));
-    }
-
-    /// Moves plane `k` to `plane` (walls of a compaction box). The move is kinematic: the contact laws do
-    /// not see the wall's velocity.
-    pub fn set_plane(&mut self, k: usize, plane: Plane) {
-        self.planes[k] = plane;
-        self.refresh_candidates_of_plane(k);
     }
 
     /// Simulated time \[s\] since the world was built.

@@ -6,7 +6,7 @@
 //!
 //! The order fixes the order of every sum (each particle's pair forces, the stress, the energies), so a
 //! reordered world's results differ from the given order's in their last bits; what the world hands
-//! out about particles ([`World::export_state`], the frames, the fragments) is in the given order
+//! out about particles ([`World::snapshot`], the frames, the fragments) is in the given order
 //! whatever the order in memory ([`World::given_index`], [`World::in_given_order`]).
 
 use nalgebra::Vector3;

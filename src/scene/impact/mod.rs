@@ -471,7 +471,7 @@ pub fn impact(
             at_contact: state.at_contact,
             fragments: budget::fragments(&w),
         }),
-        final_state: w.export_state(
+        final_state: w.snapshot(
             &agglomerate
                 .particles
                 .iter()

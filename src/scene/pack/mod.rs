@@ -614,7 +614,7 @@ fn finish(world: &World, lo: f64, hi: f64, solid: f64, mean_d: f64, pressure: f6
     let non_rattlers: Vec<u32> = contacts.iter().copied().filter(|&c| c >= 2).collect();
     let ids: Vec<u64> = (0..n as u64).collect();
     Packing {
-        state: world.export_state(&ids),
+        state: world.snapshot(&ids),
         box_lo_m: [lo; 3],
         box_hi_m: [hi; 3],
         packing_fraction: solid / (hi - lo).powi(3),

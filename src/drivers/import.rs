@@ -15,12 +15,12 @@ pub fn agglomerate_from_csv(
 /// [`agglomerate_from_csv`] for a file of either format.
 pub fn agglomerate_from_file(
     bytes: &[u8],
-    csv: &std::path::Path,
+    path: &std::path::Path,
     format: crate::pipeline::AgglomerateFormat,
     params: &crate::pipeline::StageParams,
 ) -> anyhow::Result<(Agglomerate, scene::wet::Wetted)> {
     let a = format
-        .load(bytes, csv, params.pack.density_kg_m3)
+        .load(bytes, path, params.pack.density_kg_m3)
         .map_err(|e| anyhow!(e))?;
     let n = a.particles.len();
     let mean_d = a.particles.iter().map(|p| p.diameter_m).sum::<f64>() / n as f64;
@@ -59,25 +59,25 @@ pub fn agglomerate_from_file(
     ))
 }
 
-/// Import: an agglomerate from a CSV file (`id,x,y,z,d`), wetted like a packing; it is impacted as it is.
-/// `csv` is the file the plan hashed; the hash is checked again, so the artefact is of those bytes.
+/// Import: an agglomerate from a file (a CSV `id,x,y,z,d` or a LAMMPS data file, `format`), wetted like a
+/// packing; it is impacted as it is. `path` is the file the plan hashed; the hash is checked again, so the artefact is of those bytes.
 pub fn import(
     store: &Store,
     key: &KeyInputs,
-    csv: &std::path::Path,
+    path: &std::path::Path,
     format: crate::pipeline::AgglomerateFormat,
     params: &crate::pipeline::StageParams,
 ) -> anyhow::Result<Outcome> {
     let (artefact, built) = store.get_or_build(key, threads(), |dir| {
-        let bytes = std::fs::read(csv).with_context(|| format!("reading {}", csv.display()))?;
+        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
         let hash = blake3::hash(&bytes).to_hex().to_string();
         if key.params.get("csv_blake3").and_then(Value::as_str) != Some(hash.as_str()) {
             return Err(anyhow!(
                 "{} changed since the pipeline was planned; run again",
-                csv.display()
+                path.display()
             ));
         }
-        let (a, w) = agglomerate_from_file(&bytes, csv, format, params)?;
+        let (a, w) = agglomerate_from_file(&bytes, path, format, params)?;
         let bridge = a.world.bridges.expect("wet");
         write_state(&dir.join(STATE), &a.state)?;
         Ok(ImportSummary {
