@@ -126,6 +126,23 @@ fn reruns_recompute_only_the_stages_whose_inputs_changed_and_status_says_why() {
         "{status}"
     );
     assert!(status.contains("input `wetted` changed"), "{status}");
+    // `status --json` gives each reason typed: the parameter and its old and new values as fields.
+    let out = s.cmd("status", &thicker).arg("--json").output().unwrap();
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let stages = doc["cases"][0]["stages"].as_array().unwrap();
+    let reason = |stage: &str| &stages.iter().find(|s| s["stage"] == stage).unwrap()["reason"];
+    assert_eq!(reason("pack")["state"], "fresh", "{doc}");
+    let wet = reason("wet");
+    assert_eq!(wet["state"], "stale", "{doc}");
+    assert_eq!(wet["since_last_run"], true, "{doc}");
+    assert_eq!(
+        wet["differences"],
+        serde_json::json!([{ "kind": "param", "name": "wet.viscosity_pa_s", "old": 1.0, "new": 0.5 }]),
+        "{doc}"
+    );
+    let extract = &reason("extract")["differences"][0];
+    assert_eq!(extract["kind"], "input", "{doc}");
+    assert_eq!(extract["role"], "wetted", "{doc}");
     let fourth = ok(&s.run("run", &thicker));
     assert_eq!(
         computed(&fourth),

@@ -353,21 +353,87 @@ fn flatten(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, serde
     }
 }
 
-/// What differs from `old` to `new` (same stage), for people: `wet.viscosity_pa_s 1 → 0.5`, a stage or
-/// numerics version, or an input that changed (with the input's stage: that one is stale too).
-pub fn differences(old: &KeyInputs, new: &KeyInputs) -> Vec<String> {
+/// One thing that differs between the key inputs of an artefact in the store and those a plan asks
+/// for (as cargo's `DirtyReason`): typed, so that `agglo status --json` gives the parameter and its old
+/// and new values as fields; [`std::fmt::Display`] says it for people.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Difference {
+    /// The stage's code version (`crate::stage::Stage::version`).
+    StageVersion {
+        /// The stage.
+        stage: Stage,
+        /// The artefact's.
+        old: u32,
+        /// The plan's.
+        new: u32,
+    },
+    /// The numerics version (`crate::store::NUMERICS_VERSION`).
+    NumericsVersion {
+        /// The artefact's.
+        old: u32,
+        /// The plan's.
+        new: u32,
+    },
+    /// A parameter, by its pipeline-file name (`wet.viscosity_pa_s`); `null` where it is absent.
+    Param {
+        /// Its name.
+        name: String,
+        /// The artefact's value.
+        old: serde_json::Value,
+        /// The plan's value.
+        new: serde_json::Value,
+    },
+    /// An input artefact (its stage is stale too).
+    Input {
+        /// Its role (`packing`).
+        role: String,
+        /// The plan's key of it.
+        key: String,
+    },
+    /// More than three inputs changed (an analysis over many impacts).
+    Inputs {
+        /// How many changed.
+        changed: usize,
+        /// Of how many.
+        of: usize,
+    },
+}
+
+impl std::fmt::Display for Difference {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Difference::StageVersion { stage, old, new } => {
+                write!(f, "{stage} code version {old} → {new}")
+            }
+            Difference::NumericsVersion { old, new } => {
+                write!(f, "numerics version {old} → {new}")
+            }
+            Difference::Param { name, old, new } => write!(f, "{name} {old} → {new}"),
+            Difference::Input { role, key } => {
+                write!(f, "input `{role}` changed (now {})", &key[..12])
+            }
+            Difference::Inputs { changed, of } => write!(f, "{changed} of its {of} inputs changed"),
+        }
+    }
+}
+
+/// What differs from `old` to `new` (same stage): a stage or numerics version, the parameters, or an
+/// input that changed (with the input's stage: that one is stale too).
+pub fn differences(old: &KeyInputs, new: &KeyInputs) -> Vec<Difference> {
     let mut out = Vec::new();
     if old.stage_version != new.stage_version {
-        out.push(format!(
-            "{} code version {} → {}",
-            new.stage, old.stage_version, new.stage_version
-        ));
+        out.push(Difference::StageVersion {
+            stage: new.stage,
+            old: old.stage_version,
+            new: new.stage_version,
+        });
     }
     if old.numerics_version != new.numerics_version {
-        out.push(format!(
-            "numerics version {} → {}",
-            old.numerics_version, new.numerics_version
-        ));
+        out.push(Difference::NumericsVersion {
+            old: old.numerics_version,
+            new: new.numerics_version,
+        });
     }
     let (mut a, mut b) = (BTreeMap::new(), BTreeMap::new());
     flatten(new.stage.name(), &old.params, &mut a);
@@ -377,21 +443,27 @@ pub fn differences(old: &KeyInputs, new: &KeyInputs) -> Vec<String> {
     for k in keys {
         let (x, y) = (a.get(k).unwrap_or(&none), b.get(k).unwrap_or(&none));
         if x != y {
-            out.push(format!("{k} {x} → {y}"));
+            out.push(Difference::Param {
+                name: k.clone(),
+                old: x.clone(),
+                new: y.clone(),
+            });
         }
     }
-    let changed: Vec<String> = new
+    let changed: Vec<Difference> = new
         .inputs
         .iter()
         .filter(|(role, key)| old.inputs.get(*role) != Some(key))
-        .map(|(role, key)| format!("input `{role}` changed (now {})", &key[..12]))
+        .map(|(role, key)| Difference::Input {
+            role: role.clone(),
+            key: key.clone(),
+        })
         .collect();
     if changed.len() > 3 {
-        out.push(format!(
-            "{} of its {} inputs changed",
-            changed.len(),
-            new.inputs.len()
-        ));
+        out.push(Difference::Inputs {
+            changed: changed.len(),
+            of: new.inputs.len(),
+        });
     } else {
         out.extend(changed);
     }

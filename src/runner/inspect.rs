@@ -37,8 +37,70 @@ struct StageStatus {
     stage: Stage,
     key: String,
     fresh: bool,
-    /// `fresh`, or why not.
+    /// `fresh`, or why not, for people.
     why: String,
+    /// The same, typed.
+    reason: Staleness,
+}
+
+/// Whether a stage's artefact is in the store, and if not, why (`agglo status`, `run --dry-run`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "state", rename_all = "snake_case")]
+pub enum Staleness {
+    /// In the store.
+    Fresh,
+    /// Not in the store, but its case needs it no more: a later artefact of the case is there.
+    NotNeeded {
+        /// The stage of that later artefact.
+        deepest: Stage,
+    },
+    /// Not in the store; what differs from the nearest artefact of its stage there (the one the last
+    /// run made, if it is there; else the one with the fewest differences).
+    Stale {
+        /// Whether it is compared with the last run's artefact.
+        since_last_run: bool,
+        /// What differs.
+        differences: Vec<crate::pipeline::Difference>,
+    },
+    /// Not in the store, and no artefact of its stage is.
+    NoArtefactYet {
+        /// The stage.
+        stage: Stage,
+    },
+    /// Not in the store, but one with the same inputs is, under another key.
+    EqualUnderAnotherKey,
+}
+
+impl Staleness {
+    /// Whether the artefact is in the store.
+    pub fn is_fresh(&self) -> bool {
+        *self == Staleness::Fresh
+    }
+}
+
+impl std::fmt::Display for Staleness {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let joined = |d: &[crate::pipeline::Difference]| {
+            d.iter().map(ToString::to_string).collect::<Vec<_>>().join("; ")
+        };
+        match self {
+            Staleness::Fresh => write!(f, "fresh"),
+            Staleness::NotNeeded { deepest } => {
+                write!(f, "not needed: its case's {deepest} artefact is in the store")
+            }
+            Staleness::Stale {
+                since_last_run: true,
+                differences,
+            } => write!(f, "stale: {} (since the last run)", joined(differences)),
+            Staleness::Stale { differences, .. } => write!(f, "stale: {}", joined(differences)),
+            Staleness::NoArtefactYet { stage } => {
+                write!(f, "stale: no {stage} artefact in the store yet")
+            }
+            Staleness::EqualUnderAnotherKey => {
+                write!(f, "stale: an equal artefact exists under another key")
+            }
+        }
+    }
 }
 
 /// `agglo status`: which stages of each case are in the store, and what changed since the last run;
@@ -58,10 +120,10 @@ pub fn status(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<Ex
     let mut stale = std::collections::BTreeSet::new();
     let mut manifests = std::collections::BTreeMap::new();
     let mut of = |k: &KeyInputs, before: Option<&String>, not_needed: Option<Stage>| {
-        let mut why = describe(&store, &mut manifests, k, before.map(String::as_str));
-        let fresh = why == "fresh";
+        let mut reason = describe(&store, &mut manifests, k, before.map(String::as_str));
+        let fresh = reason.is_fresh();
         if let (false, Some(deepest)) = (fresh, not_needed) {
-            why = format!("not needed: its case's {deepest} artefact is in the store");
+            reason = Staleness::NotNeeded { deepest };
         } else if !fresh {
             stale.insert((k.stage, k.key()));
         }
@@ -69,7 +131,8 @@ pub fn status(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<Ex
             stage: k.stage,
             key: k.key(),
             fresh,
-            why,
+            why: reason.to_string(),
+            reason,
         }
     };
     let mut cases = Vec::new();
@@ -148,16 +211,16 @@ pub fn status(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<Ex
     Ok(ExitCode::SUCCESS)
 }
 
-/// `fresh`, or `stale: ` and why: the differences from the artefact `before` (what the last run made
+/// Fresh, or stale and why: the differences from the artefact `before` (what the last run made
 /// for this case and stage) if it is in the store, else from the closest artefact of the stage.
 pub fn describe(
     store: &Store,
     manifests: &mut std::collections::BTreeMap<Stage, Vec<crate::store::Manifest>>,
     k: &KeyInputs,
     before: Option<&str>,
-) -> String {
+) -> Staleness {
     if store.contains(k.stage, &k.key()) {
-        return "fresh".into();
+        return Staleness::Fresh;
     }
     // The stage's manifests, read once per stage (not per case), and not rehashed: only their key
     // inputs are compared.
@@ -165,17 +228,22 @@ pub fn describe(
         .entry(k.stage)
         .or_insert_with(|| store.manifests(k.stage));
     if let Some(m) = before.and_then(|key| known.iter().find(|m| m.key == key)) {
-        let d = crate::pipeline::differences(&m.key_inputs, k);
-        return format!("stale: {} (since the last run)", d.join("; "));
+        return Staleness::Stale {
+            since_last_run: true,
+            differences: crate::pipeline::differences(&m.key_inputs, k),
+        };
     }
     let best = known
         .iter()
         .map(|m| crate::pipeline::differences(&m.key_inputs, k))
         .min_by_key(Vec::len);
     match best {
-        None => format!("stale: no {} artefact in the store yet", k.stage),
-        Some(d) if d.is_empty() => "stale: an equal artefact exists under another key".into(),
-        Some(d) => format!("stale: {}", d.join("; ")),
+        None => Staleness::NoArtefactYet { stage: k.stage },
+        Some(d) if d.is_empty() => Staleness::EqualUnderAnotherKey,
+        Some(differences) => Staleness::Stale {
+            since_last_run: false,
+            differences,
+        },
     }
 }
 

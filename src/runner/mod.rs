@@ -23,7 +23,7 @@ use crate::store::{Artefact, KeyInputs, Store};
 use ui::Ui;
 
 pub use export::export;
-pub use inspect::{describe, gc, last_run, status, verify};
+pub use inspect::{Staleness, describe, gc, last_run, status, verify};
 pub use plan::{DagFormat, Resources, Task, dag, dag_text, dry_run, find_key, plan, show, tasks};
 pub use results::{expose, publish};
 pub use tools::{csv_info, validate};

@@ -330,6 +330,7 @@ pub fn dry_run(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<E
         key: String,
         cases: Vec<usize>,
         why: String,
+        reason: super::Staleness,
         command: Vec<String>,
     }
     let mut would = Vec::new();
@@ -354,7 +355,8 @@ pub fn dry_run(args: &PipelineArgs, runs: &Path, json: bool) -> anyhow::Result<E
             before.filter(|_| t.stage != Stage::Analyze),
         );
         would.push(Would {
-            why: why.trim_start_matches("stale: ").to_owned(),
+            why: why.to_string().trim_start_matches("stale: ").to_owned(),
+            reason: why,
             stage: t.stage,
             key: t.key,
             cases: t.cases,
