@@ -81,12 +81,18 @@ impl Staleness {
 impl std::fmt::Display for Staleness {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let joined = |d: &[crate::pipeline::Difference]| {
-            d.iter().map(ToString::to_string).collect::<Vec<_>>().join("; ")
+            d.iter()
+                .map(ToString::to_string)
+                .collect::<Vec<_>>()
+                .join("; ")
         };
         match self {
             Staleness::Fresh => write!(f, "fresh"),
             Staleness::NotNeeded { deepest } => {
-                write!(f, "not needed: its case's {deepest} artefact is in the store")
+                write!(
+                    f,
+                    "not needed: its case's {deepest} artefact is in the store"
+                )
             }
             Staleness::Stale {
                 since_last_run: true,
