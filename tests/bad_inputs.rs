@@ -103,7 +103,7 @@ fn every_bad_pipeline_of_the_corpus_is_refused_with_its_message_and_the_store_un
         let e = refused(file, &store, &expect);
         messages.push(format!("{}:\n{e}", file.display()));
     }
-    // The messages, for the note (`cargo test -- --nocapture`).
+    // The messages, to read them all (`cargo test -- --nocapture`).
     println!("{}", messages.join("\n"));
 }
 

@@ -1,4 +1,4 @@
-//! The committed results of the paper's study (`data/results/vo2021/`, issue 9):
+//! The committed results of the paper's study (`data/results/vo2021/`):
 //!
 //! - the analysis recomputed by `agglo analyze` from the committed impacts alone (each study's analysis
 //!   artefact removed from a copy of the committed store) gives the committed tables byte for byte;
@@ -820,7 +820,7 @@ fn budget_rows(runs: &DataFrame, rows: &[usize], first: &str) -> String {
     s
 }
 
-/// The budget study (issue 25): the end of the impacts of Fig. 3 (v0) and Fig. 5 (η at v0 = 3 m/s),
+/// The budget study: the end of the impacts of Fig. 3 (v0) and Fig. 5 (η at v0 = 3 m/s),
 /// the budget's worst imbalance over the study, and eq. 7's form fitted to the damage against I_n
 /// beside the strength's fit.
 fn budget_block() -> String {
@@ -935,7 +935,7 @@ fn the_budget_study_s_impacts_are_the_reduced_study_s_to_the_bit() {
     }
 }
 
-/// One impact of the paper-size study (`pipelines/vo2021.toml`, issue 20) committed so far.
+/// One impact of the paper-size study (`pipelines/vo2021.toml`) committed so far.
 struct FullImpact {
     /// (σ_c [Pa], η [Pa s], v0 [m/s]).
     case: (f64, f64, f64),
@@ -1215,7 +1215,7 @@ fn reading_runs(name: &str, measure: &str) -> BTreeMap<(u64, u64, u64), (f64, f6
         .collect()
 }
 
-/// Issue 42's rule for a reading, on its fit at the paper's α (A, β, B, R²), its growth from 0.3 to
+/// The rule of \"What the paper measured\" for a reading, on its fit at the paper's α (A, β, B, R²), its growth from 0.3 to
 /// 5 m/s at σ_c = 46.4 kPa, η = 1 Pa s, and its best-collapse α: which of the three checks hold.
 fn rule_42(fit: [f64; 4], growth: f64, best_alpha: f64) -> [bool; 3] {
     let [a, beta, b, r2] = fit;
@@ -1241,7 +1241,7 @@ fn verdict(checks: &[bool], names: &[&str]) -> String {
     }
 }
 
-/// The readings of part 1 of issue 42: the default and the gap-only reading for reference, then the
+/// The readings of part 1 of \"What the paper measured\": the default and the gap-only reading for reference, then the
 /// compressive ones (each `_bridged` one with its `_all` twin) and the impact pressure.
 const READINGS_42: [&str; 8] = [
     "sigma_t_net_pull_pa",
@@ -1254,7 +1254,7 @@ const READINGS_42: [&str; 8] = [
     "impact_pressure_pa",
 ];
 
-/// Part 1 of issue 42: eq. 7 on each reading of the compressive study (19 impacts at 4,000
+/// Part 1 of \"What the paper measured\": eq. 7 on each reading of the compressive study (19 impacts at 4,000
 /// particles), its growth and best α, and the rule; then the impact pressure over the whole reduced
 /// and paper-size studies (43 impacts each), under the same rule.
 fn compressive_block() -> String {
@@ -1357,7 +1357,7 @@ fn pressure_v0_block() -> String {
     s
 }
 
-/// Part 2 of issue 42: the strength at η = 10 and 100 Pa s beside η = 1 Pa s (the reduced study), the
+/// Part 2 of \"What the paper measured\": the strength at η = 10 and 100 Pa s beside η = 1 Pa s (the reduced study), the
 /// agglomerates' rest value, the growth, and the rule.
 fn viscous_block() -> String {
     let reduced = by_case(&study("vo2021_reduced"));
@@ -1430,7 +1430,7 @@ fn viscous_block() -> String {
     s
 }
 
-/// Part 3 of issue 42, the scheme: the strength with lubrication integrated implicitly and explicitly
+/// Part 3 of \"What the paper measured\", the scheme: the strength with lubrication integrated implicitly and explicitly
 /// in the impact, both sampled every 10 steps, and their ratio; a case the explicit study lacks
 /// diverged (REPRODUCTION.md gives where and how).
 fn scheme_block() -> String {
@@ -1496,7 +1496,7 @@ fn jitter(name: &str) -> BTreeMap<(u64, u64, u64), f64> {
         .collect()
 }
 
-/// Part 3 of issue 42, the friction cap: Fig. 3's seven v0 with the cap on the contact force (the
+/// Part 3 of \"What the paper measured\", the friction cap: Fig. 3's seven v0 with the cap on the contact force (the
 /// reduced study) and on the contact force with cohesion, the growth and β, and the rule.
 fn cohesive_cap_block() -> String {
     let reduced = by_case(&study("vo2021_reduced"));

@@ -195,7 +195,7 @@ fn a_sweep_on_slurm_matches_a_local_run_and_a_killed_task_is_rerun_by_the_next_s
     let tmp = tempfile::tempdir().unwrap();
     let cluster = Cluster::start(&tmp.path().join("cluster"));
     // The pipeline and both stores under a folder whose name a shell would split, unquote and
-    // expand: the batch scripts must quote it (issue 22).
+    // expand: the batch scripts must quote it (a path like this once broke them).
     let odd = tmp.path().join("a study's \"runs\" $HOME `id` (v2)");
     std::fs::create_dir_all(&odd).unwrap();
     let pipeline = sweep(&odd);

@@ -1,6 +1,6 @@
 //! A saved state round-trips exactly through its file and restores the particles and every pair's
-//! history (bridges, tangential springs). (Bit-exact continuation also needs the last forces; that is the
-//! checkpoint of the reliability issue, not this stage hand-off.)
+//! history (bridges, tangential springs). (Bit-exact continuation also needs the last forces; that is a
+//! checkpoint (`tests/resume.rs`), not this stage hand-off.)
 
 use agglo::engine::World;
 use agglo::io::state::{read_state, write_state};

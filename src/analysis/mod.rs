@@ -17,7 +17,7 @@ pub struct AnalyzeParams {
     pub alpha: f64,
     /// The velocity of the impact rate `γ̇` (the paper names `γ̇` without defining it).
     pub impact_rate: ImpactRate,
-    /// Also read the impact pressure as a σ_t (issue 42): the plane's normal force over `π R²`, `R` the
+    /// Also read the impact pressure as a σ_t ("What the paper measured"): the plane's normal force over `π R²`, `R` the
     /// radius of the sphere of the agglomerate's volume at rest (the hull of the centres of the time
     /// series' first sample, `V_a = 4/3 π R³`), fitted like every reading (`measure` =
     /// `impact_pressure_pa` in the tables; its strength is `F/(π R² σ_c)`). It needs nothing but the

@@ -56,7 +56,7 @@ pub struct StressParams {
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub measures: bool,
     /// Also write the compressive readings of [`crate::measure::variants`] (the forces that push, the
-    /// signed and gross sums, the lubrication's gross part, `σ^c_zz`; issue 42) at each sample, after
+    /// signed and gross sums, the lubrication's gross part, `σ^c_zz`) at each sample, after
     /// every reading of `measures` (which this implies). Off by default; left out of the parameters (and
     /// so of the keys) when off.
     #[serde(skip_serializing_if = "std::ops::Not::not")]

@@ -1,4 +1,4 @@
-//! The tensile stress read every way the paper can be read (issue 19), summed in one pass over the
+//! The tensile stress read every way the paper can be read, summed in one pass over the
 //! pairs: the default σ_t of eq. 1–2 ([`crate::measure::stress`]) among them, so that each variant can be
 //! told from it on the same impact.
 //!
@@ -20,7 +20,7 @@
 //! | `sigma_t_net_pull_v_<volume>_pa` | the default set, under another `V`: `hull_surfaces`, `sphere`, `solid_over_phi` | below |
 //! | `sigma_t_slab_<k>_pa` | the default set, pairs whose midpoint lies in the horizontal slab `k ⟨d⟩ ≤ z < (k+1) ⟨d⟩` over the plane | `V_s(slab)/φ` |
 //!
-//! With `impact.stress.compressive` (issue 42), the readings that would make σ_t out of the forces that
+//! With `impact.stress.compressive`, the readings that would make σ_t out of the forces that
 //! push, after the slabs, each over two sets of pairs: `bridged` (the pairs that hold a bridge) and
 //! `all` (every interacting pair, contacts without a bridge too). These are positive in compression
 //! (`σ^c = +(1/V) Σ f ⊗ ℓ`), so that a sign slip in eq. 1, or a sum of every force, shows as a positive

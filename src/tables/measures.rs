@@ -200,9 +200,9 @@ pub fn extra(
 }
 
 /// Whether `fig_measures_collapse` draws reading `name` of `names`: not the slabs nor the force types'
-/// parts (parts of the default, not readings of it); and when the study has issue 42's readings (the
+/// parts (parts of the default, not readings of it); and when the study has the compressive readings (the
 /// compressive ones, the impact pressure), those alone beside the default, which keeps the legend
-/// readable (issue 19's readings are drawn by the studies that have only them).
+/// readable (the other readings are drawn by the studies that have only them).
 fn drawn(name: &str, names: &[(String, bool)]) -> bool {
     let new = |n: &str| n == IMPACT_PRESSURE || COMPRESSIVE.contains(&n);
     if names.iter().any(|(n, _)| new(n)) {

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""agglo beside LAMMPS and LIGGGHTS on the same impact, on the same cores (issue 10).
+"""agglo beside LAMMPS and LIGGGHTS on the same impact, on the same cores.
 
 For each agglomerate (an agglomerate CSV, or PIPELINE.toml:CASE from its store), this
 
