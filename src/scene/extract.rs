@@ -10,8 +10,9 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use super::Tick;
-use super::impact::ENERGY_BLOW_UP_FACTOR;
-use super::run::{self, Cadence, Checkpoint, Computation, Drivers, LoopError, Trigger};
+use super::run::{
+    self, Cadence, Checkpoint, Computation, Drivers, ENERGY_BLOW_UP_FACTOR, LoopError, Trigger,
+};
 use crate::engine::{Divergence, PairRecord, Snapshot, World, WorldParams};
 use crate::measure::stress::{StressParams, sample};
 use crate::physics::ParamError;

@@ -2,37 +2,13 @@
 //! measurements, no I/O (the stage drivers in `drivers` load and commit artefacts). Long loops report
 //! progress through a callback, and are driven by the one loop of [`run`].
 
-/// `From` each of [`run::LoopError`]'s sources for a scene error enum whose `Loop` variant holds it, so
-/// that `?` lifts a parameter, engine or divergence error into it.
-macro_rules! from_loop_errors {
-    ($e:ty) => {
-        impl From<crate::scene::run::LoopError> for $e {
-            fn from(e: crate::scene::run::LoopError) -> Self {
-                Self::Loop(e)
-            }
-        }
-        impl From<crate::physics::ParamError> for $e {
-            fn from(e: crate::physics::ParamError) -> Self {
-                Self::Loop(e.into())
-            }
-        }
-        impl From<crate::engine::EngineError> for $e {
-            fn from(e: crate::engine::EngineError) -> Self {
-                Self::Loop(e.into())
-            }
-        }
-        impl From<crate::engine::Divergence> for $e {
-            fn from(e: crate::engine::Divergence) -> Self {
-                Self::Loop(e.into())
-            }
-        }
-    };
-}
+// First: its macro `from_loop_errors` serves the computations' modules after it.
+#[macro_use]
+pub mod run;
 
 pub mod extract;
 pub mod impact;
 pub mod pack;
-pub mod run;
 pub mod wet;
 
 /// How far a long computation has got.

@@ -124,6 +124,38 @@ pub enum LoopError {
     Diverged(#[from] Divergence),
 }
 
+/// Kinetic energy above this multiple of the energy available (for an impact: the arrival kinetic
+/// energy, the drop's potential energy and every bridge's capillary energy) is a blow-up, for every
+/// computation whose energy only drains (extract, impact).
+pub const ENERGY_BLOW_UP_FACTOR: f64 = 10.0;
+
+/// `From` each of [`LoopError`]'s sources for a scene error enum whose `Loop` variant holds it, so
+/// that `?` lifts a parameter, engine or divergence error into it.
+macro_rules! from_loop_errors {
+    ($e:ty) => {
+        impl From<crate::scene::run::LoopError> for $e {
+            fn from(e: crate::scene::run::LoopError) -> Self {
+                Self::Loop(e)
+            }
+        }
+        impl From<crate::physics::ParamError> for $e {
+            fn from(e: crate::physics::ParamError) -> Self {
+                Self::Loop(e.into())
+            }
+        }
+        impl From<crate::engine::EngineError> for $e {
+            fn from(e: crate::engine::EngineError) -> Self {
+                Self::Loop(e.into())
+            }
+        }
+        impl From<crate::engine::Divergence> for $e {
+            fn from(e: crate::engine::Divergence) -> Self {
+                Self::Loop(e.into())
+            }
+        }
+    };
+}
+
 /// A computation's checkpoint: its world and its own state between two steps.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Checkpoint<S> {

@@ -16,7 +16,8 @@ use serde::{Deserialize, Serialize};
 
 use super::Tick;
 use super::run::{
-    self, Cadence, Checkpoint, Computation, Drivers, Flow, LoopError, Operation, Slot, Trigger,
+    self, Cadence, Checkpoint, Computation, Drivers, ENERGY_BLOW_UP_FACTOR, Flow, LoopError,
+    Operation, Slot, Trigger,
 };
 use crate::engine::{Divergence, Snapshot, World, WorldParams};
 use crate::measure::Sample;
@@ -202,10 +203,6 @@ pub const HEALTH_EVERY_STEPS: u64 = 100;
 
 /// How often, from first contact on, the impact reports its progress \[steps\].
 pub const PROGRESS_EVERY_STEPS: u64 = 1000;
-
-/// Kinetic energy above this multiple of the energy available (the arrival kinetic energy, the drop's
-/// potential energy and every bridge's capillary energy) is a blow-up.
-pub const ENERGY_BLOW_UP_FACTOR: f64 = 10.0;
 
 /// A running impact, as the loop of [`super::run`] drives it.
 pub struct Impact {
