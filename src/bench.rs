@@ -4,7 +4,7 @@
 //! The run is the impact stage's own loop ([`impact`]): the agglomerate placed by
 //! [`crate::scene::impact::place`] (ballistic approach, gravity, the plane), with the time-series
 //! sample (`σ` of eq. 1–2 with its convex hull, energies) every `sample_every_steps` and the health
-//! check every [`HEALTH_EVERY_STEPS`], for a fixed number of steps, without frames or checkpoints.
+//! check every [`HEALTH_EVERY_STEPS`](crate::scene::impact::HEALTH_EVERY_STEPS), for a fixed number of steps, without frames or checkpoints.
 //! The clock is a set of the loop's operations (`Until`, `Lap`, `Stepper`): it reads the time
 //! between the loop's slots, and steps the world itself to read the step's phases.
 
@@ -17,10 +17,8 @@ use serde::Serialize;
 use crate::engine::World;
 use crate::engine::{Phase, Snapshot, WorldParams};
 use crate::measure::Sample;
-use crate::scene::impact::{
-    HEALTH_EVERY_STEPS, Impact, ImpactError, ImpactParams, impact, take_sample,
-};
-use crate::scene::run::{Drivers, Flow, Operation, Slot, Trigger};
+use crate::scene::impact::{Impact, ImpactError, ImpactParams, Sampling, impact, take_sample};
+use crate::scene::run::{Computation, Drivers, Flow, Operation, Slot, Trigger};
 
 /// What a benchmark measured.
 #[derive(Clone, Debug, Serialize)]
@@ -143,10 +141,13 @@ impl Operation<Impact> for Lap<'_> {
     }
     fn run(&mut self, c: &mut Impact) -> Result<Flow, ImpactError> {
         let clock = &mut *self.1.borrow_mut();
-        let steps = c.world.steps();
-        let sampled = steps.is_multiple_of(c.params.sample_every_steps);
+        // The chores' own triggers: whether the health check or the sampling runs now.
+        let (steps, contact) = (c.world.steps(), c.contact_step());
+        let sampled = Sampling::of(&c.params)
+            .trigger()
+            .fires(steps, contact, |_| false);
         let chore = match self.0 {
-            Slot::Health => steps.is_multiple_of(HEALTH_EVERY_STEPS),
+            Slot::Health => c.cadence().health.fires(steps, contact, |_| false),
             Slot::Sample => sampled,
             _ => false,
         };

@@ -18,7 +18,6 @@ pub const RECORDING_MCAP: &str = crate::record::Format::Mcap.file_name();
 pub const RECORDING_RRD: &str = crate::record::Format::Rrd.file_name();
 /// Impact: the agglomerate on the plane, with its time series; its recordings named `label` (the
 /// label of the case it is run for) and identified by its key.
-#[allow(clippy::too_many_arguments)]
 pub fn impact(
     store: &Store,
     key: &KeyInputs,

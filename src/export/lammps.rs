@@ -90,3 +90,74 @@ pub fn data(particles: &CsvParticles, density_kg_m3: f64, title: &str) -> String
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use nalgebra::Vector3;
+
+    use super::*;
+    use crate::engine::ParticleSpec;
+    use crate::io::lammps::read_data;
+
+    fn three() -> CsvParticles {
+        let at = |x: f64, y: f64, z: f64, d: f64| ParticleSpec::at_rest(Vector3::new(x, y, z), d);
+        CsvParticles {
+            ids: vec![1, 2, 3],
+            particles: vec![
+                at(0.0, 0.0, 1e-3, 1e-3),
+                at(1.1e-3, 0.0, 1e-3, 1.2e-3),
+                at(0.3e-3, 0.9e-3, 2e-3, 0.6e-3),
+            ],
+        }
+    }
+
+    /// The reader of `crate::io::lammps` reads this writer's files back (its tests live here, above
+    /// both).
+    #[test]
+    fn a_data_file_reads_back_to_the_same_particles_to_the_bit() {
+        let p = three();
+        let text = data(&p, 2600.0, "three");
+        assert!(text.contains("3 atoms") && text.contains("Atoms # sphere"));
+        let (back, density) = read_data(&text, Path::new("three.data")).unwrap();
+        assert_eq!(back.particles, p.particles);
+        assert_eq!(back.ids, [1, 2, 3]);
+        assert_eq!(density, [2600.0; 3]);
+    }
+
+    #[test]
+    fn bad_data_files_are_refused_naming_the_line() {
+        let ok = data(&three(), 2600.0, "three");
+        // The first atom's line with its words edited.
+        let atom = |edit: &dyn Fn(&mut Vec<String>)| {
+            let mut lines: Vec<String> = ok.lines().map(str::to_owned).collect();
+            let k = lines.iter().position(|l| l.starts_with("1 1 ")).unwrap();
+            let mut words: Vec<String> = lines[k].split(' ').map(str::to_owned).collect();
+            edit(&mut words);
+            lines[k] = words.join(" ");
+            lines.join("\n")
+        };
+        for (edit, says) in [
+            (ok.replace("3 atoms", "4 atoms"), "says 4 atoms"),
+            (
+                ok.replace("Atoms # sphere", "Atoms # atomic"),
+                "atom_style atomic",
+            ),
+            (atom(&|w| w.truncate(8)), "has 7 values"),
+            (atom(&|w| w[2] = "-1e-3".into()), "diameter -0.001"),
+            (
+                atom(&|w| w[4] = "nan".into()),
+                "x \"nan\" is not a finite number",
+            ),
+            (atom(&|w| w[0] = "2".into()), "atom id 2 appears twice"),
+            ("title\n\n0 atoms\n".to_owned(), "no Atoms section"),
+        ] {
+            assert_ne!(edit, ok, "{says}: the edit changed nothing");
+            let e = read_data(&edit, Path::new("bad.data"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(says), "{says}: {e}");
+        }
+    }
+}

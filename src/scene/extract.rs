@@ -11,7 +11,8 @@ use serde::{Deserialize, Serialize};
 
 use super::Tick;
 use super::run::{
-    self, Cadence, Checkpoint, Computation, Drivers, ENERGY_BLOW_UP_FACTOR, LoopError, Trigger,
+    self, Cadence, Checkpoint, Computation, Drivers, ENERGY_BLOW_UP_FACTOR, Ending, LoopError,
+    Trigger,
 };
 use crate::engine::{Divergence, PairRecord, Snapshot, World, WorldParams};
 use crate::measure::stress::{StressParams, sample};
@@ -250,6 +251,16 @@ pub struct Relaxation {
     available_j: f64,
 }
 
+impl Relaxation {
+    /// The error of a relaxation that ends here, before it relaxed.
+    fn unfinished(&self) -> ExtractError {
+        ExtractError::NotRelaxed {
+            steps: self.world.steps(),
+            ratio: self.state.ratio,
+        }
+    }
+}
+
 impl Computation for Relaxation {
     type State = ExtractState;
     type Error = ExtractError;
@@ -272,10 +283,7 @@ impl Computation for Relaxation {
             .check_health(self.domain, ENERGY_BLOW_UP_FACTOR * self.available_j)
     }
     fn out_of_steps(&self) -> Option<ExtractError> {
-        (self.world.steps() >= self.params.max_steps).then_some(ExtractError::NotRelaxed {
-            steps: self.world.steps(),
-            ratio: self.state.ratio,
-        })
+        (self.world.steps() >= self.params.max_steps).then(|| self.unfinished())
     }
     fn step(&mut self) {
         let w = &mut self.world;
@@ -359,7 +367,9 @@ pub fn extract(
         domain,
         available_j,
     };
-    run::run(&mut c, Vec::new(), drivers)?;
+    if run::run(&mut c, Vec::new(), drivers)? == Ending::Stopped {
+        return Err(c.unfinished());
+    }
     let w = &c.world;
     let ids: Vec<u64> = state.particles.iter().map(|p| p.id).collect();
     let com = w.particles.centre_of_mass_m();

@@ -29,7 +29,13 @@ use polars::prelude::*;
 use figures::{Figure, Legend, Mark, Series};
 
 pub mod measures;
+mod parquet;
 pub mod replicates;
+mod timeseries;
+
+pub use parquet::{SCHEMA_VERSION, metadata, unit_of, write_parquet};
+pub use timeseries::timeseries;
+use timeseries::{budget_columns, recorded};
 
 use crate::analysis::fit::{self, CollapsePoint, Fit};
 use crate::analysis::{AnalyzeParams, ImpactInput};
@@ -75,154 +81,6 @@ pub struct Tables {
     pub fit_paper_alpha: Fit,
     /// Eq. 7 at the best-collapse α, that α, and whether it is at an end of the α scan.
     pub fit_best_alpha: fit::BestCollapse,
-}
-
-/// The time series of every case, one row per sample.
-pub fn timeseries(cases: &[CaseData]) -> PolarsResult<DataFrame> {
-    let rows = || {
-        cases
-            .iter()
-            .flat_map(|c| c.samples.iter().map(move |s| (c.input.case, s)))
-    };
-    let f64s = |name: &str, get: fn(&Sample) -> f64| {
-        Column::new(
-            name.into(),
-            rows().map(|(_, s)| get(s)).collect::<Vec<f64>>(),
-        )
-    };
-    let u64s = |name: &str, get: fn(&Sample) -> usize| {
-        Column::new(
-            name.into(),
-            rows().map(|(_, s)| get(s) as u64).collect::<Vec<u64>>(),
-        )
-    };
-    let mut columns = vec![
-        Column::new(
-            "case_id".into(),
-            rows().map(|(c, _)| c as u32).collect::<Vec<u32>>(),
-        ),
-        f64s("t_s", |s| s.t_s),
-        f64s("d_p", |s| s.d_p),
-        f64s("sigma_xx_pa", |s| s.sigma_xx_pa),
-        f64s("sigma_yy_pa", |s| s.sigma_yy_pa),
-        f64s("sigma_zz_pa", |s| s.sigma_zz_pa),
-        f64s("sigma_t_pa", |s| s.sigma_t_pa),
-        f64s("v_a_m3", |s| s.v_a_m3),
-        u64s("n_bridges", |s| s.n_bridges),
-        u64s("n_tensile_bridges", |s| s.n_tensile_bridges),
-        u64s("n_contacts", |s| s.n_contacts),
-        f64s("kinetic_energy_j", |s| s.kinetic_energy_j),
-        f64s("plane_force_n", |s| s.plane_force_n),
-        f64s("com_z_m", |s| s.com_z_m),
-        f64s("com_vz_m_s", |s| s.com_vz_m_s),
-    ];
-    columns.extend(budget::timeseries_columns(cases)?);
-    DataFrame::new_infer_height(columns)
-}
-
-/// What each impact's artefact records, with its stage keys.
-fn recorded(cases: &[CaseData]) -> PolarsResult<DataFrame> {
-    let f64s = |name: &str, get: fn(&ImpactInput) -> f64| {
-        Column::new(
-            name.into(),
-            cases.iter().map(|c| get(c.input)).collect::<Vec<f64>>(),
-        )
-    };
-    let mut columns = vec![Column::new(
-        "case_id".into(),
-        cases
-            .iter()
-            .map(|c| c.input.case as u32)
-            .collect::<Vec<u32>>(),
-    )];
-    for stage in KEYED_STAGES {
-        let keys: Vec<Option<String>> = cases
-            .iter()
-            .map(|c| {
-                c.keys
-                    .iter()
-                    .find(|(s, _)| *s == stage)
-                    .map(|(_, k)| k.clone())
-            })
-            .collect();
-        columns.push(Column::new(format!("{stage}_key").into(), keys));
-    }
-    columns.extend([
-        Column::new(
-            "n_particles".into(),
-            cases
-                .iter()
-                .map(|c| c.input.n_particles)
-                .collect::<Vec<u64>>(),
-        ),
-        f64s("mean_d_m", |x| x.mean_diameter_m),
-        f64s("density_kg_m3", |x| x.density_kg_m3),
-        f64s("surface_tension_n_m", |x| x.surface_tension_n_per_m),
-        f64s("viscosity_pa_s", |x| x.viscosity_pa_s),
-        f64s("v0_m_s", |x| x.v0_m_s),
-        f64s("v_i_m_s", |x| x.v_i_m_s),
-    ]);
-    if cases.iter().any(|c| c.budget.is_some()) {
-        columns.extend(budget_columns(cases));
-    }
-    DataFrame::new_infer_height(columns)
-}
-
-/// The per-impact columns of the energy budget, damage and fragments (null for an impact that did not
-/// book them): the initial energy, each mechanism's work over the run, the imbalance, the damage, the
-/// fragments, the restitution and the final state.
-fn budget_columns(cases: &[CaseData]) -> Vec<Column> {
-    use crate::measure::budget::BudgetSummary;
-    let f64s = |name: &str, get: fn(&BudgetSummary) -> f64| {
-        Column::new(
-            name.into(),
-            cases
-                .iter()
-                .map(|c| c.budget.map(get))
-                .collect::<Vec<Option<f64>>>(),
-        )
-    };
-    let u64s = |name: &str, get: fn(&BudgetSummary) -> u64| {
-        Column::new(
-            name.into(),
-            cases
-                .iter()
-                .map(|c| c.budget.map(get))
-                .collect::<Vec<Option<u64>>>(),
-        )
-    };
-    vec![
-        f64s("initial_energy_j", |b| b.initial_energy_j),
-        f64s("normal_damping_j", |b| b.dissipation.normal_damping_j),
-        f64s("tangential_damping_j", |b| {
-            b.dissipation.tangential_damping_j
-        }),
-        f64s("sliding_j", |b| b.dissipation.sliding_j),
-        f64s("spring_rescale_j", |b| b.dissipation.spring_rescale_j),
-        f64s("lubrication_j", |b| b.dissipation.lubrication_j),
-        f64s("bridge_rupture_j", |b| b.dissipation.bridge_rupture_j),
-        f64s("bridge_formation_j", |b| b.dissipation.bridge_formation_j),
-        f64s("background_damping_j", |b| {
-            b.dissipation.background_damping_j
-        }),
-        f64s("imbalance_j", |b| b.imbalance_j),
-        u64s("bridges_at_contact", |b| b.bridges_at_contact as u64),
-        u64s("bridges_broken", |b| b.bridges_broken),
-        u64s("bridges_formed", |b| b.bridges_formed),
-        f64s("damage_ratio", |b| b.damage_ratio),
-        u64s("fragments", |b| b.fragments as u64),
-        f64s("largest_fragment_mass_fraction", |b| {
-            b.largest_fragment_mass_fraction
-        }),
-        f64s("restitution", |b| b.restitution),
-        Column::new(
-            "final_state".into(),
-            cases
-                .iter()
-                .map(|c| c.budget.map(|b| b.final_state.name()))
-                .collect::<Vec<Option<&str>>>(),
-        ),
-    ]
 }
 
 /// One row per impact: the peak of `σ_t` after first contact and its time from the time series, joined
@@ -394,80 +252,6 @@ pub fn fits(
         fit_best_alpha: best,
     });
     Ok((fit_df, collapse, tables))
-}
-
-/// The version of the tables' layout (their columns and what they mean), in every file's metadata
-/// (`agglo:schema_version`): 2 since the `measure` column.
-pub const SCHEMA_VERSION: u32 = 2;
-
-/// The unit of a column, read off its name's suffix (the project's SI names: `sigma_t_pa`, `v0_m_s`,
-/// `viscosity_pa_s`, `surface_tension_n_m`; `_mean` and `_sd` of replicates keep the unit); `1` for
-/// the numbers without one (I_n, St, counts, the fit's constants), `None` for text.
-pub fn unit_of(column: &str, dtype: &DataType) -> Option<&'static str> {
-    if !dtype.is_primitive_numeric() {
-        return None;
-    }
-    let base = column
-        .strip_suffix("_mean")
-        .or_else(|| column.strip_suffix("_sd"))
-        .unwrap_or(column);
-    const SUFFIXES: [(&str, &str); 13] = [
-        ("_kg_m3", "kg/m^3"),
-        ("_kg", "kg"),
-        ("_pa_s", "Pa s"),
-        ("_n_m", "N/m"),
-        ("_m_s", "m/s"),
-        ("_per_s", "1/s"),
-        ("_m3", "m^3"),
-        ("_pa", "Pa"),
-        ("_j", "J"),
-        ("_n", "N"),
-        ("_s", "s"),
-        ("_m", "m"),
-        ("_rad_s", "rad/s"),
-    ];
-    // The dimensionless impact number's name ends as a force's does.
-    if base == "i_n" {
-        return Some("1");
-    }
-    Some(
-        SUFFIXES
-            .iter()
-            .find(|(suffix, _)| base.ends_with(suffix))
-            .map_or("1", |(_, unit)| unit),
-    )
-}
-
-/// The file-level metadata of a table of the analysis `analysis_key`: `agglo:version`,
-/// `agglo:schema_version`, `agglo:analysis_key`, and `agglo:units` (a JSON object, column → unit).
-pub fn metadata(df: &DataFrame, analysis_key: &str) -> Vec<(String, String)> {
-    let units: serde_json::Map<String, serde_json::Value> = df
-        .columns()
-        .iter()
-        .filter_map(|c| Some((c.name().to_string(), unit_of(c.name(), c.dtype())?.into())))
-        .collect();
-    vec![
-        ("agglo:version".into(), env!("CARGO_PKG_VERSION").into()),
-        ("agglo:schema_version".into(), SCHEMA_VERSION.to_string()),
-        ("agglo:analysis_key".into(), analysis_key.into()),
-        (
-            "agglo:units".into(),
-            serde_json::Value::Object(units).to_string(),
-        ),
-    ]
-}
-
-/// Writes `df` to `path` as Parquet (zstd, every column's statistics), with the [`metadata`] of the
-/// analysis `analysis_key`.
-pub fn write_parquet(df: &mut DataFrame, path: &Path, analysis_key: &str) -> anyhow::Result<()> {
-    let meta = KeyValueMetadata::from_static(metadata(df, analysis_key));
-    let file = std::fs::File::create(path)?;
-    ParquetWriter::new(file)
-        .with_compression(ParquetCompression::Zstd(None))
-        .with_statistics(StatisticsOptions::full())
-        .with_key_value_metadata(Some(meta))
-        .finish(df)?;
-    Ok(())
 }
 
 /// Eq. 7 with `p` as a line from `I_n = lo` to `hi` (101 points, evenly spaced on a log scale).

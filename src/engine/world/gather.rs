@@ -201,27 +201,40 @@ impl World {
 
 #[cfg(test)]
 mod tests {
-    use crate::engine::World;
-    use crate::validate::scenes::wet_params;
-    use crate::validate::wet::wet_ball;
+    use nalgebra::Vector3;
 
-    /// A wet ball of 1500 particles with its particles shuffled (place k holds particle 389 k mod n),
-    /// run 300 steps on `threads` threads: whether it walked, and the bits of every position and
-    /// velocity.
+    use crate::engine::{ParticleSpec, World, WorldParams};
+    use crate::physics::BridgeParams;
+
+    /// A wet block of 1500 particles (a simple cubic lattice 1 % closer than their diameters, which
+    /// differ by up to 0.2 %), its particles shuffled (place k holds particle 389 k mod n), run 300
+    /// steps on `threads` threads: whether it walked, and the bits of every position and velocity.
     fn shuffled_run(threads: usize) -> (bool, Vec<u64>) {
-        let params = wet_params(37.12, 3.0);
-        let ball = wet_ball(1500, 0.005, &params);
-        let ids: Vec<u64> = (0..ball.particles.len() as u64).collect();
-        let s = ball.snapshot(&ids);
-        let n = s.particles.len();
-        let shuffled = s.reordered(&(0..n).map(|k| k * 389 % n).collect::<Vec<_>>());
+        let params = WorldParams {
+            gravity_m_s2: [0.0; 3],
+            bridges: Some(BridgeParams {
+                surface_tension_n_per_m: 37.12,
+                viscosity_pa_s: 3.0,
+                ..BridgeParams::default()
+            }),
+            ..WorldParams::default()
+        };
+        let (n, d_m) = (1500, 0.6e-3);
+        let at = |k: usize| {
+            let (x, y, z) = (k % 12, k / 12 % 12, k / 144);
+            let d = d_m * (1.0 + 0.002 * (k as f64).sin());
+            let pos = Vector3::new(x as f64, y as f64, z as f64) * 0.99 * d_m;
+            ParticleSpec::at_rest(pos, d)
+        };
+        let specs: Vec<ParticleSpec> = (0..n).map(|k| at(k * 389 % n)).collect();
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .unwrap()
             .install(|| {
-                let mut w = World::new(&params, &shuffled.specs(), &[]).unwrap();
-                assert!(w.restore_pairs(&shuffled.pairs) > 2000);
+                let mut w = World::new(&params, &specs, &[]).unwrap();
+                w.wet();
+                assert!(w.bridge_count() > 2000);
                 w.run(300);
                 let p = &w.particles;
                 let bits = p

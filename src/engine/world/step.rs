@@ -337,7 +337,10 @@ fn apart(bodies: &Bodies, i: usize, j: usize) -> bool {
 /// One listed pair of the pair pass: skipped unread when idle and apart, else evaluated into its
 /// record (with `BOOK`, booking its work in `work`).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the pair kernel takes each column it reads or writes apart, as a disjoint borrow"
+)]
 pub(super) fn listed_pair<const BOOK: bool>(
     law: &ContactLaw,
     bodies: &Bodies,

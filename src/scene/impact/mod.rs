@@ -430,7 +430,8 @@ pub fn impact(
         measures,
     };
     let mut sampling = Sampling::of(params);
-    run::run(&mut c, vec![&mut sampling], drivers)?;
+    // Stopped early (`agglo bench`'s clock) or not, the run is what it sampled.
+    let _ = run::run(&mut c, vec![&mut sampling], drivers)?;
     let Impact {
         world: mut w,
         state,

@@ -28,7 +28,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::Tick;
-use super::run::{self, Cadence, Checkpoint, Computation, Drivers, LoopError, Trigger};
+use super::run::{self, Cadence, Checkpoint, Computation, Drivers, Ending, LoopError, Trigger};
 use crate::engine::{Divergence, ParticleSpec, Plane, Snapshot, World};
 
 mod params;
@@ -238,6 +238,18 @@ impl Pack {
     }
 }
 
+impl Pack {
+    /// The error of a packing that ends here, before it converged.
+    fn unfinished(&self) -> PackError {
+        PackError::NotConverged {
+            steps: self.world.steps(),
+            pressure_pa: self.state.pressure,
+            target_pa: self.params.confining_pressure_pa,
+            kinetic_j: self.world.particles.kinetic_energy_j(),
+        }
+    }
+}
+
 impl Computation for Pack {
     type State = PackState;
     type Error = PackError;
@@ -260,12 +272,7 @@ impl Computation for Pack {
         self.world.check_health(self.domain, f64::INFINITY)
     }
     fn out_of_steps(&self) -> Option<PackError> {
-        (self.world.steps() >= self.params.max_steps).then(|| PackError::NotConverged {
-            steps: self.world.steps(),
-            pressure_pa: self.state.pressure,
-            target_pa: self.params.confining_pressure_pa,
-            kinetic_j: self.world.particles.kinetic_energy_j(),
-        })
+        (self.world.steps() >= self.params.max_steps).then(|| self.unfinished())
     }
     fn step(&mut self) {
         let params = &self.params;
@@ -390,7 +397,9 @@ pub fn pack(
         servo_gain: eps_star / SERVO_TIME_STEPS,
         domain,
     };
-    run::run(&mut c, Vec::new(), drivers)?;
+    if run::run(&mut c, Vec::new(), drivers)? == Ending::Stopped {
+        return Err(c.unfinished());
+    }
     let Pack {
         mut world, state, ..
     } = c;

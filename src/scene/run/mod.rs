@@ -103,8 +103,20 @@ pub enum Slot {
 pub enum Flow {
     /// Go on.
     Go,
-    /// End the run now (it returns as if it had ended).
+    /// End the run now: [`run`] returns [`Ending::Stopped`] (from the [`Slot::Step`] operation, once
+    /// [`Computation::after_step`] has seen its step).
     Stop,
+}
+
+/// How a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[must_use]
+pub enum Ending {
+    /// The computation said it was done ([`Computation::ended`]).
+    Ended,
+    /// An operation stopped it before that ([`Flow::Stop`]); a computation whose result means
+    /// nothing unfinished (a packing, a relaxation) turns this into its error.
+    Stopped,
 }
 
 /// Why a long computation failed, in any of them.
@@ -329,12 +341,13 @@ impl<C: Computation> Operation<C> for Report<'_> {
 
 /// Runs `c` until it ends, an operation stops it or it fails: the computation's own operations `own`
 /// after the drivers' in each slot, the health check and the progress report on its
-/// [`Computation::cadence`], in the order of the module doc.
+/// [`Computation::cadence`], in the order of the module doc. At most one operation may be in
+/// [`Slot::Step`].
 pub fn run<C: Computation>(
     c: &mut C,
     own: Vec<&mut dyn Operation<C>>,
     drivers: Drivers<'_, C>,
-) -> Result<(), C::Error> {
+) -> Result<Ending, C::Error> {
     let cadence = c.cadence();
     let mut save = drivers.checkpoints.map(Save);
     let mut health = Health(cadence.health);
@@ -360,34 +373,39 @@ pub fn run<C: Computation>(
     let health_at = ops.partition_point(|op| op.slot() < Slot::Health);
     let step_at = ops.partition_point(|op| op.slot() < Slot::Step);
     let progress_at = ops.partition_point(|op| op.slot() <= Slot::Step);
+    debug_assert!(
+        progress_at - step_at <= 1,
+        "at most one operation steps instead of the computation"
+    );
     loop {
         if run_slots(&mut ops[..health_at], c)? == Flow::Stop {
-            return Ok(());
+            return Ok(Ending::Stopped);
         }
         if let Some(e) = c.out_of_steps() {
             return Err(e);
         }
         if run_slots(&mut ops[health_at..step_at], c)? == Flow::Stop {
-            return Ok(());
+            return Ok(Ending::Stopped);
         }
-        let mut stepped = false;
-        for op in &mut ops[step_at..progress_at] {
-            if !stepped && fires(&mut **op, c) {
-                stepped = true;
-                if op.run(c)? == Flow::Stop {
-                    return Ok(());
-                }
-            }
+        let mut flow = None;
+        if let Some(op) = ops[step_at..progress_at].first_mut()
+            && fires(&mut **op, c)
+        {
+            flow = Some(op.run(c)?);
         }
-        if !stepped {
+        let flow = flow.unwrap_or_else(|| {
             c.step();
-        }
+            Flow::Go
+        });
         c.after_step();
+        if flow == Flow::Stop {
+            return Ok(Ending::Stopped);
+        }
         if c.ended() {
-            return Ok(());
+            return Ok(Ending::Ended);
         }
         if run_slots(&mut ops[progress_at..], c)? == Flow::Stop {
-            return Ok(());
+            return Ok(Ending::Stopped);
         }
     }
 }
@@ -412,195 +430,4 @@ fn fires<C: Computation>(op: &mut dyn Operation<C>, c: &C) -> bool {
 }
 
 #[cfg(test)]
-mod tests {
-    use std::cell::RefCell;
-
-    use super::*;
-    use crate::engine::{ParticleSpec, WorldParams};
-
-    type Log = RefCell<Vec<String>>;
-
-    /// A computation of one free particle that notes what the loop does to it: it touches at step
-    /// `contact_at`, ends at `end_at`, and runs out of steps at 100.
-    struct Toy<'a> {
-        world: World,
-        contact: Option<u64>,
-        contact_at: u64,
-        end_at: u64,
-        log: &'a Log,
-    }
-
-    impl Toy<'_> {
-        fn note(&self, what: &str) {
-            self.log
-                .borrow_mut()
-                .push(format!("{} {what}", self.world.steps()));
-        }
-    }
-
-    impl Computation for Toy<'_> {
-        type State = Option<u64>;
-        type Error = LoopError;
-        fn world(&self) -> &World {
-            &self.world
-        }
-        fn state(&self) -> &Option<u64> {
-            &self.contact
-        }
-        fn cadence(&self) -> Cadence {
-            Cadence {
-                health: Trigger::Every(2),
-                progress: Trigger::EveryFromContact(2),
-            }
-        }
-        fn check_health(&self) -> Result<(), Divergence> {
-            self.note("health");
-            Ok(())
-        }
-        fn out_of_steps(&self) -> Option<LoopError> {
-            (self.world.steps() >= 100).then(|| LoopError::Checkpoint("out of steps".into()))
-        }
-        fn step(&mut self) {
-            self.world.step();
-        }
-        fn after_step(&mut self) {
-            if self.contact.is_none() && self.world.steps() == self.contact_at {
-                self.contact = Some(self.contact_at);
-                self.note("contact");
-            }
-        }
-        fn contact_step(&self) -> Option<u64> {
-            self.contact
-        }
-        fn ended(&self) -> bool {
-            self.world.steps() >= self.end_at
-        }
-        fn tick(&self) -> Tick {
-            self.note("progress");
-            Tick::default()
-        }
-    }
-
-    fn toy(log: &Log, contact_at: u64, end_at: u64) -> Toy<'_> {
-        let one = [ParticleSpec::at_rest(nalgebra::Vector3::zeros(), 1e-3)];
-        Toy {
-            world: World::new(&WorldParams::default(), &one, &[]).unwrap(),
-            contact: None,
-            contact_at,
-            end_at,
-            log,
-        }
-    }
-
-    /// Notes its slot when it runs; says stop at step `stop_at`.
-    struct Note(Slot, Trigger, Option<u64>);
-
-    impl<'a> Operation<Toy<'a>> for Note {
-        fn slot(&self) -> Slot {
-            self.0
-        }
-        fn trigger(&self) -> Trigger {
-            self.1
-        }
-        fn run(&mut self, c: &mut Toy<'a>) -> Result<Flow, LoopError> {
-            c.note(&format!("{:?}", self.0).to_lowercase());
-            if self.0 == Slot::Step {
-                c.world.step();
-            }
-            Ok(if self.2 == Some(c.world.steps()) {
-                Flow::Stop
-            } else {
-                Flow::Go
-            })
-        }
-    }
-
-    /// Saves at the given steps, noting what it saved.
-    struct SaveAt<'a>(Vec<u64>, &'a Log);
-
-    impl Checkpoints<Checkpoint<Option<u64>>> for SaveAt<'_> {
-        fn due(&mut self, steps: u64) -> bool {
-            self.0.contains(&steps)
-        }
-        fn save(&mut self, cp: &Checkpoint<Option<u64>>) -> Result<(), SinkError> {
-            let what = format!("{} checkpoint {:?}", cp.steps(), cp.state);
-            self.1.borrow_mut().push(what);
-            Ok(())
-        }
-    }
-
-    #[test]
-    fn the_loop_runs_its_slots_in_the_written_order_on_their_triggers() {
-        let log = Log::default();
-        let mut c = toy(&log, 3, 6);
-        let mut sample = Note(Slot::Sample, Trigger::Every(3), None);
-        let mut frame = Note(Slot::Frame, Trigger::EveryFromContact(3), None);
-        let mut stop = Note(Slot::Stop, Trigger::Every(4), None);
-        let mut save = SaveAt(vec![0, 4], &log);
-        let mut progress = |_: &Tick| {};
-        // Given out of slot order: the loop orders them.
-        let drivers = Drivers::default()
-            .with(&mut frame)
-            .with(&mut stop)
-            .saving(&mut save)
-            .reporting(&mut progress);
-        run(&mut c, vec![&mut sample], drivers).unwrap();
-        let expected = [
-            "0 checkpoint None",
-            "0 stop",
-            "0 health",
-            "0 sample",
-            "2 health",
-            "3 contact",
-            "3 progress",
-            "3 sample",
-            "3 frame",
-            "4 checkpoint Some(3)",
-            "4 stop",
-            "4 health",
-            "5 progress",
-        ];
-        assert_eq!(*log.borrow(), expected);
-        assert_eq!(c.world.steps(), 6);
-    }
-
-    #[test]
-    fn a_stop_ends_the_run_at_once_a_step_operation_steps_instead_and_the_limit_is_an_error() {
-        let log = Log::default();
-        let mut c = toy(&log, 1000, 1000);
-        let mut stepper = Note(Slot::Step, Trigger::Every(5), None);
-        let mut stop = Note(Slot::Stop, Trigger::Every(7), Some(7));
-        let drivers = Drivers::default().with(&mut stepper).with(&mut stop);
-        run(&mut c, Vec::new(), drivers).unwrap();
-        // Stopped before the step limit and the health check of step 7; the step operation stepped
-        // steps 0 and 5 (and the world once each), the computation the others.
-        let steps: Vec<String> = log
-            .borrow()
-            .iter()
-            .filter(|l| !l.contains("health"))
-            .cloned()
-            .collect();
-        assert_eq!(steps, ["0 stop", "0 step", "5 step", "7 stop"]);
-        assert_eq!(c.world.steps(), 7);
-        // With nothing to stop it, it runs into its step limit.
-        let mut c = toy(&log, 1000, 1000);
-        let e = run(&mut c, Vec::new(), Drivers::default()).unwrap_err();
-        assert!(e.to_string().contains("saving a checkpoint"), "{e}");
-        assert_eq!(c.world.steps(), 100);
-    }
-
-    #[test]
-    fn triggers_fire_on_their_steps() {
-        let none = |_| false;
-        assert!(Trigger::Every(50).fires(100, None, none));
-        assert!(!Trigger::Every(50).fires(120, None, none));
-        assert!(!Trigger::EveryFromContact(10).fires(20, None, none));
-        assert!(Trigger::EveryFromContact(10).fires(27, Some(7), none));
-        assert!(Trigger::EveryFromContact(10).fires(7, Some(7), none));
-        assert!(!Trigger::EveryFromContact(10).fires(20, Some(7), none));
-        assert!(!Trigger::Never.fires(0, Some(0), |_| true));
-        assert!(Trigger::WhenDue.fires(3, None, |s| s == 3));
-        assert_eq!(Trigger::every(0), Trigger::Never);
-        assert_eq!(Trigger::every_from_contact(0), Trigger::Never);
-    }
-}
+mod tests;
