@@ -12,7 +12,6 @@ use serde::{Deserialize, Serialize};
 use super::Tick;
 use super::run::{
     self, Cadence, Checkpoint, Computation, Drivers, ENERGY_BLOW_UP_FACTOR, Ending, LoopError,
-    Trigger,
 };
 use crate::engine::{Divergence, PairRecord, Snapshot, World, WorldParams};
 use crate::measure::stress::{StressParams, sample};
@@ -272,11 +271,7 @@ impl Computation for Relaxation {
         &self.state
     }
     fn cadence(&self) -> Cadence {
-        let every = Trigger::every(self.params.check_every_steps);
-        Cadence {
-            health: every,
-            progress: every,
-        }
+        Cadence::every_block(self.params.check_every_steps)
     }
     fn check_health(&self) -> Result<(), Divergence> {
         self.world

@@ -28,7 +28,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use super::Tick;
-use super::run::{self, Cadence, Checkpoint, Computation, Drivers, Ending, LoopError, Trigger};
+use super::run::{self, Cadence, Checkpoint, Computation, Drivers, Ending, LoopError};
 use crate::engine::{Divergence, ParticleSpec, Plane, Snapshot, World};
 
 mod params;
@@ -261,11 +261,7 @@ impl Computation for Pack {
         &self.state
     }
     fn cadence(&self) -> Cadence {
-        let every = Trigger::every(self.params.check_every_steps);
-        Cadence {
-            health: every,
-            progress: every,
-        }
+        Cadence::every_block(self.params.check_every_steps)
     }
     fn check_health(&self) -> Result<(), Divergence> {
         // Growth puts kinetic energy in, the background damping takes it out: no energy bound here.

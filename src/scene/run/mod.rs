@@ -230,6 +230,18 @@ pub struct Cadence {
     pub progress: Trigger,
 }
 
+impl Cadence {
+    /// Health and progress after every block of `n` steps (a computation that steps in blocks of `n`
+    /// and checks itself after each: pack, extract); never for `n = 0`.
+    pub fn every_block(n: u64) -> Cadence {
+        let every = Trigger::every(n);
+        Cadence {
+            health: every,
+            progress: every,
+        }
+    }
+}
+
 /// A chore of the loop: where it runs, when, and what it does to the computation.
 pub trait Operation<C: Computation> {
     /// Where it runs between two steps.
