@@ -42,14 +42,10 @@ pub fn impact(
             key,
             progress,
             ImpactCheckpoint::steps,
-            |e: &anyhow::Error| {
-                matches!(
-                    e.downcast_ref::<ImpactError>(),
-                    Some(ImpactError::ForeignCheckpoint(_))
-                ) || matches!(
-                    e.downcast_ref::<ImpactError>(),
-                    Some(ImpactError::Loop(e)) if resume::is_bad_state(e)
-                )
+            |e: &anyhow::Error| match e.downcast_ref::<ImpactError>() {
+                Some(ImpactError::ForeignCheckpoint(_)) => true,
+                Some(ImpactError::Loop(e)) => resume::is_bad_state(e),
+                _ => false,
             },
             |slot, saved, progress| -> anyhow::Result<_> {
                 std::fs::create_dir_all(&slot.dir)?;
@@ -85,22 +81,23 @@ pub fn impact(
                 let mut frames = |w: &crate::engine::World,
                                   s: &crate::measure::Sample|
                  -> Result<(), scene::impact::SinkError> {
-                    if recording {
-                        let mut frame = crate::record::Frame::of(w, w.steps(), s);
-                        if params.colour_particles_by == scene::impact::ParticleColour::Fragment {
-                            frame.fragment = Some(crate::measure::budget::fragments(w).label);
-                        }
-                        frame.budget = crate::measure::budget::row(w);
-                        log.borrow_mut().append(&frame)?;
+                    let mut frame = crate::record::Frame::of(w, w.steps(), s);
+                    if params.colour_particles_by == scene::impact::ParticleColour::Fragment {
+                        frame.fragment = Some(crate::measure::budget::fragments(w).label);
                     }
+                    frame.budget = crate::measure::budget::row(w);
+                    log.borrow_mut().append(&frame)?;
                     Ok(())
                 };
                 let mut checkpoints = slot.writer(run, at, Box::new(|| log.borrow_mut().sync()));
                 let mut frames = Frames::of(params, &mut frames);
-                let drivers = Drivers::default()
+                let mut drivers = Drivers::default()
                     .saving(&mut checkpoints)
-                    .reporting(progress)
-                    .with(&mut frames);
+                    .reporting(progress);
+                // No frames without a recorder: nothing would read them (nor their samples' hulls).
+                if recording {
+                    drivers = drivers.with(&mut frames);
+                }
                 let r = impact(
                     &state,
                     &world,
