@@ -47,7 +47,7 @@ impl DryContact {
     /// contact (`gap ≥ 0`) the force is zero and the history is reset (the contact has opened).
     /// `cap_extra_n` \[N\] is added to the normal contact force under the Coulomb cap: 0 for the cap of
     /// the contact force alone, `|f_c|` for [`crate::physics::FrictionCap::ContactAndCohesion`].
-    #[inline]
+    #[inline(always)]
     pub fn evaluate(
         &self,
         kin: &PairKinematics,

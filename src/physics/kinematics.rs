@@ -98,7 +98,19 @@ impl PairKinematics {
     /// tangential increment. Coincident centres (distance 0) get an arbitrary but fixed normal `+z`.
     #[inline]
     pub fn sphere_sphere(i: &BodyMotion, j: &BodyMotion, dt_s: f64) -> Self {
-        let (d, dist, gap) = Self::sphere_sphere_gap(&i.pos_m, &j.pos_m, i.radius_m, j.radius_m);
+        let gap = Self::sphere_sphere_gap(&i.pos_m, &j.pos_m, i.radius_m, j.radius_m);
+        Self::sphere_sphere_at(gap, i, j, dt_s)
+    }
+
+    /// [`PairKinematics::sphere_sphere`] from the separation `(x_i − x_j, distance, gap)` that
+    /// [`PairKinematics::sphere_sphere_gap`] gave (the same operations, none of them twice).
+    #[inline(always)]
+    pub fn sphere_sphere_at(
+        (d, dist, gap): (Vector3<f64>, f64, f64),
+        i: &BodyMotion,
+        j: &BodyMotion,
+        dt_s: f64,
+    ) -> Self {
         let n = if dist > 0.0 { d / dist } else { Vector3::z() };
         let overlap = (-gap).max(0.0);
         let arm_i = i.radius_m - 0.5 * overlap;

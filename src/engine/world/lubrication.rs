@@ -112,13 +112,18 @@ impl World {
         let (planes_geo, planes) = (&self.planes, &self.plane_state);
         let particle_lens = || pieces.iter().map(|c| c.particles.len());
         let sums = cut(&mut self.impulse_sum, particle_lens());
+        let reduced = cut(&mut self.reduced_load, particle_lens());
         pairs
             .into_par_iter()
             .zip(cut(&mut p.vel_m_s, particle_lens()))
             .zip(sums)
+            .zip(reduced)
             .zip(pieces)
-            .for_each(|(((pairs, vel), sum), piece)| {
+            .for_each(|((((pairs, vel), sum), reduced), piece)| {
                 let (a, b) = (piece.particles.start, piece.particles.end);
+                for (k, r) in (a..b).zip(reduced.iter_mut()) {
+                    *r = s(k);
+                }
                 // The crossing bridges' impulses on their j, a prefix of each incidence list. An idle
                 // pair's impulse is ±0, and adding ±0 to a sum that starts at +0 (and so is never −0)
                 // changes no bit: it is skipped.
@@ -146,14 +151,18 @@ impl World {
                         sum[i - a] += impulses[idx];
                         continue;
                     }
-                    let (vi, vj) = (&vel[i - a], &vel[j - a]);
-                    let (force, impulse) =
-                        bridge_impulse(&lubrication[idx], (vi, vj), (s(i), s(j)), tau_s);
+                    let (i, j) = (i - a, j - a);
+                    let (force, impulse) = bridge_impulse(
+                        &lubrication[idx],
+                        (&vel[i], &vel[j]),
+                        (reduced[i], reduced[j]),
+                        tau_s,
+                    );
                     if record {
                         pair.lubrication_force_n = force;
                     }
-                    sum[i - a] += impulse;
-                    sum[j - a] -= impulse;
+                    sum[i] += impulse;
+                    sum[j] -= impulse;
                 }
                 for k in a..b {
                     let inv_m = inv_mass[k];

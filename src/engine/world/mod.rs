@@ -303,6 +303,8 @@ pub struct World {
     place_of_given: Vec<u32>,
     /// Each particle's sum of impulses inside the lubrication operator (scratch; not saved).
     impulse_sum: Vec<Vector3<f64>>,
+    /// Each particle's `s = τ Σc / m` inside the lubrication operator (scratch; not saved).
+    reduced_load: Vec<f64>,
     /// How the force pass and the lubrication operator run (`forces`; made again when the list or
     /// the thread count changes; not saved).
     schedule: forces::Schedule,
@@ -345,13 +347,6 @@ impl<'a> Bodies<'a> {
             vel_half_m_s: self.vel_half[k],
             omega_half_rad_s: self.omega_half[k],
         }
-    }
-
-    /// [`Particles::pair_gap_m`], the same operations.
-    #[inline(always)]
-    fn pair_gap_m(&self, i: usize, j: usize) -> (f64, f64) {
-        let dist = (self.pos_m[i] - self.pos_m[j]).norm();
-        (dist, dist - (self.radius_m[i] + self.radius_m[j]))
     }
 }
 
@@ -497,6 +492,7 @@ impl World {
             given_index: Vec::new(),
             place_of_given: Vec::new(),
             impulse_sum: vec![Vector3::zeros(); n],
+            reduced_load: vec![0.0; n],
             halves: halves::Halves::default(),
             schedule: forces::Schedule::default(),
         };

@@ -271,8 +271,8 @@ impl Interaction {
     }
 }
 
-/// Evaluates the contact law and, if there is a bridge, its cohesion and lubrication, for kinematics
-/// `kin`; updates the tangential history.
+/// Evaluates the contact law and, if there is a bridge, its lubrication, for kinematics `kin` and the
+/// bridge's capillary force `cohesion_n` ([`cohesion_n`]); updates the tangential history.
 /// With `BOOK` and `work` (the ledger open), also the energy the step of `dt_s` dissipated in it
 /// (`BOOK = false` compiles the step without a trace of the ledger).
 #[inline(always)]
@@ -281,14 +281,13 @@ fn interaction<const BOOK: bool>(
     kin: &PairKinematics,
     tangential_history: &mut Vector3<f64>,
     bridge: &BridgeState,
+    cohesion_n: f64,
     dt_s: f64,
     work: Option<&mut StepWork>,
 ) -> Interaction {
     let mut work = work.filter(|_| BOOK);
-    // The capillary force depends on the gap alone; the Coulomb cap may take it on
-    // (`FrictionCap::ContactAndCohesion`).
+    // The Coulomb cap may take the capillary force on (`FrictionCap::ContactAndCohesion`).
     let wet = law.bridge.as_ref().filter(|_| bridge.exists());
-    let cohesion_n = wet.map_or(0.0, |_| bridge.capillary.force_n(kin.gap_m));
     let cap_extra_n = wet.map_or(0.0, |b| b.cap_extra_n(cohesion_n));
     let contact = match work.as_deref_mut() {
         None => law.dry.evaluate(kin, tangential_history, cap_extra_n),
@@ -321,6 +320,17 @@ fn interaction<const BOOK: bool>(
         }
     }
     out
+}
+
+/// The capillary force of `bridge` at `gap_m` (0 without a bridge or a wet law). It depends on the
+/// gap alone, so the kernels take it first, before the kinematics: its `exp` is a call, and fewer
+/// values are live across it.
+#[inline(always)]
+fn cohesion_n(law: &ContactLaw, bridge: &BridgeState, gap_m: f64) -> f64 {
+    match law.bridge {
+        Some(_) if bridge.exists() => bridge.capillary.force_n(gap_m),
+        _ => 0.0,
+    }
 }
 
 /// True when particles `i` and `j` surely do not touch, decided without a square root: their gap
@@ -371,7 +381,13 @@ fn pair_force<const BOOK: bool>(
     mut work: Option<&mut StepWork>,
 ) {
     let (i, j) = (pair.i as usize, pair.j as usize);
-    let (_, gap) = bodies.pair_gap_m(i, j);
+    let separation = PairKinematics::sphere_sphere_gap(
+        &bodies.pos_m[i],
+        &bodies.pos_m[j],
+        bodies.radius_m[i],
+        bodies.radius_m[j],
+    );
+    let gap = separation.2;
     if let Some(b) = &law.bridge {
         match work.as_deref_mut().filter(|_| BOOK) {
             None => b.update_life(&mut pair.history.bridge, gap, || {
@@ -412,12 +428,15 @@ fn pair_force<const BOOK: bool>(
         return;
     }
     pair.idle = false;
-    let kin = PairKinematics::sphere_sphere(&bodies.body(i), &bodies.body(j), increment_dt_s);
+    let cohesion = cohesion_n(law, &bridge, gap);
+    let kin =
+        PairKinematics::sphere_sphere_at(separation, &bodies.body(i), &bodies.body(j), increment_dt_s);
     let out = interaction::<BOOK>(
         law,
         &kin,
         &mut pair.history.tangential_displacement_m,
         &bridge,
+        cohesion,
         increment_dt_s,
         work,
     );
@@ -498,13 +517,14 @@ fn plane_slot<const BOOK: bool>(
         return;
     }
     *idle = false;
+    let cohesion = cohesion_n(law, bridge, gap);
     let kin = PairKinematics::sphere_plane(
         &bodies.body(k),
         &plane.point_m,
         &plane.normal,
         increment_dt_s,
     );
-    let out = interaction::<BOOK>(law, &kin, hist, bridge, increment_dt_s, work);
+    let out = interaction::<BOOK>(law, &kin, hist, bridge, cohesion, increment_dt_s, work);
     *coeff = out.coefficient_n_s_per_m;
     if law
         .bridge
