@@ -429,8 +429,12 @@ fn pair_force<const BOOK: bool>(
     }
     pair.idle = false;
     let cohesion = cohesion_n(law, &bridge, gap);
-    let kin =
-        PairKinematics::sphere_sphere_at(separation, &bodies.body(i), &bodies.body(j), increment_dt_s);
+    let kin = PairKinematics::sphere_sphere_at(
+        separation,
+        &bodies.body(i),
+        &bodies.body(j),
+        increment_dt_s,
+    );
     let out = interaction::<BOOK>(
         law,
         &kin,
