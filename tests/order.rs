@@ -10,6 +10,7 @@ use agglo::scene::impact::{Frames, ImpactParams, ImpactRun, ParticleOrder, impac
 use agglo::scene::run::Drivers;
 use agglo::validate::scenes::wet_params;
 use agglo::validate::wet;
+use nalgebra::Vector3;
 
 /// A wet FCC ball of 600 particles, its particles shuffled (a seeded permutation), as an agglomerate.
 fn shuffled_ball() -> (Snapshot, agglo::engine::WorldParams, f64) {
@@ -81,6 +82,61 @@ fn the_morton_order_puts_bridged_particles_near_each_other_in_memory() {
         w.snapshot(&ids),
         a,
         "the exported state is the agglomerate as given"
+    );
+}
+
+/// The shuffled ball with its contacts' tangential springs loaded by a shear (400 steps).
+fn sheared(a: &Snapshot, params: &agglo::engine::WorldParams) -> World {
+    let mut w = World::new(params, &a.specs(), &[]).unwrap();
+    w.restore_pairs(&a.pairs);
+    for k in 0..w.particles.len() {
+        let z = w.particles.pos_m[k].z;
+        w.particles.vel_m_s[k] = Vector3::new(200.0 * z, 0.0, 0.0);
+    }
+    w.run(400);
+    w
+}
+
+#[test]
+fn the_morton_order_turns_the_tangential_spring_of_every_pair_it_turns() {
+    let (a, params, _) = shuffled_ball();
+    let w = sheared(&a, &params);
+    let loaded = |w: &World| {
+        w.pairs()
+            .iter()
+            .filter(|p| p.history.tangential_displacement_m != Vector3::zeros())
+            .count()
+    };
+    assert!(loaded(&w) > 1000, "{} loaded springs", loaded(&w));
+    let mut m = w.clone();
+    m.order_by_locality();
+    // The same springs, pointing the same way, whatever the order in memory (a pair whose ends swap
+    // places turns its spring). The forces are evaluated again at the reordering, which moves the
+    // springs' last bits.
+    let ids: Vec<u64> = (0..w.particles.len() as u64).collect();
+    let (given, morton) = (w.snapshot(&ids), m.snapshot(&ids));
+    assert_eq!(given.pairs.len(), morton.pairs.len());
+    for (g, r) in given.pairs.iter().zip(&morton.pairs) {
+        assert_eq!((g.i, g.j), (r.i, r.j));
+        let (t, u) = (Vector3::from(g.tangential_m), Vector3::from(r.tangential_m));
+        assert!(
+            (t - u).norm() <= 1e-9 * t.norm(),
+            "pair ({}, {}): spring {t:?} as given, {u:?} in Morton order",
+            g.i,
+            g.j
+        );
+    }
+    // The same motion, to the last bits.
+    let (mut w, mut m) = (w, m);
+    w.run(500);
+    m.run(500);
+    let (e, f) = (
+        w.particles.kinetic_energy_j(),
+        m.particles.kinetic_energy_j(),
+    );
+    assert!(
+        (e - f).abs() <= 1e-9 * e,
+        "kinetic energy {e} J as given, {f} J in Morton order"
     );
 }
 

@@ -31,6 +31,16 @@ pub struct PairHistory {
 }
 
 impl PairHistory {
+    /// The history of the same pair with its ends swapped (j becomes i): the tangential displacement,
+    /// of i's contact point relative to j's, changes sign; the bridge has no direction. A blank
+    /// history stays blank (+0, not −0).
+    pub fn turn(&mut self) {
+        let t = &mut self.tangential_displacement_m;
+        if *t != Vector3::zeros() {
+            *t = -*t;
+        }
+    }
+
     /// True if every field is +0, bit for bit: the history of a new pair.
     fn is_blank(&self) -> bool {
         let (t, b) = (&self.tangential_displacement_m, &self.bridge);
@@ -432,6 +442,10 @@ impl NeighbourList {
         debug_assert_eq!(order.len(), self.reference_pos_m.len());
         for p in &mut self.pairs {
             let (a, b) = (place_of[p.i as usize], place_of[p.j as usize]);
+            if a > b {
+                // The pair turns: its spring, a displacement of i relative to j, turns with it.
+                p.history.turn();
+            }
             (p.i, p.j) = (a.min(b), a.max(b));
         }
         self.pairs.sort_unstable_by_key(|p| (p.i, p.j));

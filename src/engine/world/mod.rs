@@ -641,10 +641,16 @@ impl World {
             })
             .map(|pr| {
                 let (i, j) = self.given_pair(pr.i, pr.j);
+                // The record's i is the lower given index: when that is the pair's j in memory, the
+                // pair turns (`PairHistory::turn`).
+                let mut history = pr.history;
+                if self.given_index(pr.i as usize) as u32 != i {
+                    history.turn();
+                }
                 PairRecord {
                     i,
                     j,
-                    tangential_m: pr.history.tangential_displacement_m.into(),
+                    tangential_m: history.tangential_displacement_m.into(),
                     bridge_volume_m3: pr.history.bridge.capillary.volume_m3,
                 }
             })
@@ -671,6 +677,10 @@ impl World {
             };
             let pr = &mut pairs[idx];
             pr.history.tangential_displacement_m = Vector3::from(r.tangential_m);
+            if a > b {
+                // The record's i is the pair's j in memory (`PairHistory::turn`).
+                pr.history.turn();
+            }
             pr.idle = false;
             if let Some(b) = bridge.filter(|_| r.bridge_volume_m3 > 0.0) {
                 pr.history.bridge = b.sphere_sphere_with_volume(
