@@ -555,12 +555,17 @@ mod tests {
         assert_eq!(list.incident_offsets, fresh.incident_offsets);
         assert_eq!(list.row_start, fresh.row_start);
         assert_eq!(list.reference_pos_m, fresh.reference_pos_m);
-        // Every history went with its pair.
+        // Every history went with its pair, and turned (`PairHistory::turn`: the mark's z is −1)
+        // exactly when the pair's ends swapped places.
+        let mut turned = 0;
         for p in &list.pairs {
             let h = p.history.tangential_displacement_m;
-            let (a, b) = (place_of[h.x as usize], place_of[h.y as usize]);
+            let (a, b) = (place_of[h.x.abs() as usize], place_of[h.y.abs() as usize]);
             assert_eq!((p.i, p.j), (a.min(b), a.max(b)));
+            assert_eq!(h.z < 0.0, a > b, "pair ({}, {})", p.i, p.j);
+            turned += usize::from(a > b);
         }
+        assert!(turned > 0 && turned < list.pairs.len(), "{turned} turned");
     }
 
     #[test]
