@@ -153,25 +153,10 @@ pub struct NeighbourList {
     /// and rebuilt with `pair_idle`.
     #[serde(skip)]
     pub(crate) pair_ends: Vec<(u32, u32)>,
-    /// Each crossing bridge's impulse `J n` of the lubrication operator `V(τ)` running now, on i (j
-    /// takes the opposite): written by the operator's first pass, read by the piece of `j` (see
-    /// `world::lubrication`). Only meaningful for crossing pairs that are not idle, inside one
-    /// operator; not saved.
-    #[serde(skip)]
-    pub(crate) pair_impulse: Vec<Vector3<f64>>,
     /// `row_start[k]`: the first pair whose `i` is `k` (or later), one more than particles: the pairs
     /// of particle range `a..b` are `row_start[a]..row_start[b]`. Kept with `pair_idle`; not saved.
     #[serde(skip)]
     pub(crate) row_start: Vec<u32>,
-    /// What a pair whose two particles lie in different pieces of the force pass hands the piece of
-    /// its `j` (see `world::forces`); only meaningful for those pairs, between the two halves of one
-    /// force pass; not saved.
-    #[serde(skip)]
-    pub(crate) pair_load: Vec<PairLoad>,
-    /// Whether a crossing pair was active (its `pair_load` written) in this force pass; beside
-    /// `pair_load`, so that an idle crossing pair costs a byte, not a record.
-    #[serde(skip)]
-    pub(crate) pair_load_active: Vec<bool>,
     /// Each active pair's lubrication coefficient and normal, as the force pass left them in its
     /// record: what the lubrication operator reads of every bridge twice a step, in 32 bytes instead of
     /// three lines of the record. Written by the force pass for the active pairs when the lubrication is
@@ -202,15 +187,6 @@ impl PairLubrication {
     }
 }
 
-/// What a crossing pair's `j` takes: the force on i, the torque on j and the lubrication coefficient,
-/// as the force pass hands them across two of its pieces.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub(crate) struct PairLoad {
-    pub(crate) force_on_i_n: Vector3<f64>,
-    pub(crate) torque_on_j_n_m: Vector3<f64>,
-    pub(crate) lubrication_coefficient_n_s_per_m: f64,
-}
-
 impl NeighbourList {
     /// An empty list; call [`NeighbourList::rebuild`] before use.
     pub fn new(skin_m: f64, range_m: f64) -> Self {
@@ -225,10 +201,7 @@ impl NeighbourList {
             grown_m: 0.0,
             pair_idle: Vec::new(),
             pair_ends: Vec::new(),
-            pair_impulse: Vec::new(),
             row_start: Vec::new(),
-            pair_load: Vec::new(),
-            pair_load_active: Vec::new(),
             pair_lubrication: Vec::new(),
             generation: 0,
         }
@@ -243,12 +216,6 @@ impl NeighbourList {
         self.pair_idle.extend(self.pairs.iter().map(|p| p.idle));
         self.pair_ends.clear();
         self.pair_ends.extend(self.pairs.iter().map(|p| (p.i, p.j)));
-        self.pair_impulse.clear();
-        self.pair_impulse.resize(self.pairs.len(), Vector3::zeros());
-        self.pair_load.clear();
-        self.pair_load.resize(self.pairs.len(), PairLoad::default());
-        self.pair_load_active.clear();
-        self.pair_load_active.resize(self.pairs.len(), false);
         self.pair_lubrication.clear();
         self.pair_lubrication
             .extend(self.pairs.iter().map(PairLubrication::of));

@@ -5,13 +5,12 @@
 //! particle `j` lies in the same piece is evaluated and added to both its particles in one walk over
 //! the piece's pairs, in increasing pair index, so the pass reads each record once and never looks a
 //! pair up again. A pair whose `j` lies in a later piece (a *crossing* pair) is evaluated first, in a
-//! pass of its own, and hands what `j` takes to a dense column ([`PairLoad`]).
+//! pass of its own, and hands what `j` takes to a slot of its own ([`Crossing`]).
 //!
 //! Each particle's sum is the one the gather made before: gravity (and the background drag), then its
 //! pairs in increasing pair index, then the planes in order. The crossing pairs of particle `k` come
 //! from earlier pieces, so they have lower indices than any pair of `k`'s piece: `k` adds them first,
-//! from the column, in their order (a prefix of its incidence list), then its piece's pairs as the walk
-//! meets them. The sum is the same whatever the cut, so the bits are those of any number of threads
+//! from their slots, in increasing pair index, then its piece's pairs as the walk meets them. The sum is the same whatever the cut, so the bits are those of any number of threads
 //! (and of the gather this replaced); with one thread there is one piece and no crossing pair.
 
 use std::ops::Range;
@@ -23,7 +22,7 @@ use super::ledger::StepWork;
 use super::plane::PlaneContacts;
 use super::step::listed_pair;
 use super::{Bodies, MIN_PAR_LEN, Phase, World};
-use crate::engine::neighbour::{Pair, PairLoad, PairLubrication};
+use crate::engine::neighbour::{Pair, PairLubrication};
 use crate::physics::ContactLaw;
 
 /// Pairs below which the pass is not cut (one piece, one thread).
@@ -45,10 +44,88 @@ pub(super) struct Schedule {
     /// The list's generation and the thread count it was made for.
     key: Option<(u64, usize)>,
     pub(super) pieces: Vec<Piece>,
-    /// Each piece's crossing pairs, by their place in the piece's pairs (kept for the walk only).
-    pub(super) crossing: Vec<Vec<u32>>,
+    /// The walk's crossing pairs and what they hand across (empty for the gather schedule).
+    pub(super) crossing: Crossing,
+    /// The gather schedule's impulse `J n` on i of every pair, in `V` (empty for the walk).
+    pub(super) gather_impulse: Vec<Vector3<f64>>,
     /// The walk (else the gather schedule).
     pub(super) walk: bool,
+}
+
+/// The walk's crossing pairs (see the module doc), a *slot* each, in increasing pair index: piece
+/// `c`'s are the slots `starts[c]..starts[c + 1]`. What a crossing pair hands its `j` lives in these
+/// slots only, so that the other pairs (all of them on one thread, about nine in ten on two) cost no
+/// memory here.
+#[derive(Clone, Debug, Default)]
+pub(super) struct Crossing {
+    /// Each piece's crossing pairs, by their place in the piece's pairs.
+    pub(super) places: Vec<Vec<u32>>,
+    /// Where each piece's slots start, and one more for the end.
+    pub(super) starts: Vec<usize>,
+    /// The slots whose `j` is particle `k` are `into[into_start[k]..into_start[k + 1]]`, increasing:
+    /// in increasing pair index, the order of `k`'s sums.
+    pub(super) into_start: Vec<u32>,
+    pub(super) into: Vec<u32>,
+    /// What each slot's `j` takes from the force pass (written when the pair is active).
+    pub(super) load: Vec<PairLoad>,
+    /// Whether each slot's pair is active in the pass running now (the force pass or `V`).
+    pub(super) active: Vec<bool>,
+    /// Each slot's impulse `J n` on i in the lubrication operator running now.
+    pub(super) impulse: Vec<Vector3<f64>>,
+}
+
+impl Crossing {
+    /// The slots of `places`, each piece's crossing pairs by their place in its pairs, for a list
+    /// whose pairs' ends are `ends` among `particles` particles.
+    fn new(places: Vec<Vec<u32>>, pieces: &[Piece], ends: &[(u32, u32)], particles: usize) -> Self {
+        let mut starts = vec![0];
+        for list in &places {
+            starts.push(starts[starts.len() - 1] + list.len());
+        }
+        let slots = starts[starts.len() - 1];
+        let js = || {
+            pieces.iter().zip(&places).flat_map(|(c, list)| {
+                list.iter()
+                    .map(move |&q| ends[c.pairs.start + q as usize].1 as usize)
+            })
+        };
+        let mut into_start = vec![0u32; particles + 1];
+        for j in js() {
+            into_start[j + 1] += 1;
+        }
+        for k in 0..particles {
+            into_start[k + 1] += into_start[k];
+        }
+        let mut next = into_start.clone();
+        let mut into = vec![0u32; slots];
+        for (slot, j) in js().enumerate() {
+            into[next[j] as usize] = slot as u32;
+            next[j] += 1;
+        }
+        Crossing {
+            places,
+            starts,
+            into_start,
+            into,
+            load: vec![PairLoad::default(); slots],
+            active: vec![false; slots],
+            impulse: vec![Vector3::zeros(); slots],
+        }
+    }
+}
+
+/// The slots' count of each piece, from [`Crossing::starts`].
+pub(super) fn slot_lens(starts: &[usize]) -> impl Iterator<Item = usize> + '_ {
+    starts.windows(2).map(|w| w[1] - w[0])
+}
+
+/// What a crossing pair's `j` takes: the force on i, the torque on j and the lubrication coefficient,
+/// as the force pass hands them across two of its pieces.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(super) struct PairLoad {
+    force_on_i_n: Vector3<f64>,
+    torque_on_j_n_m: Vector3<f64>,
+    lubrication_coefficient_n_s_per_m: f64,
 }
 
 impl World {
@@ -59,8 +136,10 @@ impl World {
         if self.schedule.key == Some(key) {
             return;
         }
+        // The old columns go before the new ones are made.
+        self.schedule = Schedule::default();
         let pieces = pieces(&nl.row_start, key.1);
-        let mut crossing: Vec<Vec<u32>> = pieces
+        let places: Vec<Vec<u32>> = pieces
             .iter()
             .map(|c| {
                 let end = c.particles.end as u32;
@@ -70,15 +149,20 @@ impl World {
                     .collect()
             })
             .collect();
-        let count: usize = crossing.iter().map(Vec::len).sum();
+        let count: usize = places.iter().map(Vec::len).sum();
         let walk = count as f64 <= MAX_CROSSING_SHARE * nl.pairs.len() as f64;
-        if !walk {
-            crossing.clear();
-        }
+        let particles = nl.row_start.len() - 1;
+        let (crossing, gather_impulse) = if walk {
+            let crossing = Crossing::new(places, &pieces, &nl.pair_ends, particles);
+            (crossing, Vec::new())
+        } else {
+            (Crossing::default(), vec![Vector3::zeros(); nl.pairs.len()])
+        };
         self.schedule = Schedule {
             key: Some(key),
             pieces,
             crossing,
+            gather_impulse,
             walk,
         };
     }
@@ -149,11 +233,8 @@ struct SumInputs<'a> {
     lubricated: bool,
     kick: Option<f64>,
     planes: &'a [PlaneContacts],
-    /// The crossing pairs' loads and whether each is active, by pair index.
-    loads: &'a [PairLoad],
-    active: &'a [bool],
-    incident_offsets: &'a [u32],
-    incident: &'a [u32],
+    /// The crossing pairs' slots (see [`Crossing`]).
+    crossing: &'a Crossing,
 }
 
 /// One piece's pairs, mutable.
@@ -192,8 +273,8 @@ impl World {
             return;
         }
         let pieces = std::mem::take(&mut self.schedule.pieces);
-        let crossing = std::mem::take(&mut self.schedule.crossing);
-        self.walk_pieces(&pieces, &crossing, increment_dt_s, kick, done);
+        let mut crossing = std::mem::take(&mut self.schedule.crossing);
+        self.walk_pieces(&pieces, &mut crossing, increment_dt_s, kick, done);
         (self.schedule.pieces, self.schedule.crossing) = (pieces, crossing);
     }
 
@@ -201,7 +282,7 @@ impl World {
     fn walk_pieces(
         &mut self,
         pieces: &[Piece],
-        crossing: &[Vec<u32>],
+        crossing: &mut Crossing,
         increment_dt_s: f64,
         kick: Option<f64>,
         done: &mut impl FnMut(Phase),
@@ -259,11 +340,12 @@ impl World {
         };
         // The crossing pairs first (there are none with one piece).
         if pieces.len() > 1 {
+            let starts = &crossing.starts;
             parts
                 .par_iter_mut()
-                .zip(cut(&mut nl.pair_load, pair_lens()))
-                .zip(cut(&mut nl.pair_load_active, pair_lens()))
-                .zip(crossing)
+                .zip(cut(&mut crossing.load, slot_lens(starts)))
+                .zip(cut(&mut crossing.active, slot_lens(starts)))
+                .zip(&crossing.places)
                 .for_each(|(((part, load), active), list)| {
                     crossing_pairs(&shared, part, list, load, active)
                 });
@@ -280,10 +362,7 @@ impl World {
             lubricated: self.implicit_lubrication,
             kick,
             planes: &self.plane_state,
-            loads: &nl.pair_load,
-            active: &nl.pair_load_active,
-            incident_offsets: &nl.incident_offsets,
-            incident: &nl.incident,
+            crossing,
         };
         let particle_lens = || pieces.iter().map(|c| c.particles.len());
         let sums = cut(&mut p.force_n, particle_lens())
@@ -326,7 +405,8 @@ fn evaluate(
 }
 
 /// A piece's crossing pairs (`list`, by their place in the piece's pairs): evaluated into their
-/// records, and what their `j` takes into `load` (`active`: whether it takes anything).
+/// records, and what their `j` takes into their slots of `load` (`active`: whether it takes
+/// anything).
 fn crossing_pairs(
     shared: &Shared,
     part: &mut PiecePairs,
@@ -335,18 +415,18 @@ fn crossing_pairs(
     active: &mut [bool],
 ) {
     let first = part.piece.pairs.start;
-    for &q in list {
+    for ((&q, load), active) in list.iter().zip(load).zip(active) {
         let q = q as usize;
         let ends = shared.ends[first + q];
         let work = part.work.as_deref_mut().map(|w| &mut w[q]);
         evaluate(shared, &mut part.pairs[q], &mut part.idle[q], ends, work);
-        active[q] = !part.idle[q];
-        if active[q] {
+        *active = !part.idle[q];
+        if *active {
             let pr = &part.pairs[q];
             if let Some(l) = part.lubrication.as_deref_mut() {
                 l[q] = PairLubrication::of(pr);
             }
-            load[q] = PairLoad {
+            *load = PairLoad {
                 force_on_i_n: pr.force_on_i_n,
                 torque_on_j_n_m: pr.torque_on_j_n_m,
                 lubrication_coefficient_n_s_per_m: pr.lubrication_coefficient_n_s_per_m,
@@ -379,16 +459,12 @@ fn walk(shared: &Shared, inputs: &SumInputs, part: &mut PiecePairs, sums: &mut P
         // Idle pairs and plane slots hold exact zeros; skipping them changes no bit (the sums start
         // at +0 and can never be −0, so adding +0 is the identity).
         let mut d = 0.0;
-        let lo = inputs.incident_offsets[k] as usize;
-        let hi = inputs.incident_offsets[k + 1] as usize;
-        for &e in &inputs.incident[lo..hi] {
-            let idx = (e >> 1) as usize;
-            if idx >= pairs.start {
-                break;
-            }
-            debug_assert!(e & 1 == 1, "a pair of an earlier piece has its j here");
-            if inputs.active[idx] {
-                let l = &inputs.loads[idx];
+        let x = inputs.crossing;
+        let (lo, hi) = (x.into_start[k] as usize, x.into_start[k + 1] as usize);
+        for &slot in &x.into[lo..hi] {
+            let slot = slot as usize;
+            if x.active[slot] {
+                let l = &x.load[slot];
                 d += l.lubrication_coefficient_n_s_per_m;
                 fk -= l.force_on_i_n;
                 tk += l.torque_on_j_n_m;
@@ -481,5 +557,30 @@ mod tests {
         let ps = pieces(&big, 2);
         assert_eq!(ps.len(), 8);
         assert!(ps.iter().all(|c| c.pairs.len() == 5000));
+    }
+
+    #[test]
+    fn each_particle_lists_the_slots_of_the_pairs_crossing_into_it_in_pair_order() {
+        // Six particles in two pieces, 0..3 and 3..6; the pairs sorted by i.
+        let ends = [(0, 1), (0, 4), (1, 3), (1, 5), (2, 3), (3, 4), (4, 5)];
+        let pieces = [
+            Piece {
+                particles: 0..3,
+                pairs: 0..5,
+            },
+            Piece {
+                particles: 3..6,
+                pairs: 5..7,
+            },
+        ];
+        // The first piece's pairs 1..=4 cross; the second's cannot.
+        let x = Crossing::new(vec![vec![1, 2, 3, 4], vec![]], &pieces, &ends, 6);
+        assert_eq!(x.starts, [0, 4, 4]);
+        assert_eq!(slot_lens(&x.starts).collect::<Vec<_>>(), [4, 0]);
+        // Slots 0..4 hold the pairs (0, 4), (1, 3), (1, 5), (2, 3): particle 3 takes slots 1 and 3,
+        // 4 takes 0, 5 takes 2; particles 0..3 take none.
+        assert_eq!(x.into_start, [0, 0, 0, 0, 2, 3, 4]);
+        assert_eq!(x.into, [1, 3, 0, 2]);
+        assert_eq!((x.load.len(), x.active.len(), x.impulse.len()), (4, 4, 4));
     }
 }

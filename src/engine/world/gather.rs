@@ -136,7 +136,7 @@ impl World {
         done(Phase::PairWalk);
     }
 
-    /// `V(τ)`'s pair impulses into `NeighbourList::pair_impulse` (and, with `record`, the forces into
+    /// `V(τ)`'s pair impulses into `Schedule::gather_impulse` (and, with `record`, the forces into
     /// the records), then each particle applies its own and the planes' (the schedule of the module
     /// doc; the plane slots' forces are computed before).
     pub(super) fn impulses_then_apply(&mut self, tau_s: f64, record: bool) {
@@ -145,10 +145,12 @@ impl World {
         let load = &self.scratch.viscous_load;
         let s = |k: usize| tau_s * load[k] * p.inv_mass_per_kg[k];
         let (ends, lubrication) = (&nl.pair_ends, &nl.pair_lubrication);
+        let impulses = &mut self.schedule.gather_impulse;
+        debug_assert_eq!(impulses.len(), nl.pairs.len());
         nl.pairs
             .par_iter_mut()
             .zip(nl.pair_idle.par_iter())
-            .zip(nl.pair_impulse.par_iter_mut())
+            .zip(impulses.par_iter_mut())
             .enumerate()
             .with_min_len(MIN_PAR_LEN)
             .for_each(|(idx, ((pair, &idle), impulse))| {
@@ -167,7 +169,7 @@ impl World {
                     pair.lubrication_force_n = force;
                 }
             });
-        let nl = &self.neighbours;
+        let (nl, impulses) = (&self.neighbours, &self.schedule.gather_impulse);
         let (planes_geo, planes) = (&self.planes, &self.plane_state);
         let p = &mut self.particles;
         (p.vel_m_s.par_iter_mut(), p.inv_mass_per_kg.par_iter())
@@ -186,9 +188,9 @@ impl World {
                         continue;
                     }
                     if is_j {
-                        impulse -= nl.pair_impulse[idx];
+                        impulse -= impulses[idx];
                     } else {
-                        impulse += nl.pair_impulse[idx];
+                        impulse += impulses[idx];
                     }
                 }
                 for (plane, st) in planes_geo.iter().zip(planes) {

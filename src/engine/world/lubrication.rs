@@ -4,16 +4,16 @@
 //!
 //! It walks the pairs in the pieces of `forces` (see its module doc): a bridge inside a piece is
 //! evaluated and its impulse added to both its particles as the walk meets it; a bridge crossing into
-//! a later piece is evaluated first and hands its impulse through the dense column
-//! `NeighbourList::pair_impulse`. No particle's velocity changes before every impulse of the operator
-//! is computed: a piece evaluates only bridges of its own particles in its walk and applies the sums
-//! at its end. Each particle sums its impulses in increasing pair index, then the planes', as before,
-//! so the bits are those of any number of threads.
+//! a later piece is evaluated first and hands its impulse through its slot of `Crossing::impulse`.
+//! No particle's velocity changes before every impulse of the operator is computed: a piece
+//! evaluates only bridges of its own particles in its walk and applies the sums at its end. Each
+//! particle sums its impulses in increasing pair index, then the planes', as before, so the bits are
+//! those of any number of threads.
 
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use super::forces::{Piece, cut};
+use super::forces::{Crossing, Piece, cut, slot_lens};
 use super::{MIN_PAR_LEN, World};
 use crate::engine::neighbour::PairLubrication;
 
@@ -51,8 +51,8 @@ impl World {
             return;
         }
         let pieces = std::mem::take(&mut self.schedule.pieces);
-        let crossing = std::mem::take(&mut self.schedule.crossing);
-        self.walk_lubrication(&pieces, &crossing, tau_s, record);
+        let mut crossing = std::mem::take(&mut self.schedule.crossing);
+        self.walk_lubrication(&pieces, &mut crossing, tau_s, record);
         (self.schedule.pieces, self.schedule.crossing) = (pieces, crossing);
     }
 
@@ -61,7 +61,7 @@ impl World {
     fn walk_lubrication(
         &mut self,
         pieces: &[Piece],
-        crossing: &[Vec<u32>],
+        crossing: &mut Crossing,
         tau_s: f64,
         record: bool,
     ) {
@@ -76,22 +76,23 @@ impl World {
         let idle = &nl.pair_idle;
         let lubrication = &nl.pair_lubrication;
         // The crossing bridges first (there are none with one piece).
+        let starts = &crossing.starts;
         if pieces.len() > 1 {
             let vel = &p.vel_m_s;
             pairs
                 .par_iter_mut()
-                .zip(cut(&mut nl.pair_impulse, pair_lens()))
-                .zip(cut(&mut nl.pair_load_active, pair_lens()))
+                .zip(cut(&mut crossing.impulse, slot_lens(starts)))
+                .zip(cut(&mut crossing.active, slot_lens(starts)))
                 .zip(pieces)
-                .zip(crossing)
+                .zip(&crossing.places)
                 .for_each(|((((pairs, impulse), active), piece), list)| {
-                    for &q in list {
+                    for ((&q, impulse), active) in list.iter().zip(impulse).zip(active) {
                         let q = q as usize;
                         let idx = piece.pairs.start + q;
                         let (i, j) = ends[idx];
                         let pair = &mut pairs[q];
-                        active[q] = !idle[idx];
-                        if active[q] {
+                        *active = !idle[idx];
+                        if *active {
                             let (i, j) = (i as usize, j as usize);
                             let (force, j_n) = bridge_impulse(
                                 &lubrication[idx],
@@ -99,7 +100,7 @@ impl World {
                                 (s(i), s(j)),
                                 tau_s,
                             );
-                            impulse[q] = j_n;
+                            *impulse = j_n;
                             if record {
                                 pair.lubrication_force_n = force;
                             }
@@ -107,8 +108,8 @@ impl World {
                     }
                 });
         }
-        let (impulses, active) = (&nl.pair_impulse, &nl.pair_load_active);
-        let (offsets, incident) = (&nl.incident_offsets, &nl.incident);
+        let (impulses, active) = (&crossing.impulse, &crossing.active);
+        let (into_start, into) = (&crossing.into_start, &crossing.into);
         let (planes_geo, planes) = (&self.planes, &self.plane_state);
         let particle_lens = || pieces.iter().map(|c| c.particles.len());
         let sums = cut(&mut self.impulse_sum, particle_lens());
@@ -119,39 +120,44 @@ impl World {
             .zip(sums)
             .zip(reduced)
             .zip(pieces)
-            .for_each(|((((pairs, vel), sum), reduced), piece)| {
+            .zip(&crossing.places)
+            .zip(starts)
+            .for_each(|((((((pairs, vel), sum), reduced), piece), places), &first)| {
                 let (a, b) = (piece.particles.start, piece.particles.end);
                 for (k, r) in (a..b).zip(reduced.iter_mut()) {
                     *r = s(k);
                 }
-                // The crossing bridges' impulses on their j, a prefix of each incidence list. An idle
+                // The crossing bridges' impulses on their j, in increasing pair index. An idle
                 // pair's impulse is ±0, and adding ±0 to a sum that starts at +0 (and so is never −0)
                 // changes no bit: it is skipped.
                 for k in a..b {
                     let mut acc = Vector3::zeros();
-                    let (lo, hi) = (offsets[k] as usize, offsets[k + 1] as usize);
-                    for &e in &incident[lo..hi] {
-                        let idx = (e >> 1) as usize;
-                        if idx >= piece.pairs.start {
-                            break;
-                        }
-                        if active[idx] {
-                            acc -= impulses[idx];
+                    let (lo, hi) = (into_start[k] as usize, into_start[k + 1] as usize);
+                    for &slot in &into[lo..hi] {
+                        if active[slot as usize] {
+                            acc -= impulses[slot as usize];
                         }
                     }
                     sum[k - a] = acc;
                 }
+                // The piece's own crossing bridges come up in the walk in the order of their slots,
+                // from `first` on: their impulse on i is added as the walk meets them.
+                let mut slot = first;
+                let mut next = places.first().map_or(usize::MAX, |&q| q as usize);
                 for (q, pair) in pairs.iter_mut().enumerate() {
                     let idx = piece.pairs.start + q;
+                    if q == next {
+                        if active[slot] {
+                            sum[ends[idx].0 as usize - a] += impulses[slot];
+                        }
+                        slot += 1;
+                        next = places.get(slot - first).map_or(usize::MAX, |&q| q as usize);
+                        continue;
+                    }
                     if idle[idx] {
                         continue;
                     }
-                    let (i, j) = (ends[idx].0 as usize, ends[idx].1 as usize);
-                    if j >= b {
-                        sum[i - a] += impulses[idx];
-                        continue;
-                    }
-                    let (i, j) = (i - a, j - a);
+                    let (i, j) = (ends[idx].0 as usize - a, ends[idx].1 as usize - a);
                     let (force, impulse) = bridge_impulse(
                         &lubrication[idx],
                         (&vel[i], &vel[j]),
