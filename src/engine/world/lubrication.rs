@@ -120,68 +120,69 @@ impl World {
             .zip(sums)
             .zip(reduced)
             .zip(pieces)
-            .zip(&crossing.places)
-            .zip(starts)
-            .for_each(|((((((pairs, vel), sum), reduced), piece), places), &first)| {
-                let (a, b) = (piece.particles.start, piece.particles.end);
-                for (k, r) in (a..b).zip(reduced.iter_mut()) {
-                    *r = s(k);
-                }
-                // The crossing bridges' impulses on their j, in increasing pair index. An idle
-                // pair's impulse is ±0, and adding ±0 to a sum that starts at +0 (and so is never −0)
-                // changes no bit: it is skipped.
-                for k in a..b {
-                    let mut acc = Vector3::zeros();
-                    let (lo, hi) = (into_start[k] as usize, into_start[k + 1] as usize);
-                    for &slot in &into[lo..hi] {
-                        if active[slot as usize] {
-                            acc -= impulses[slot as usize];
+            .zip(crossing.places.par_iter().zip(starts))
+            .for_each(
+                |(((((pairs, vel), sum), reduced), piece), (places, &first))| {
+                    let (a, b) = (piece.particles.start, piece.particles.end);
+                    for (k, r) in (a..b).zip(reduced.iter_mut()) {
+                        *r = s(k);
+                    }
+                    // The crossing bridges' impulses on their j, in increasing pair index. An
+                    // idle pair's impulse is ±0, and adding ±0 to a sum that starts at +0 (and so
+                    // is never −0) changes no bit: it is skipped.
+                    for k in a..b {
+                        let mut acc = Vector3::zeros();
+                        let (lo, hi) = (into_start[k] as usize, into_start[k + 1] as usize);
+                        for &slot in &into[lo..hi] {
+                            if active[slot as usize] {
+                                acc -= impulses[slot as usize];
+                            }
                         }
+                        sum[k - a] = acc;
                     }
-                    sum[k - a] = acc;
-                }
-                // The piece's own crossing bridges come up in the walk in the order of their slots,
-                // from `first` on: their impulse on i is added as the walk meets them.
-                let mut slot = first;
-                let mut next = places.first().map_or(usize::MAX, |&q| q as usize);
-                for (q, pair) in pairs.iter_mut().enumerate() {
-                    let idx = piece.pairs.start + q;
-                    if q == next {
-                        if active[slot] {
-                            sum[ends[idx].0 as usize - a] += impulses[slot];
+                    // The piece's own crossing bridges come up in the walk in the order of their
+                    // slots, from `first` on: their impulse on i is added as the walk meets them.
+                    let mut slot = first;
+                    let mut next = places.first().map_or(usize::MAX, |&q| q as usize);
+                    for (q, pair) in pairs.iter_mut().enumerate() {
+                        let idx = piece.pairs.start + q;
+                        if q == next {
+                            if active[slot] {
+                                sum[ends[idx].0 as usize - a] += impulses[slot];
+                            }
+                            slot += 1;
+                            next = places.get(slot - first).map_or(usize::MAX, |&q| q as usize);
+                            continue;
                         }
-                        slot += 1;
-                        next = places.get(slot - first).map_or(usize::MAX, |&q| q as usize);
-                        continue;
+                        if idle[idx] {
+                            continue;
+                        }
+                        let (i, j) = (ends[idx].0 as usize - a, ends[idx].1 as usize - a);
+                        let (force, impulse) = bridge_impulse(
+                            &lubrication[idx],
+                            (&vel[i], &vel[j]),
+                            (reduced[i], reduced[j]),
+                            tau_s,
+                        );
+                        if record {
+                            pair.lubrication_force_n = force;
+                        }
+                        sum[i] += impulse;
+                        sum[j] -= impulse;
                     }
-                    if idle[idx] {
-                        continue;
+                    for k in a..b {
+                        let inv_m = inv_mass[k];
+                        if inv_m == 0.0 {
+                            continue;
+                        }
+                        let mut acc = sum[k - a];
+                        for (plane, st) in planes_geo.iter().zip(planes) {
+                            acc += plane.normal * (st.lubrication_force_n[k] * tau_s);
+                        }
+                        vel[k - a] += acc * inv_m;
                     }
-                    let (i, j) = (ends[idx].0 as usize - a, ends[idx].1 as usize - a);
-                    let (force, impulse) = bridge_impulse(
-                        &lubrication[idx],
-                        (&vel[i], &vel[j]),
-                        (reduced[i], reduced[j]),
-                        tau_s,
-                    );
-                    if record {
-                        pair.lubrication_force_n = force;
-                    }
-                    sum[i] += impulse;
-                    sum[j] -= impulse;
-                }
-                for k in a..b {
-                    let inv_m = inv_mass[k];
-                    if inv_m == 0.0 {
-                        continue;
-                    }
-                    let mut acc = sum[k - a];
-                    for (plane, st) in planes_geo.iter().zip(planes) {
-                        acc += plane.normal * (st.lubrication_force_n[k] * tau_s);
-                    }
-                    vel[k - a] += acc * inv_m;
-                }
-            });
+                },
+            );
     }
 
     /// The lubrication forces of `V(τ)` of every plane slot, from the velocities at the start of the
