@@ -427,28 +427,36 @@ impl NeighbourList {
     /// `(i, j)`) and the reference positions (one per particle).
     fn index(&mut self) {
         let n = self.reference_pos_m.len();
-        // Incidence lists (CSR), each in increasing pair index.
-        let mut counts = vec![0u32; n + 1];
-        for p in &self.pairs {
-            counts[p.i as usize + 1] += 1;
-            counts[p.j as usize + 1] += 1;
-        }
-        for k in 0..n {
-            counts[k + 1] += counts[k];
-        }
-        let mut fill = counts.clone();
-        let mut incident = vec![0u32; 2 * self.pairs.len()];
-        for (idx, p) in self.pairs.iter().enumerate() {
+        // Incidence lists, each in increasing pair index.
+        let ends = self.pairs.iter().enumerate().flat_map(|(idx, p)| {
             let e = (idx as u32) << 1;
-            incident[fill[p.i as usize] as usize] = e;
-            fill[p.i as usize] += 1;
-            incident[fill[p.j as usize] as usize] = e | 1;
-            fill[p.j as usize] += 1;
-        }
-        self.incident_offsets = counts;
-        self.incident = incident;
+            [(p.i as usize, e), (p.j as usize, e | 1)]
+        });
+        (self.incident_offsets, self.incident) = rows(n, ends);
         self.sync_pair_idle();
     }
+}
+
+/// `entries` `(row, value)` as `count` rows (compressed sparse rows): row `k`'s values, in the order
+/// they came, are `values[offsets[k]..offsets[k + 1]]`.
+pub(crate) fn rows(
+    count: usize,
+    entries: impl Iterator<Item = (usize, u32)> + Clone,
+) -> (Vec<u32>, Vec<u32>) {
+    let mut offsets = vec![0u32; count + 1];
+    for (k, _) in entries.clone() {
+        offsets[k + 1] += 1;
+    }
+    for k in 0..count {
+        offsets[k + 1] += offsets[k];
+    }
+    let mut next = offsets.clone();
+    let mut values = vec![0u32; offsets[count] as usize];
+    for (k, v) in entries {
+        values[next[k] as usize] = v;
+        next[k] += 1;
+    }
+    (offsets, values)
 }
 
 #[cfg(test)]

@@ -22,7 +22,7 @@ use super::ledger::StepWork;
 use super::plane::PlaneContacts;
 use super::step::listed_pair;
 use super::{Bodies, MIN_PAR_LEN, Phase, World};
-use crate::engine::neighbour::{Pair, PairLubrication};
+use crate::engine::neighbour::{Pair, PairLubrication, rows};
 use crate::physics::ContactLaw;
 
 /// Pairs below which the pass is not cut (one piece, one thread).
@@ -83,25 +83,17 @@ impl Crossing {
             starts.push(starts[starts.len() - 1] + list.len());
         }
         let slots = starts[starts.len() - 1];
-        let js = || {
-            pieces.iter().zip(&places).flat_map(|(c, list)| {
+        // Each slot, by the particle its pair's j is.
+        let slots_by_j = pieces
+            .iter()
+            .zip(&places)
+            .flat_map(|(c, list)| {
                 list.iter()
                     .map(move |&q| ends[c.pairs.start + q as usize].1 as usize)
             })
-        };
-        let mut into_start = vec![0u32; particles + 1];
-        for j in js() {
-            into_start[j + 1] += 1;
-        }
-        for k in 0..particles {
-            into_start[k + 1] += into_start[k];
-        }
-        let mut next = into_start.clone();
-        let mut into = vec![0u32; slots];
-        for (slot, j) in js().enumerate() {
-            into[next[j] as usize] = slot as u32;
-            next[j] += 1;
-        }
+            .enumerate()
+            .map(|(slot, j)| (j, slot as u32));
+        let (into_start, into) = rows(particles, slots_by_j);
         Crossing {
             places,
             starts,
