@@ -367,16 +367,20 @@ impl NeighbourList {
             .collect();
 
         // Sorted merge: new pairs in (i, j) order, history taken from the old list where it matches.
-        // Only the histories that are not blank are kept from the old list, which is let go before
-        // the new one is made: 72 bytes a pair with a contact or a bridge beside the new list, instead
-        // of the whole old list (208 bytes a pair).
-        let kept: Vec<((u32, u32), PairHistory)> = std::mem::take(&mut self.pairs)
-            .into_iter()
+        // Only the histories that are not blank are kept from the old list (80 bytes a pair with a
+        // contact or a bridge), in an allocation of their own; the new list is then written into the
+        // old one's (cleared, grown only if the new list is longer), so that a rebuild never holds two
+        // lists (208 bytes a pair each, 22.6 MB at 31,470 particles) and hands no large block back
+        // to the allocator.
+        let kept: Vec<((u32, u32), PairHistory)> = self
+            .pairs
+            .iter()
             .filter(|p| !p.history.is_blank())
             .map(|p| ((p.i, p.j), p.history))
             .collect();
         let total: usize = new_neighbours.iter().map(Vec::len).sum();
-        let mut pairs = Vec::with_capacity(total);
+        self.pairs.clear();
+        self.pairs.reserve_exact(total);
         let mut old = kept.iter().peekable();
         for (i, js) in new_neighbours.iter().enumerate() {
             for &j in js {
@@ -390,11 +394,10 @@ impl NeighbourList {
                 {
                     pair.history = *history;
                 }
-                pairs.push(pair);
+                self.pairs.push(pair);
             }
         }
         drop(kept);
-        self.pairs = pairs;
         self.reference_pos_m = pos_m.to_vec();
         self.index();
         self.grown_m = 0.0;
